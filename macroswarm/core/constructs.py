@@ -1,0 +1,318 @@
+"""The constructs of the field calculus, evaluated for every device at once.
+
+ScaFi name → here: ``mid`` → :func:`mid`, ``sense`` → :func:`sense`, ``rep(init)(f)`` →
+``rep(init, f)``, ``share(init)(f)`` → ``share(init, f)``, ``nbr(e)`` → :func:`nbr`,
+``foldhood`` / ``foldhoodPlus`` → :func:`foldhood` / :func:`foldhood_plus` (and the reductions
+of :class:`~macroswarm.core.values.NbrField`), ``mux`` → :func:`mux`, ``branch`` →
+:func:`branch`, ``align`` → :func:`align`, ``nbrRange`` / ``nbrVector`` → :func:`nbr_range` /
+:func:`nbr_vector`, ``deltaTime`` → :func:`delta_time`, ``timestamp`` → :func:`timestamp`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from . import random as _rnd
+from .context import current
+from .errors import AlignmentError, FieldShapeError, UnknownSensorError
+from .tree import flatten, unflatten
+from .values import Field, NbrField, apply
+from .vector import norm
+
+
+def mid() -> Field:
+    """The device's id: an int64 field ``(B, N)`` (ScaFi ``mid()``)."""
+    return Field(current().env.ids)
+
+
+def sense(name: str) -> Field:
+    """The value of sensor ``name`` at every device, ``(B, N, ...)`` (ScaFi ``sense``)."""
+    env = current().env
+    if name not in env.sensors:
+        known = ", ".join(sorted(env.sensors)) or "(none)"
+        raise UnknownSensorError(
+            f"unknown sensor {name!r}; this platform provides: {known}. Pass it to the runner, "
+            f"e.g. run(program, rounds, sensors={{{name!r}: array}})."
+        )
+    return Field(env.sensors[name])
+
+
+def delta_time() -> Field:
+    """Seconds since the device's previous round, ``(B, N)`` (ScaFi ``deltaTime``)."""
+    return Field(current().env.dt)
+
+
+def timestamp() -> Field:
+    """The current time in seconds at every device, ``(B, N)`` (ScaFi ``timestamp``)."""
+    return Field(current().env.time)
+
+
+def _check_same(what: str, path: str, init: list[Field], new: list[Field]) -> list[Field]:
+    out = []
+    for i, (a, b) in enumerate(zip(init, new, strict=True)):
+        if a.value_shape != b.value_shape:
+            raise FieldShapeError(
+                f"{what} at {path}: value {i} has shape {a.value_shape} at init but the function "
+                f"returned shape {b.value_shape}; a {what} must keep the shape of its init"
+            )
+        if a.dtype != b.dtype:
+            if not np.can_cast(b.dtype, a.dtype, casting="same_kind"):
+                raise FieldShapeError(
+                    f"{what} at {path}: init has dtype {a.dtype} but the function returned "
+                    f"{b.dtype}; give the init the type of the result (e.g. 0.0 instead of 0)"
+                )
+            b = b.astype(a.dtype)
+        out.append(b)
+    return out
+
+
+def _lift_result(ctx: Any, what: str, path: str, init: list[Field], struct: Any, new: Any):
+    leaves, s2 = ctx.lift(new, what)
+    if len(leaves) != len(init):
+        raise FieldShapeError(
+            f"{what} at {path}: the function returned {len(leaves)} values but init has "
+            f"{len(init)}; return the same tuple structure as init"
+        )
+    return _check_same(what, path, init, leaves)
+
+
+def rep(init: Any, f: Callable[[Any], Any]) -> Any:
+    """State that evolves round by round (ScaFi ``rep(init)(f)``).
+
+    Args:
+        init: the value in the first round (a number, an array, a field, or a tuple/dict of
+            them); it is also the value a device restarts from when it re-enters the branch.
+        f: previous value → new value, same structure and shapes.
+    Returns:
+        The new value (same structure as ``init``).
+
+    Example:
+        >>> rounds = rep(0, lambda n: n + 1)
+    """
+    ctx = current()
+    path = ctx.next_path("rep")
+    init_l, struct = ctx.lift(init, "rep")
+    prev = ctx.restore(path, init_l)
+    new = _lift_result(ctx, "rep", path, init_l, struct, f(unflatten(struct, prev)))
+    ctx.store(path, new)
+    return unflatten(struct, new)
+
+
+def share(init: Any, f: Callable[[Any], Any]) -> Any:
+    """Share a value with neighbours and update it from theirs (ScaFi ``share(init)(f)``).
+
+    ``f`` receives a neighbour field (or a tuple of them) holding, at slot 0, the device's own
+    previous value and, at each neighbour, the value it shared in its last round. The result is
+    stored and sent. One round of propagation per round, as in Audrito et al. "field calculus
+    with share".
+
+    Example:
+        >>> hops = share(np.inf, lambda d: mux(src, 0.0, (d + 1.0).min(include_self=False)))
+    """
+    ctx = current()
+    path = ctx.next_path("share")
+    init_l, struct = ctx.lift(init, "share")
+    prev = ctx.restore(path, init_l)
+    nbrs = ctx.neighbour_values(path, prev)
+    new = _lift_result(ctx, "share", path, init_l, struct, f(unflatten(struct, nbrs)))
+    ctx.store(path, new)
+    ctx.export(path, new)
+    return unflatten(struct, new)
+
+
+def nbr(e: Any) -> Any:
+    """The value of ``e`` at every neighbour (ScaFi ``nbr(e)``): a :class:`NbrField`.
+
+    Slot 0 holds this round's value of the device itself; neighbour slots hold the value each
+    neighbour computed at the same point of the program in its last round.
+    """
+    ctx = current()
+    path = ctx.next_path("nbr")
+    leaves, struct = ctx.lift(e, "nbr")
+    ctx.export(path, leaves)
+    return unflatten(struct, ctx.neighbour_values(path, leaves))
+
+
+def nbr_vector() -> NbrField:
+    """Vector from the device to each neighbour, ``(B, N, K, 3)`` in metres (``nbrVector``).
+
+    ``neighbour position − my position`` (as sensed: it carries perception noise in simulation);
+    zero at slot 0.
+    """
+    ctx = current()
+    if ctx.env.nbr_vector is None:
+        raise UnknownSensorError(
+            "nbr_vector/nbr_range need device positions; run on a Network or Simulation with "
+            "positions"
+        )
+    return NbrField(ctx.env.nbr_vector, ctx.full_mask())
+
+
+def nbr_range() -> NbrField:
+    """Distance to each neighbour, ``(B, N, K)`` in metres (ScaFi ``nbrRange``); 0 at self."""
+    return norm(nbr_vector())
+
+
+def mux(cond: Any, then: Any, otherwise: Any) -> Any:
+    """Per-device choice: ``then`` where ``cond`` holds, else ``otherwise`` (both evaluated).
+
+    Works on fields, neighbour fields, constants and tuples/dicts of them.
+    """
+    if isinstance(cond, bool | np.bool_):
+        return then if cond else otherwise
+    t_leaves, ts = flatten(then)
+    o_leaves, os_ = flatten(otherwise)
+    if len(t_leaves) != len(o_leaves):
+        raise FieldShapeError(
+            f"mux: the two sides have different structures ({len(t_leaves)} vs {len(o_leaves)} "
+            "values); return the same tuple shape on both sides"
+        )
+    if isinstance(cond, Field | NbrField) and cond.value_shape != ():
+        raise FieldShapeError(
+            f"mux needs a boolean field of value shape (), got {cond.value_shape}"
+        )
+    xp = cond.xp if isinstance(cond, Field | NbrField) else np
+    out = [apply(xp.where, cond, a, b) for a, b in zip(t_leaves, o_leaves, strict=True)]
+    return unflatten(ts, out)
+
+
+def _scope_key(ctx: Any, path: str, key: Field, what: str) -> tuple[Any, Any]:
+    """Export ``key`` at ``path``; return the neighbour mask of those with the same key."""
+    ctx.export(path, [key])
+    (vals,), mask = ctx.env.inbox.read(path, [key.data])
+    return mask & (vals == key.data[:, :, None]) & ctx.scope.nbr_mask
+
+
+def _as_key(ctx: Any, key: Any, what: str, boolean: bool) -> Field:
+    (k,), _ = ctx.lift(key, what)
+    if k.value_shape != ():
+        raise AlignmentError(
+            f"{what} needs one key per device (value shape ()), got {k.value_shape}"
+        )
+    kind = np.dtype(k.dtype).kind
+    if boolean and kind != "b":
+        raise AlignmentError(
+            f"branch needs a boolean condition field, got dtype {k.dtype}; compare first, "
+            "e.g. branch(x > 0, ...)"
+        )
+    if not boolean and kind not in "biu":
+        raise AlignmentError(
+            f"align needs an integer (or boolean) key field, got dtype {k.dtype}; round or "
+            "classify it first, e.g. align(team_id.astype(int), f)"
+        )
+    return k
+
+
+def branch(cond: Any, then: Callable[[], Any], otherwise: Callable[[], Any]) -> Any:
+    """Split the swarm in two (ScaFi ``branch(cond)(th)(el)``).
+
+    Devices where ``cond`` holds compute ``then()``, the others ``otherwise()``; inside each
+    side only the neighbours that took the same side are neighbours, and state (``rep``) is
+    restarted from its init when a device enters a side again. Both sides are evaluated once
+    for the whole swarm (vectorised) and each device keeps its side's result.
+
+    Args:
+        cond: boolean field ``(B, N)`` (or a Python bool).
+        then, otherwise: zero-argument functions returning values of the same structure.
+    """
+    ctx = current()
+    path = ctx.next_path("branch")
+    c = _as_key(ctx, cond, "branch", boolean=True)
+    same = _scope_key(ctx, path, c, "branch")
+    s = ctx.scope
+    outer = ctx.enter(f"{path}.T/", s.domain & c.data, same, s.sig)
+    try:
+        t = then()
+    finally:
+        ctx.leave(outer)
+    outer = ctx.enter(f"{path}.F/", s.domain & ~c.data, same, s.sig)
+    try:
+        o = otherwise()
+    finally:
+        ctx.leave(outer)
+    for side, val in (("then", t), ("otherwise", o)):
+        if any(isinstance(v, NbrField) for v in flatten(val)[0]):
+            raise FieldShapeError(
+                f"branch: the {side} side returned a neighbour field; reduce it inside the side"
+            )
+    return mux(c, t, o)
+
+
+def align(key: Any, f: Callable[[Field], Any]) -> Any:
+    """Evaluate ``f(key)`` with the swarm split by ``key`` (ScaFi ``align(key)(f)``).
+
+    Inside ``f``, a neighbour is aligned only if it has the same key; a device whose key
+    changes restarts the state inside ``f``. ``branch`` is ``align`` on a boolean.
+
+    Args:
+        key: integer or boolean field ``(B, N)`` (e.g. a team leader's id).
+        f: key field → value.
+    """
+    ctx = current()
+    path = ctx.next_path("align")
+    k = _as_key(ctx, key, "align", boolean=False)
+    same = _scope_key(ctx, path, k, "align")
+    s = ctx.scope
+    base = s.sig if s.sig is not None else ctx.xp.zeros(ctx.shape, dtype=np.uint64)
+    sig = _rnd.mix(ctx.xp, base, k.data.astype(np.int64).astype(np.uint64))
+    outer = ctx.enter(f"{path}/", s.domain, same, sig)
+    try:
+        out = f(k)
+    finally:
+        ctx.leave(outer)
+    return out
+
+
+def foldhood(init: Any, acc: Callable[[Field, Field], Field], e: NbrField) -> Field:
+    """ScaFi ``foldhood(init)(acc)(e)``: fold ``acc`` over every valid slot, self included."""
+    return e.fold(init, acc, include_self=True)
+
+
+def foldhood_plus(init: Any, acc: Callable[[Field, Field], Field], e: NbrField) -> Field:
+    """ScaFi ``foldhoodPlus``: like :func:`foldhood` but without the device itself."""
+    return e.fold(init, acc, include_self=False)
+
+
+# -- randomness ------------------------------------------------------------------------------
+
+
+def _draw(shape: tuple[int, ...]) -> Any:
+    ctx = current()
+    path = ctx.next_path("rnd")
+    env = ctx.env
+    return _rnd.uniform(ctx.xp, env.seed, env.tick, _rnd.stable_hash(path), env.ids, shape)
+
+
+def random_uniform(low: float = 0.0, high: float = 1.0, shape: tuple[int, ...] = ()) -> Field:
+    """Uniform draws in ``[low, high)``, new each round, ``(B, N, *shape)``.
+
+    Counter-based: the value depends only on (replica seed, round, call site, device).
+    """
+    return Field(low + (high - low) * _draw(tuple(shape)))
+
+
+def random_normal(mean: float = 0.0, std: float = 1.0, shape: tuple[int, ...] = ()) -> Field:
+    """Gaussian draws (Box–Muller on two counter-based uniforms), ``(B, N, *shape)``."""
+    xp = current().xp
+    u = _draw((2, *shape))
+    u1, u2 = u[:, :, 0], u[:, :, 1]
+    z = xp.sqrt(-2.0 * xp.log1p(-u1)) * xp.cos(2.0 * np.pi * u2)
+    return Field(mean + std * z)
+
+
+def random_direction(dim: int = 2) -> Field:
+    """A uniformly random unit vector ``(B, N, 3)``: in the xy-plane (``dim=2``) or in space."""
+    xp = current().xp
+    if dim == 2:
+        t = 2.0 * np.pi * _draw(())
+        return Field(xp.stack([xp.cos(t), xp.sin(t), xp.zeros_like(t)], axis=-1))
+    if dim != 3:
+        raise ValueError(f"random_direction: dim must be 2 or 3, got {dim}")
+    u = _draw((2,))
+    zc = 2.0 * u[:, :, 0] - 1.0
+    t = 2.0 * np.pi * u[:, :, 1]
+    r = xp.sqrt(xp.maximum(0.0, 1.0 - zc * zc))
+    return Field(xp.stack([r * xp.cos(t), r * xp.sin(t), zc], axis=-1))

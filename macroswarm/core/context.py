@@ -1,0 +1,242 @@
+"""The evaluation context of one round: paths, domains, alignment, state and exports.
+
+A program is an ordinary Python function that calls the constructs of
+:mod:`macroswarm.core.constructs`; they find the round being evaluated through
+:func:`current`. Every construct call gets a *path* — its kind and call order inside the
+enclosing ``branch`` / ``align`` scopes — which is the same on every device, in every round and
+on every backend, because the program's structure does not depend on data.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from .errors import ContextError, FieldShapeError, NestedNeighbourFieldError
+from .tree import flatten
+from .values import Field, NbrField
+
+
+class Inbox(Protocol):
+    """What a device has received from its neighbours (slots ``1..K-1``)."""
+
+    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        """Neighbours' last export at ``path``.
+
+        Args:
+            path: the construct's path.
+            leaves: this device's current value leaves, each ``(B, N, ...)`` (for shapes).
+        Returns:
+            ``(values, mask)``: values ``(B, N, K-1, ...)`` per leaf; mask ``(B, N, K-1)``,
+            true where the neighbour exported ``path`` (it was in that domain) and is in range.
+        """
+        ...
+
+
+class EmptyInbox:
+    """Nothing received yet: every neighbour slot is masked out."""
+
+    def __init__(self, xp: Any, k: int) -> None:
+        self.xp, self.k = xp, k
+
+    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        xp = self.xp
+        vals = [
+            xp.broadcast_to(v[:, :, None], v.shape[:2] + (self.k - 1,) + v.shape[2:])
+            for v in leaves
+        ]
+        return vals, xp.zeros(leaves[0].shape[:2] + (self.k - 1,), dtype=bool)
+
+
+@dataclass
+class RoundEnv:
+    """Everything a round reads from the platform.
+
+    Attributes:
+        xp: array namespace (numpy or jax.numpy).
+        ids: ``(B, N)`` int64 device ids (``mid``).
+        seed: ``(B,)`` replica seeds (counter-based randomness).
+        tick: round counter (scalar); part of every random draw's key.
+        time: ``(B, N)`` current time in seconds (``timestamp``).
+        dt: ``(B, N)`` seconds since the device's previous round (``delta_time``).
+        sensors: name → ``(B, N, ...)`` arrays (``sense``).
+        nbr_vector: ``(B, N, K, 3)`` vector from each device to each neighbour slot, or None.
+        nbr_valid: ``(B, N, K)`` true for real neighbours (slot 0, self, always true).
+        inbox: the neighbours' exports.
+        active: ``(B, N)`` devices that compute at all (failed ones don't).
+    """
+
+    xp: Any
+    ids: Any
+    seed: Any
+    tick: Any
+    time: Any
+    dt: Any
+    sensors: dict[str, Any]
+    nbr_vector: Any
+    nbr_valid: Any
+    inbox: Inbox
+    active: Any = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class _Scope:
+    __slots__ = ("prefix", "counter", "domain", "nbr_mask", "sig", "_full")
+
+    def __init__(self, prefix: str, domain: Any, nbr_mask: Any, sig: Any) -> None:
+        self.prefix = prefix
+        self.counter = 0
+        self.domain = domain
+        self.nbr_mask = nbr_mask  # (B, N, K-1): neighbours aligned in this scope
+        self.sig = sig  # (B, N) uint64 hash of enclosing align keys, or None
+        self._full: Any = None
+
+
+class Context:
+    """State of the round being evaluated (one per round; not thread-shared)."""
+
+    def __init__(self, env: RoundEnv, state: dict[str, Any]) -> None:
+        self.env = env
+        self.xp = env.xp
+        self.state_in = state
+        self.state_out: dict[str, Any] = {}
+        self.exports: dict[str, Any] = {}
+        xp = env.xp
+        b, n, k = env.nbr_valid.shape
+        self.shape = (b, n)
+        self.k = k
+        domain = env.active if env.active is not None else xp.ones((b, n), dtype=bool)
+        self.scope = _Scope("", domain, env.nbr_valid[:, :, 1:], None)
+
+    # -- paths and scopes ------------------------------------------------------------------
+    def next_path(self, kind: str) -> str:
+        s = self.scope
+        p = f"{s.prefix}{kind}{s.counter}"
+        s.counter += 1
+        return p
+
+    def enter(self, prefix: str, domain: Any, nbr_mask: Any, sig: Any) -> _Scope:
+        outer = self.scope
+        self.scope = _Scope(prefix, domain, nbr_mask, sig)
+        return outer
+
+    def leave(self, outer: _Scope) -> None:
+        self.scope = outer
+
+    def full_mask(self) -> Any:
+        """``(B, N, K)`` mask of the current scope's neighbour slots, self included."""
+        s = self.scope
+        if s._full is None:
+            xp = self.xp
+            ones = xp.ones(self.shape + (1,), dtype=bool)
+            s._full = xp.concatenate([ones, s.nbr_mask], axis=2)
+        return s._full
+
+    # -- values ----------------------------------------------------------------------------
+    def lift(self, tree: Any, what: str) -> tuple[list[Field], Any]:
+        """Leaves of ``tree`` as local fields of shape ``(B, N, ...)``."""
+        leaves, struct = flatten(tree)
+        out = []
+        for leaf in leaves:
+            if isinstance(leaf, NbrField):
+                raise NestedNeighbourFieldError(
+                    f"{what} got a neighbour field: only local values can be {_VERB[what]}. "
+                    "Reduce it first, e.g. nbr(x).min(), .sum(), .mean(), or min_select(...)."
+                )
+            if isinstance(leaf, Field):
+                if tuple(leaf.data.shape[:2]) != self.shape:
+                    raise FieldShapeError(
+                        f"{what} got a field over devices {tuple(leaf.data.shape[:2])}, but this "
+                        f"round runs (B, N) = {self.shape}"
+                    )
+                out.append(leaf)
+            else:
+                if callable(leaf):
+                    raise ContextError(
+                        f"{what} got a function where a value is needed; call it first "
+                        "(e.g. pass f() rather than f)"
+                    )
+                a = self.xp.asarray(leaf)
+                if a.dtype == np.int32 or a.dtype == np.float32:
+                    a = a.astype(np.int64 if a.dtype == np.int32 else np.float64)
+                out.append(Field(self.xp.broadcast_to(a, self.shape + a.shape)))
+        return out, struct
+
+    def neighbour_values(self, path: str, own: list[Field]) -> list[NbrField]:
+        """Neighbour fields of the values exported at ``path``; slot 0 holds ``own``."""
+        xp = self.xp
+        vals, mask = self.env.inbox.read(path, [f.data for f in own])
+        full = xp.concatenate(
+            [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
+        )
+        return [
+            NbrField(xp.concatenate([f.data[:, :, None], _cast(v, f.data.dtype)], axis=2), full)
+            for f, v in zip(own, vals, strict=True)
+        ]
+
+    def export(self, path: str, leaves: list[Field]) -> None:
+        self.exports[path] = (tuple(f.data for f in leaves), self.scope.domain)
+
+    def restore(self, path: str, init: list[Field]) -> list[Field]:
+        """The state stored at ``path`` where it is still valid, else ``init``."""
+        xp = self.xp
+        st = self.state_in.get(path)
+        if st is None:
+            return init
+        ok = st["alive"]
+        sig = self.scope.sig
+        if sig is not None:
+            ok = ok & (st["sig"] == sig)
+        out = []
+        for f, old in zip(init, st["v"], strict=True):
+            m = ok.reshape(ok.shape + (1,) * (old.ndim - 2))
+            out.append(Field(xp.where(m, old, f.data)))
+        return out
+
+    def store(self, path: str, leaves: list[Field]) -> None:
+        entry = {"alive": self.scope.domain, "v": tuple(f.data for f in leaves)}
+        if self.scope.sig is not None:
+            entry["sig"] = self.scope.sig
+        self.state_out[path] = entry
+
+
+def _cast(a: Any, dtype: Any) -> Any:
+    return a if a.dtype == dtype else a.astype(dtype)
+
+
+_VERB = {
+    "rep": "kept as state",
+    "share": "shared",
+    "nbr": "sent to neighbours",
+    "align": "used as keys",
+    "branch": "used as conditions",
+    "mux": "chosen",
+    "the program's result": "returned by a program",
+}
+
+_local = threading.local()
+
+
+def current() -> Context:
+    """The context of the round being evaluated."""
+    stack = getattr(_local, "stack", None)
+    if not stack:
+        raise ContextError(
+            "an aggregate construct (rep, nbr, share, mid, sense, ...) was called outside of a "
+            "round. Write the program as a function and run it, e.g. "
+            "Network.grid(7, 7).run(program, rounds=50)."
+        )
+    return stack[-1]
+
+
+def push(ctx: Context) -> None:
+    if not hasattr(_local, "stack"):
+        _local.stack = []
+    _local.stack.append(ctx)
+
+
+def pop() -> None:
+    _local.stack.pop()

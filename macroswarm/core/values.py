@@ -1,0 +1,422 @@
+"""Field values: one array for every device of every replica.
+
+* :class:`Field` — a *local field*: ``data`` has leading axes ``(B, N)`` (replicas × devices)
+  followed by the value's own axes (``(3,)`` for a vector, ``()`` for a number).
+* :class:`NbrField` — a *neighbour field* (ScaFi's ``nbr(e)`` seen from every device): ``data``
+  ``(B, N, K, ...)`` and a boolean ``mask`` ``(B, N, K)``; slot 0 is the device itself and is
+  always valid. Reductions come with and without self (ScaFi's ``foldhood`` / ``foldhoodPlus``)
+  and each has a documented identity for an empty neighbourhood.
+
+Arithmetic between fields aligns the *value* axes (right-aligned, as numpy does), never the
+device axes: a number field times a vector field scales every vector. Values of different value
+shapes that cannot be broadcast raise :class:`FieldShapeError`.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .errors import (
+    CONVERSION_MESSAGE,
+    TRUTH_MESSAGE,
+    FieldConversionError,
+    FieldShapeError,
+    FieldTruthError,
+    NestedNeighbourFieldError,
+)
+
+
+def xp_of(data: Any) -> Any:
+    """The array namespace (numpy or jax.numpy) that owns ``data``."""
+    if isinstance(data, np.ndarray | np.generic | int | float | bool):
+        return np
+    import jax.numpy as jnp
+
+    return jnp
+
+
+def _value_shape(x: Any) -> tuple[tuple[int, ...], int]:
+    """(value shape, number of leading device axes) of an operand."""
+    if isinstance(x, NbrField):
+        return tuple(x.data.shape[3:]), 3
+    if isinstance(x, Field):
+        return tuple(x.data.shape[2:]), 2
+    return tuple(np.shape(x)), 0
+
+
+def _describe(x: Any) -> str:
+    if isinstance(x, NbrField):
+        return f"neighbour field of value shape {tuple(x.data.shape[3:])}"
+    if isinstance(x, Field):
+        return f"field of value shape {tuple(x.data.shape[2:])}"
+    return f"constant of shape {tuple(np.shape(x))}"
+
+
+def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
+    """Expand operands so that device axes line up and value axes broadcast.
+
+    Returns the raw arrays, the number of leading device axes of the result (2 or 3) and the
+    combined neighbour mask (or None).
+    """
+    shapes = [_value_shape(x) for x in operands]
+    try:
+        target = np.broadcast_shapes(*[s for s, _ in shapes])
+    except ValueError:
+        raise FieldShapeError(
+            "cannot combine "
+            + " with ".join(_describe(x) for x in operands)
+            + ": value shapes must be equal or broadcast (a number field with a vector field is "
+            "fine; a 3-vector with a 2-vector is not). Reshape or index one side, e.g. v[..., :2]."
+        ) from None
+    lead = max(n for _, n in shapes)
+    leads = [x.data.shape[:n] for x, (_, n) in zip(operands, shapes, strict=True) if n]
+    dev = [s[:2] for s in leads]
+    if any(d != dev[0] for d in dev):
+        raise FieldShapeError(
+            f"fields over different swarms: device axes {sorted(set(dev))}. Every field of a round "
+            "has leading axes (B, N) = (replicas, devices); combine fields of the same round only."
+        )
+    ks = {s[2] for s in leads if len(s) == 3}
+    if len(ks) > 1:
+        raise FieldShapeError(f"neighbour fields with different neighbour capacities {sorted(ks)}")
+    out = []
+    mask = None
+    for x, (vs, n) in zip(operands, shapes, strict=True):
+        if n == 0:
+            out.append(x)
+            continue
+        d = x.data
+        pad = (1,) * (len(target) - len(vs))
+        if n == 2 and lead == 3:
+            d = d.reshape(d.shape[:2] + (1,) + pad + tuple(vs))
+        elif pad:
+            d = d.reshape(d.shape[:n] + pad + tuple(vs))
+        out.append(d)
+        if isinstance(x, NbrField):
+            mask = x.mask if mask is None or mask is x.mask else mask & x.mask
+    return out, lead, mask
+
+
+def _wrap(data: Any, lead: int, mask: Any) -> Field | NbrField:
+    return NbrField(data, mask) if lead == 3 else Field(data)
+
+
+def apply(fn: Callable[..., Any], *operands: Any) -> Any:
+    """Apply an elementwise array function to fields, neighbour fields and constants."""
+    if not any(isinstance(x, Field | NbrField) for x in operands):
+        return fn(*operands)
+    arrays, lead, mask = _align(list(operands))
+    return _wrap(fn(*arrays), lead, mask)
+
+
+def _binary(op: Callable[[Any, Any], Any]) -> tuple[Callable, Callable]:
+    def fwd(self: Any, other: Any) -> Any:
+        return apply(op, self, other)
+
+    def rev(self: Any, other: Any) -> Any:
+        return apply(op, other, self)
+
+    return fwd, rev
+
+
+class _FieldOps:
+    """Operators shared by local and neighbour fields."""
+
+    __slots__ = ()
+    __array_priority__ = 1000  # numpy scalars and arrays defer to our operators
+    __hash__ = None  # type: ignore[assignment]  # == is elementwise
+
+    data: Any
+
+    __add__, __radd__ = _binary(operator.add)
+    __sub__, __rsub__ = _binary(operator.sub)
+    __mul__, __rmul__ = _binary(operator.mul)
+    __truediv__, __rtruediv__ = _binary(operator.truediv)
+    __floordiv__, __rfloordiv__ = _binary(operator.floordiv)
+    __mod__, __rmod__ = _binary(operator.mod)
+    __pow__, __rpow__ = _binary(operator.pow)
+    __and__, __rand__ = _binary(operator.and_)
+    __or__, __ror__ = _binary(operator.or_)
+    __xor__, __rxor__ = _binary(operator.xor)
+    __lt__ = _binary(operator.lt)[0]
+    __le__ = _binary(operator.le)[0]
+    __gt__ = _binary(operator.gt)[0]
+    __ge__ = _binary(operator.ge)[0]
+    __eq__ = _binary(operator.eq)[0]  # type: ignore[assignment]
+    __ne__ = _binary(operator.ne)[0]  # type: ignore[assignment]
+
+    def __neg__(self) -> Any:
+        return apply(operator.neg, self)
+
+    def __pos__(self) -> Any:
+        return self
+
+    def __abs__(self) -> Any:
+        return apply(abs, self)
+
+    def __invert__(self) -> Any:
+        return apply(operator.invert, self)
+
+    def __bool__(self) -> bool:
+        raise FieldTruthError(TRUTH_MESSAGE)
+
+    def __float__(self) -> float:
+        raise FieldConversionError(CONVERSION_MESSAGE.format(what="float"))
+
+    def __int__(self) -> int:
+        raise FieldConversionError(CONVERSION_MESSAGE.format(what="int"))
+
+    def __index__(self) -> int:
+        raise FieldConversionError(CONVERSION_MESSAGE.format(what="integer (an index, a size)"))
+
+    def __iter__(self) -> Any:
+        raise FieldConversionError(
+            CONVERSION_MESSAGE.format(what="sequence")
+            + " To take vector components, index them: v[0], v.x, v[..., :2]."
+        )
+
+    def __len__(self) -> int:
+        raise FieldConversionError(CONVERSION_MESSAGE.format(what="length"))
+
+    @property
+    def xp(self) -> Any:
+        """The array namespace of the data (numpy or jax.numpy)."""
+        return xp_of(self.data)
+
+    @property
+    def dtype(self) -> Any:
+        return self.data.dtype
+
+    def astype(self, dtype: Any) -> Any:
+        """The same field with its values converted to ``dtype``."""
+        return self._like(self.data.astype(dtype))
+
+    def map(self, fn: Callable[[Any], Any]) -> Any:
+        """Apply an elementwise array function to the values (``fn(data)``)."""
+        return self._like(fn(self.data))
+
+    def _like(self, data: Any) -> Any:
+        raise NotImplementedError
+
+
+class Field(_FieldOps):
+    """A local field: one value per device, ``data`` of shape ``(B, N, *value_shape)``."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: Any) -> None:
+        if isinstance(data, _FieldOps):
+            raise NestedNeighbourFieldError("Field(...) got a field; pass its .data instead")
+        self.data = data
+
+    def _like(self, data: Any) -> Field:
+        return Field(data)
+
+    @property
+    def value_shape(self) -> tuple[int, ...]:
+        """The shape of the value at one device (``()`` for numbers, ``(3,)`` for vectors)."""
+        return tuple(self.data.shape[2:])
+
+    def __getitem__(self, key: Any) -> Field:
+        """Index the value axes (``v[0]`` is the x component of a vector field)."""
+        if not isinstance(key, tuple):
+            key = (key,)
+        return Field(self.data[(slice(None), slice(None), *key)])
+
+    @property
+    def x(self) -> Field:
+        return self[0]
+
+    @property
+    def y(self) -> Field:
+        return self[1]
+
+    @property
+    def z(self) -> Field:
+        return self[2]
+
+    def __repr__(self) -> str:
+        return f"Field(shape={tuple(self.data.shape)}, dtype={self.data.dtype})"
+
+
+class NbrField(_FieldOps):
+    """A neighbour field: ``data`` ``(B, N, K, *value_shape)`` with ``mask`` ``(B, N, K)``.
+
+    Slot 0 is the device itself (always valid); slots ``1..K-1`` are neighbours, valid where
+    ``mask`` is true (in range, alive, and aligned at this point of the program).
+    """
+
+    __slots__ = ("data", "mask")
+
+    def __init__(self, data: Any, mask: Any) -> None:
+        self.data = data
+        self.mask = mask
+
+    def _like(self, data: Any) -> NbrField:
+        return NbrField(data, self.mask)
+
+    @property
+    def value_shape(self) -> tuple[int, ...]:
+        return tuple(self.data.shape[3:])
+
+    def __getitem__(self, key: Any) -> NbrField:
+        """Index the value axes (``v[0]`` is the x component at every neighbour)."""
+        if not isinstance(key, tuple):
+            key = (key,)
+        return NbrField(self.data[(slice(None), slice(None), slice(None), *key)], self.mask)
+
+    @property
+    def x(self) -> NbrField:
+        return self[0]
+
+    @property
+    def y(self) -> NbrField:
+        return self[1]
+
+    @property
+    def z(self) -> NbrField:
+        return self[2]
+
+    @property
+    def local(self) -> Field:
+        """The device's own value (slot 0) as a local field."""
+        return Field(self.data[:, :, 0])
+
+    def _view(self, include_self: bool) -> tuple[Any, Any]:
+        """(data, mask) over the slots a reduction looks at (slot 0 dropped without self)."""
+        if include_self:
+            return self.data, self.mask
+        return self.data[:, :, 1:], self.mask[:, :, 1:]
+
+    def _mask(self, include_self: bool) -> Any:
+        return self._view(include_self)[1]
+
+    def _masked(self, include_self: bool, fill: Any) -> Any:
+        d, m = self._view(include_self)
+        m = m.reshape(m.shape + (1,) * (d.ndim - 3))
+        return self.xp.where(m, d, fill)
+
+    def _identity(self, kind: str) -> Any:
+        dt = np.dtype(self.data.dtype)
+        if kind == "min":
+            return np.inf if dt.kind == "f" else (True if dt.kind == "b" else np.iinfo(dt).max)
+        if kind == "max":
+            return -np.inf if dt.kind == "f" else (False if dt.kind == "b" else np.iinfo(dt).min)
+        return 0
+
+    def min(self, include_self: bool = True) -> Field:
+        """Minimum over the neighbourhood (ScaFi ``minHood`` / ``minHoodPlus``); empty → +inf
+        (the dtype's largest value for integers)."""
+        return Field(self._masked(include_self, self._identity("min")).min(axis=2))
+
+    def max(self, include_self: bool = True) -> Field:
+        """Maximum over the neighbourhood; empty → -inf (smallest integer)."""
+        return Field(self._masked(include_self, self._identity("max")).max(axis=2))
+
+    def sum(self, include_self: bool = True) -> Field:
+        """Sum over the neighbourhood (``sumHood``); empty → 0."""
+        return Field(self._masked(include_self, 0).sum(axis=2))
+
+    def count(self, include_self: bool = True) -> Field:
+        """Number of valid slots (``foldhood(0)(_+_)(1)``); without self, the neighbour count."""
+        return Field(self._mask(include_self).sum(axis=2))
+
+    def mean(self, include_self: bool = True, default: Any = 0.0) -> Field:
+        """Mean over the neighbourhood; empty → ``default`` (0 by default)."""
+        xp = self.xp
+        n = self._mask(include_self).sum(axis=2)
+        n = n.reshape(n.shape + (1,) * (self.data.ndim - 3))
+        s = self._masked(include_self, 0).sum(axis=2)
+        return Field(xp.where(n > 0, s / xp.maximum(n, 1), default))
+
+    def any(self, include_self: bool = True) -> Field:
+        """True if any valid slot is true (``anyHood``); empty → False."""
+        return Field(self._masked(include_self, False).astype(bool).any(axis=2))
+
+    def all(self, include_self: bool = True) -> Field:
+        """True if every valid slot is true (``everyHood``); empty → True."""
+        return Field(self._masked(include_self, True).astype(bool).all(axis=2))
+
+    def _select(self, values: Any, include_self: bool, default: Any, largest: bool) -> Any:
+        from .tree import tree_map
+
+        xp = self.xp
+        if self.value_shape:
+            raise FieldShapeError(
+                f"min_select/max_select rank neighbours by a number field, got value shape "
+                f"{self.value_shape}; select a component first (e.g. key[0])"
+            )
+        d, m = self._view(include_self)
+        fill = -np.inf if largest else np.inf
+        key = xp.where(m, d, fill)
+        best = (key.max if largest else key.min)(axis=2, keepdims=True)
+        cand = m & (key == best)  # first valid slot reaching the extreme (ties: lowest slot)
+        k = cand.argmax(axis=2) + (0 if include_self else 1)
+        empty = ~m.any(axis=2)
+
+        def pick(v: Any) -> Any:
+            if not isinstance(v, NbrField):
+                raise NestedNeighbourFieldError(
+                    "min_select/max_select choose among neighbour fields: pass nbr(...) values"
+                )
+            vd = v.data
+            idx = k.reshape(k.shape + (1,) * (vd.ndim - 2))
+            out = xp.take_along_axis(vd, idx, axis=2)[:, :, 0]
+            e = empty.reshape(empty.shape + (1,) * (out.ndim - 2))
+            return Field(xp.where(e, vd[:, :, 0] if default is None else default, out))
+
+        return tree_map(pick, values)
+
+    def min_select(self, values: Any, include_self: bool = True, default: Any = None) -> Any:
+        """The value(s) of ``values`` at the slot where this field is smallest.
+
+        ScaFi's ``minHoodSelector``. Ties go to the lowest slot (neighbours are ordered by
+        device id). ``values`` is a neighbour field or a tuple/dict of them. For an empty
+        neighbourhood, returns ``default`` if given, else the device's own value (slot 0).
+        """
+        return self._select(values, include_self, default, largest=False)
+
+    def max_select(self, values: Any, include_self: bool = True, default: Any = None) -> Any:
+        """Like :meth:`min_select`, at the slot where this field is largest."""
+        return self._select(values, include_self, default, largest=True)
+
+    def fold(self, init: Any, acc: Callable[[Field, Field], Field], include_self: bool = True):
+        """General ``foldhood(init)(acc)``: folds ``acc`` over the valid slots, in slot order.
+
+        Vectorised over devices; loops over the K slots, so prefer the named reductions
+        (min, sum, ...) in hot paths.
+        """
+        xp = self.xp
+        m = self.mask
+        first = 0 if include_self else 1
+        res = (
+            init
+            if isinstance(init, Field)
+            else Field(
+                xp.broadcast_to(
+                    xp.asarray(init, dtype=self.data.dtype),
+                    self.data.shape[:2] + self.data.shape[3:],
+                )
+            )
+        )
+        for k in range(first, self.data.shape[2]):
+            nxt = acc(res, Field(self.data[:, :, k]))
+            mk = m[:, :, k].reshape(m.shape[:2] + (1,) * (self.data.ndim - 3))
+            res = Field(xp.where(mk, _data(nxt), res.data))
+        return res
+
+    def __repr__(self) -> str:
+        return f"NbrField(shape={tuple(self.data.shape)}, dtype={self.data.dtype})"
+
+
+def _data(x: Any) -> Any:
+    return x.data if isinstance(x, _FieldOps) else x
+
+
+def is_field(x: Any) -> bool:
+    """True for local and neighbour fields."""
+    return isinstance(x, _FieldOps)

@@ -1,0 +1,118 @@
+"""Accumulation: collect values toward a source down a potential (ScaFi ``C``, collect-cast).
+
+A device's parent is its neighbour with the smallest potential, when that is smaller than its
+own. ``C`` shares a partial aggregate: each device combines its ``local`` value with the
+aggregates of the neighbours whose parent it is. At the source, the result aggregates the whole
+tree. Self-stabilising when the potential is.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..core import Field, NbrField, mid, mux, nbr, share
+from ..core.tree import flatten, unflatten
+from .idmap import IdMap
+
+
+def _named(name: str) -> Callable[[Any, Any], Any]:
+    def sum_(local: Any, nf: NbrField) -> Any:
+        return local + nf.sum(include_self=False)
+
+    def min_(local: Any, nf: NbrField) -> Any:
+        return _minimum(local, nf.min(include_self=False))
+
+    def max_(local: Any, nf: NbrField) -> Any:
+        return _maximum(local, nf.max(include_self=False))
+
+    def or_(local: Any, nf: NbrField) -> Any:
+        return local | nf.any(include_self=False)
+
+    def and_(local: Any, nf: NbrField) -> Any:
+        return local & nf.all(include_self=False)
+
+    table = {"sum": sum_, "min": min_, "max": max_, "or": or_, "and": and_}
+    if name not in table and name != "union":
+        raise ValueError(
+            f"unknown reducer {name!r}; choose one of sum, min, max, or, and, union, or pass a "
+            "function (local, neighbour_field) -> value"
+        )
+    return table.get(name)  # type: ignore[return-value]
+
+
+def _minimum(a: Any, b: Any) -> Any:
+    return mux(a <= b, a, b)
+
+
+def _maximum(a: Any, b: Any) -> Any:
+    return mux(a >= b, a, b)
+
+
+_NULLS = {"sum": 0, "min": np.inf, "max": -np.inf, "or": False, "and": True}
+
+
+def find_parent(potential: Any) -> Field:
+    """The id of the neighbour with the smallest potential if smaller than mine, else -1
+    (ScaFi ``findParent``)."""
+    pot = nbr(potential)
+    best, pid = pot.min_select((pot, nbr(mid())), include_self=False)
+    return mux(best < potential, pid, -1)
+
+
+def C(potential: Any, acc: str | Callable[[Any, Any], Any], local: Any, null: Any = None) -> Any:
+    """Collect-cast (ScaFi ``C``): aggregate ``local`` values toward the potential's minimum.
+
+    Args:
+        potential: number field, e.g. ``gradient(source)``.
+        acc: a reducer name — ``"sum"``, ``"min"``, ``"max"``, ``"or"``, ``"and"``, ``"union"``
+            (of :class:`IdMap` values) — or a function ``(local, contributions) -> value`` where
+            ``contributions`` is the neighbour field of the children's aggregates (``null`` at
+            neighbours that are not my children).
+        local: this device's contribution (field or tuple of fields; an IdMap for union).
+        null: the neutral value (default: the reducer's identity).
+    Returns:
+        The partial aggregate; at the source, the aggregate of everything that reaches it.
+
+    Example:
+        >>> size = C(gradient(src), "sum", 1.0)        # at the source: devices in the tree
+    """
+    if isinstance(acc, str):
+        if acc == "union":
+            return _collect_union(potential, local)
+        fn = _named(acc)
+        null = _NULLS[acc] if null is None else null
+    else:
+        fn = acc
+        if null is None:
+            raise ValueError("C with a custom reducer needs an explicit null value")
+    parent = find_parent(potential)
+
+    def step(v: Any) -> Any:
+        mine = nbr(parent) == mid()
+        contrib = mux(mine, v, null)
+        return fn(local, contrib)
+
+    return share(local, step)
+
+
+def _collect_union(potential: Any, local: IdMap) -> IdMap:
+    if not isinstance(local, IdMap):
+        raise TypeError("C(..., 'union', local) needs an IdMap local value (see lib.idmap)")
+    parent = find_parent(potential)
+
+    def step(v: Any) -> Any:
+        present, values = v
+        mine = nbr(parent) == mid()
+        ok = present & mine.map(lambda m: m[..., None])
+        got = IdMap.union_of(ok, values)
+        merged = IdMap(local.present, local.values).merge(got)
+        return (merged.present, merged.values)
+
+    present, values = share((local.present, local.values), step)
+    return IdMap(present, values)
+
+
+__all__ = ["C", "find_parent", "flatten", "unflatten"]

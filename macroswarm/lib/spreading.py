@@ -1,0 +1,123 @@
+"""Spreading: distances and values that flow outward from sources (self-stabilising).
+
+ScaFi names: ``classicGradient`` → :func:`gradient_classic`, ``fastGradient`` / ``distanceTo``
+→ :func:`gradient`, ``G`` (gradient-cast, share-based) → :func:`G`, ``G_along`` →
+:func:`G_along`, ``broadcast`` → :func:`broadcast`, ``broadcastAlong`` → :func:`broadcast_along`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..core import Field, NbrField, mux, nbr, nbr_range, rep, share
+from ..core.tree import tree_map
+
+Metric = Callable[[], NbrField]
+
+
+def _metric(metric: Metric | None) -> NbrField:
+    return nbr_range() if metric is None else metric()
+
+
+def gradient(source: Any, metric: Metric | None = None) -> Field:
+    """Distance to the nearest source along the network (ScaFi ``fastGradient``).
+
+    ``share(+inf)``: 0 at sources, elsewhere the minimum over neighbours (self excluded) of
+    their distance plus the metric. Self-stabilising; converges in diameter rounds.
+
+    Args:
+        source: boolean field ``(B, N)``.
+        metric: zero-argument function returning the neighbour-distance field (default
+            :func:`nbr_range`, metres).
+    Returns:
+        ``(B, N)`` float distances; +inf where no source is reachable.
+
+    Example:
+        >>> d = gradient(mid() == 0)
+    """
+    m = _metric(metric)
+    return share(np.inf, lambda d: mux(source, 0.0, (d + m).min(include_self=False)))
+
+
+def gradient_classic(source: Any, metric: Metric | None = None) -> Field:
+    """The rep-based gradient (ScaFi ``classicGradient``): ``rep(+inf)`` of
+    ``min(nbr(d) + metric)`` — one round slower per hop than :func:`gradient`."""
+    m = _metric(metric)
+    return rep(np.inf, lambda d: mux(source, 0.0, (nbr(d) + m).min(include_self=False)))
+
+
+def G(source: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None = None) -> Any:
+    """Gradient-cast (ScaFi ``G``, share-based): spread ``value`` from the nearest source,
+    transforming it with ``acc`` hop by hop.
+
+    Sources hold ``(0, value)``; other devices take the neighbour minimising
+    ``d_nbr + metric`` and hold ``(that, acc(value_nbr))``; with no neighbour ``(+inf, value)``.
+
+    Args:
+        source: boolean field. value: the source's value (field, or tuple/dict of fields).
+        acc: function of neighbour fields (the neighbours' values) → neighbour fields; e.g.
+            ``lambda v: v + nbr_vector()`` accumulates hop vectors.
+    Returns:
+        The value received from the nearest source (same structure as ``value``).
+    """
+    m = _metric(metric)
+
+    def step(dv: Any) -> Any:
+        d, v = dv
+        key = d + m
+        best_d, best_v = key.min_select((key, acc(v)), include_self=False)
+        reached = best_d < np.inf
+        return mux(source, (0.0, value), (best_d, mux(reached, best_v, value)))
+
+    return share((np.inf, value), step)[1]
+
+
+def G_along(
+    potential: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None = None
+) -> Any:
+    """Gradient-cast along an existing potential (ScaFi ``G_along``).
+
+    Where ``potential == 0`` keep ``value``; elsewhere take ``acc`` of the value of the
+    neighbour minimising ``potential_nbr + metric`` (self excluded), defaulting to ``value``.
+    """
+    m = _metric(metric)
+    pot = nbr(potential)
+
+    def step(v: Any) -> Any:
+        key = pot + m
+        got = key.min_select(acc(v), include_self=False)
+        empty = key.count(include_self=False) == 0
+        return mux(potential == 0, value, mux(empty, value, got))
+
+    return share(value, step)
+
+
+def broadcast(source: Any, value: Any, metric: Metric | None = None) -> Any:
+    """Spread the nearest source's ``value`` everywhere (ScaFi ``broadcast``; G with identity)."""
+    return G(source, value, lambda v: v, metric)
+
+
+def broadcast_along(potential: Any, value: Any, metric: Metric | None = None) -> Any:
+    """Spread ``value`` down an existing potential (ScaFi ``broadcastAlong``)."""
+    return G_along(potential, value, lambda v: v, metric)
+
+
+def distance_between(source: Any, target: Any, metric: Metric | None = None) -> Field:
+    """Distance from the nearest source to the nearest target, known everywhere
+    (ScaFi ``distanceBetween``: broadcast of the gradient from targets)."""
+    return broadcast(source, gradient(target, metric), metric)
+
+
+__all__ = [
+    "G",
+    "G_along",
+    "broadcast",
+    "broadcast_along",
+    "distance_between",
+    "gradient",
+    "gradient_classic",
+    "tree_map",
+]

@@ -1,0 +1,146 @@
+"""Running rounds over a fixed neighbour table, on numpy or as one ``lax.scan`` on JAX.
+
+The runner state is ``(state, export, outputs, last_time)``. Each tick evaluates the program for
+every device; only the devices that fire commit their new state, export and outputs (the
+others keep theirs, as a device that does not run a round).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..core.context import ContextError, RoundEnv
+from ..core.random import stable_hash, uniform
+from ..core.round import evaluate
+
+
+class GatherInbox:
+    """Neighbours' last exports, gathered through a neighbour table.
+
+    Args:
+        export: path → (value leaves ``(B, N, ...)``, domain mask ``(B, N)``) of every device.
+        flat: ``(B, N, K-1)`` flat indices ``b * N + j`` of the neighbour in each slot.
+    """
+
+    def __init__(self, export: dict[str, Any], flat: Any) -> None:
+        self.export = export
+        self.flat = flat
+
+    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        if path not in self.export:
+            raise ContextError(
+                f"no export for {path}: the program's structure changed since the first round "
+                "(a construct called only in some rounds?). Call every construct in every round; "
+                "choose results with mux/branch instead of Python if."
+            )
+        vals, mask = self.export[path]
+        b, n = mask.shape
+        out = [v.reshape((b * n,) + v.shape[2:])[self.flat] for v in vals]
+        return out, mask.reshape(b * n)[self.flat]
+
+
+def check_structure(new: dict, old: dict) -> None:
+    """Raise if a round produced other paths than the first one."""
+    if new.keys() != old.keys():
+        extra = sorted(set(new) ^ set(old))
+        raise ContextError(
+            f"the program's structure changed between rounds (paths {extra[:4]}). A program "
+            "must call the same constructs in every round; use mux/branch to choose values."
+        )
+
+
+def tree_where(xp: Any, cond: Any, new: Any, old: Any) -> Any:
+    """Leaf-wise ``where(cond, new, old)`` with ``cond`` ``(B, N)`` broadcast over values."""
+    if isinstance(new, dict):
+        check_structure(new, old)
+        return {k: tree_where(xp, cond, new[k], old[k]) for k in new}
+    if isinstance(new, tuple | list):
+        return type(new)(tree_where(xp, cond, a, b) for a, b in zip(new, old, strict=True))
+    c = cond.reshape(cond.shape + (1,) * (new.ndim - 2))
+    return xp.where(c, new, old)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When devices fire. ``kind``: "sync" (all, every round), "random" (each device with
+    probability ``p`` per round, counter-based), or "explicit" (``mask`` ``(R, B, N)``)."""
+
+    kind: str
+    p: float = 0.5
+    mask: Any = None
+
+    def fire(self, xp: Any, seed: Any, tick: Any, ids: Any, step: Any) -> Any:
+        if self.kind == "sync":
+            return None
+        if self.kind == "random":
+            return uniform(xp, seed, tick, stable_hash("schedule"), ids) < self.p
+        return self.mask[step]
+
+
+def make_step(program: Any, xp: Any, static: dict[str, Any], schedule: Schedule, dt: float):
+    """Build ``step(carry, step_index) -> (carry, outputs)``.
+
+    ``carry`` is ``(state, export, outputs, last_fire_time, round_counter)``; ``step_index``
+    counts the steps of this run (it indexes an explicit schedule).
+
+    ``static`` holds ``ids``, ``seed``, ``sensors``, ``nbr_vector``, ``nbr_valid``, ``flat``.
+    """
+
+    def step(carry: Any, step_index: Any) -> Any:
+        state, export, out_prev, last_t, i = carry
+        t = i * dt
+        time = xp.full(static["ids"].shape, 1.0) * t
+        env = RoundEnv(
+            xp=xp,
+            ids=static["ids"],
+            seed=static["seed"],
+            tick=i,
+            time=time,
+            dt=xp.where(last_t < 0, dt, time - last_t),
+            sensors=static["sensors"],
+            nbr_vector=static["nbr_vector"],
+            nbr_valid=static["nbr_valid"],
+            inbox=GatherInbox(export, static["flat"]),
+        )
+        out, ex2, st2 = evaluate(program, env, state)
+        fire = schedule.fire(xp, static["seed"], i, static["ids"], step_index)
+        if fire is None:
+            check_structure(st2, state)
+            check_structure(ex2, export)
+            return (st2, ex2, out, time, i + 1), out
+        state = tree_where(xp, fire, st2, state)
+        export = tree_where(xp, fire, ex2, export)
+        out = tree_where(xp, fire, out, out_prev)
+        return (state, export, out, xp.where(fire, time, last_t), i + 1), out
+
+    return step
+
+
+def run_loop(step: Any, carry: Any, rounds: int, xp: Any, history: bool) -> tuple[Any, Any]:
+    """Run ``rounds`` steps: a Python loop on numpy, one jitted ``lax.scan`` on JAX."""
+    if xp is np:
+        hist = []
+        for i in range(rounds):
+            carry, out = step(carry, np.int64(i))
+            if history:
+                hist.append(out)
+        if history:
+            from ..core.tree import tree_map
+
+            stacked = tree_map(lambda *xs: np.stack(xs), *hist) if hist else None
+            return carry, stacked
+        return carry, None
+    import jax
+
+    def body(c: Any, i: Any) -> Any:
+        c2, out = step(c, i)
+        return c2, (out if history else None)
+
+    @jax.jit
+    def scan(c: Any) -> Any:
+        return jax.lax.scan(body, c, xp.arange(rounds, dtype=np.int64))
+
+    return scan(carry)

@@ -1,0 +1,459 @@
+"""Tests for macroswarm.sim.neighbours."""
+
+from __future__ import annotations
+
+import functools
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from macroswarm.sim.neighbours import (
+    brute_force_neighbours,
+    grid_positions,
+    neighbours_jax,
+    random_positions,
+    unit_disk_neighbours,
+)
+
+MODULE_PATH = Path(__file__).resolve().parents[2] / "macroswarm" / "sim" / "neighbours.py"
+
+
+def assert_same(got: tuple[np.ndarray, np.ndarray], want: tuple[np.ndarray, np.ndarray]) -> None:
+    gi, gv = (np.asarray(a) for a in got)
+    wi, wv = want
+    assert gi.shape == wi.shape
+    assert gv.shape == wv.shape
+    np.testing.assert_array_equal(gi, wi)
+    np.testing.assert_array_equal(gv, wv)
+
+
+def assert_slot_convention(idx: np.ndarray, valid: np.ndarray) -> None:
+    """Self in slot 0, neighbours strictly ascending, padding idx == self and valid False."""
+    n_rep, n_dev, k = idx.shape
+    self_ids = np.arange(n_dev)[None, :]
+    assert k >= 1
+    np.testing.assert_array_equal(idx[..., 0], np.broadcast_to(self_ids, (n_rep, n_dev)))
+    assert valid[..., 0].all()
+    nbr, nv = idx[..., 1:], valid[..., 1:]
+    # Valid slots form a prefix.
+    assert not (~nv[..., :-1] & nv[..., 1:]).any()
+    np.testing.assert_array_equal(np.where(nv, -1, nbr), np.where(nv, -1, self_ids[..., None]))
+    both = nv[..., :-1] & nv[..., 1:]
+    assert (np.diff(nbr, axis=-1)[both] > 0).all()
+    assert not (nv & (nbr == self_ids[..., None])).any()
+
+
+def symmetric(idx: np.ndarray, valid: np.ndarray) -> bool:
+    n_rep, n_dev, _ = idx.shape
+    adj = np.zeros((n_rep, n_dev, n_dev), dtype=bool)
+    b, n, s = np.nonzero(valid[..., 1:])
+    adj[b, n, idx[..., 1:][b, n, s]] = True
+    return bool((adj == adj.transpose(0, 2, 1)).all())
+
+
+# --------------------------------------------------------------------------------------------
+# Position generators
+# --------------------------------------------------------------------------------------------
+
+
+def test_grid_positions_layout() -> None:
+    pos = grid_positions(3, 4, 2.0, origin=(1.0, -1.0))
+    assert pos.shape == (12, 3)
+    assert pos.dtype == np.float64
+    r, c = 2, 3
+    np.testing.assert_array_equal(pos[r * 4 + c], [1.0 + c * 2.0, -1.0 + r * 2.0, 0.0])
+    np.testing.assert_array_equal(pos[1], [3.0, -1.0, 0.0])
+    assert grid_positions(0, 5, 1.0).shape == (0, 3)
+    with pytest.raises(ValueError, match="step"):
+        grid_positions(2, 2, 0.0)
+    with pytest.raises(ValueError, match="rows"):
+        grid_positions(-1, 2, 1.0)
+
+
+def test_random_positions_reproducible() -> None:
+    a = random_positions(50, box=(10.0, 20.0), replicas=3, seed=7)
+    b = random_positions(50, box=(10.0, 20.0), replicas=3, seed=7)
+    c = random_positions(50, box=(10.0, 20.0), replicas=3, seed=8)
+    assert a.shape == (3, 50, 3)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert (a[..., 0] >= 0).all() and (a[..., 0] <= 10).all()
+    assert (a[..., 1] >= 0).all() and (a[..., 1] <= 20).all()
+    assert (a[..., 2] == 0).all()
+
+
+# --------------------------------------------------------------------------------------------
+# Cell list vs brute force
+# --------------------------------------------------------------------------------------------
+
+
+@st.composite
+def point_sets(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray | float, np.ndarray | None]:
+    n_rep = draw(st.integers(1, 3))
+    n_dev = draw(st.integers(1, 60))
+    kind = draw(st.sampled_from(["lattice", "uniform", "3d", "clustered"]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    if kind == "lattice":  # exact binary values: many coincident points and ties at d == radius
+        pos = rng.integers(0, 8, (n_rep, n_dev, 3)) * 0.5
+        if draw(st.booleans()):
+            pos[..., 2] = 0.0
+    elif kind == "uniform":
+        pos = np.zeros((n_rep, n_dev, 3))
+        pos[..., :2] = rng.uniform(-5.0, 5.0, (n_rep, n_dev, 2))
+    elif kind == "3d":
+        pos = rng.uniform(0.0, 4.0, (n_rep, n_dev, 3))
+    else:  # a few far-apart clusters: sparse cell coordinates
+        centres = rng.uniform(-1e6, 1e6, (4, 3))
+        pos = centres[rng.integers(0, 4, (n_rep, n_dev))] + rng.normal(0, 1.0, (n_rep, n_dev, 3))
+    # Duplicate some devices exactly.
+    n_dup = draw(st.integers(0, n_dev // 3))
+    src = rng.integers(0, n_dev, n_dup)
+    dst = rng.integers(0, n_dev, n_dup)
+    pos[:, dst] = pos[:, src]
+    radius: np.ndarray | float
+    if draw(st.booleans()):
+        radius = draw(st.sampled_from([0.5, 1.0, 1.5, 2.5]))
+    else:
+        radius = rng.choice([0.5, 1.0, 1.5, 2.5], n_rep)
+    active = rng.random((n_rep, n_dev)) < 0.8 if draw(st.booleans()) else None
+    return pos, radius, active
+
+
+@settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(point_sets())
+def test_cell_list_matches_brute_force(
+    case: tuple[np.ndarray, np.ndarray | float, np.ndarray | None],
+) -> None:
+    pos, radius, active = case
+    got = unit_disk_neighbours(pos, radius, active=active)
+    want = brute_force_neighbours(pos, radius, active=active)
+    assert_same(got, want)
+    assert got[0].dtype == np.int64
+    assert_slot_convention(*got)
+    assert symmetric(*got)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_sets_match_brute_force(seed: int) -> None:
+    pos = random_positions(400, box=(30.0, 30.0), replicas=2, seed=seed)
+    for radius in (0.7, 2.0, 5.0):
+        assert_same(unit_disk_neighbours(pos, radius), brute_force_neighbours(pos, radius))
+
+
+def test_inclusive_distance_and_coincident_points() -> None:
+    pos = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [0.0, 0.0, 0.0], [3.0, 4.0, 1e-6]])
+    idx, valid = unit_disk_neighbours(pos, 5.0)
+    assert idx.shape == (1, 4, 4)
+    # |p1 - p0| == 5 exactly (inclusive); p3 is just outside (d^2 = 25 + 1e-12).
+    np.testing.assert_array_equal(idx[0, 0], [0, 1, 2, 0])
+    np.testing.assert_array_equal(valid[0, 0], [True, True, True, False])
+    np.testing.assert_array_equal(idx[0, 1], [1, 0, 2, 3])
+    np.testing.assert_array_equal(valid[0, 1], [True, True, True, True])
+    np.testing.assert_array_equal(idx[0, 2], [2, 0, 1, 2])  # coincident with p0
+    assert_same((idx, valid), brute_force_neighbours(pos, 5.0))
+
+
+def test_grid_degrees() -> None:
+    pos = grid_positions(100, 100, 2.0)
+    idx, valid = unit_disk_neighbours(pos, 1.5 * 2.0)
+    deg = valid[0].sum(axis=1) - 1
+    grid_deg = deg.reshape(100, 100)
+    assert (grid_deg[1:-1, 1:-1] == 8).all()
+    assert (grid_deg[[0, 0, -1, -1], [0, -1, 0, -1]] == 3).all()
+    assert (grid_deg[0, 1:-1] == 5).all() and (grid_deg[1:-1, 0] == 5).all()
+    assert idx.shape[-1] == 9
+    n = 50 * 100 + 50
+    np.testing.assert_array_equal(
+        idx[0, n], [n, n - 101, n - 100, n - 99, n - 1, n + 1, n + 99, n + 100, n + 101]
+    )
+    # radius == step exactly: inclusive test gives the 4 orthogonal neighbours.
+    idx4, valid4 = unit_disk_neighbours(pos, 2.0)
+    assert ((valid4[0].sum(axis=1) - 1).reshape(100, 100)[1:-1, 1:-1] == 4).all()
+    np.testing.assert_array_equal(idx4[0, n], [n, n - 100, n - 1, n + 1, n + 100])
+
+
+def test_small_grid_matches_brute_force_with_ties() -> None:
+    pos = grid_positions(12, 9, 0.5, origin=(-2.0, 3.0))
+    for radius in (0.5, 0.5 * np.sqrt(2.0), 1.0, 1.25, 1.5):
+        assert_same(unit_disk_neighbours(pos, radius), brute_force_neighbours(pos, radius))
+
+
+def test_per_replica_radius() -> None:
+    pos = random_positions(200, box=(20.0, 20.0), replicas=3, seed=4)
+    radius = np.array([0.5, 2.0, 4.0])
+    idx, valid = unit_disk_neighbours(pos, radius)
+    assert_same((idx, valid), brute_force_neighbours(pos, radius))
+    for b in range(3):
+        ib, vb = unit_disk_neighbours(pos[b], radius[b])
+        k = ib.shape[-1]
+        np.testing.assert_array_equal(idx[b, :, :k], ib[0])
+        np.testing.assert_array_equal(valid[b, :, :k], vb[0])
+        assert not valid[b, :, k:].any()
+
+
+def test_active_mask() -> None:
+    pos = random_positions(150, box=(10.0, 10.0), replicas=2, seed=5)
+    active = np.random.default_rng(0).random((2, 150)) < 0.6
+    pos[~active] = np.nan  # positions of inactive devices are ignored
+    idx, valid = unit_disk_neighbours(pos, 1.5, active=active)
+    assert_same((idx, valid), brute_force_neighbours(pos, 1.5, active=active))
+    assert_slot_convention(idx, valid)
+    # Inactive devices: only themselves; and nobody lists them.
+    assert not valid[~active][:, 1:].any()
+    b, n, s = np.nonzero(valid[..., 1:])
+    assert active[b, idx[..., 1:][b, n, s]].all()
+    # Equal to the neighbour search on the active subset, re-indexed.
+    for r in range(2):
+        ids = np.flatnonzero(active[r])
+        si, sv = unit_disk_neighbours(pos[r, ids], 1.5)
+        k = si.shape[-1]
+        np.testing.assert_array_equal(idx[r, ids, :k], np.where(sv[0], ids[si[0]], ids[:, None]))
+        np.testing.assert_array_equal(valid[r, ids, :k], sv[0])
+
+
+def test_three_d_positions() -> None:
+    rng = np.random.default_rng(11)
+    pos = rng.uniform(0.0, 6.0, (2, 300, 3))
+    assert_same(unit_disk_neighbours(pos, 1.0), brute_force_neighbours(pos, 1.0))
+    # Same (x, y) but different z: not neighbours when dz > radius.
+    pts = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 0.0, 1.0]])
+    idx, valid = unit_disk_neighbours(pts, 1.0)
+    np.testing.assert_array_equal(idx[0], [[0, 2, 0], [1, 2, 1], [2, 0, 1]])
+    np.testing.assert_array_equal(valid[0], [[True, True, False], [True, True, False], [True] * 3])
+
+
+def test_two_d_input_and_degenerate_sizes() -> None:
+    pos = grid_positions(3, 3, 1.0)
+    idx, valid = unit_disk_neighbours(pos, 1.0)
+    assert idx.shape == (1, 9, 5)
+    idx, valid = unit_disk_neighbours(np.zeros((2, 1, 3)), 1.0)
+    assert idx.shape == (2, 1, 1) and valid.all()
+    idx, valid = unit_disk_neighbours(np.zeros((2, 0, 3)), 1.0)
+    assert idx.shape == (2, 0, 1)
+    idx, valid = unit_disk_neighbours(np.zeros((0, 3)), 1.0, capacity=4)
+    assert idx.shape == (1, 0, 4)
+    idx, valid = unit_disk_neighbours(np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]]), 1.0)
+    assert idx.shape == (1, 2, 1)
+    idx, valid = unit_disk_neighbours(
+        np.zeros((4, 3)), 1.0, active=np.array([True, False, False, False])
+    )
+    assert idx.shape == (1, 4, 1)
+
+
+# --------------------------------------------------------------------------------------------
+# Capacity and validation
+# --------------------------------------------------------------------------------------------
+
+
+def test_capacity_padding_and_overflow() -> None:
+    pos = grid_positions(10, 10, 1.0)
+    idx, valid = unit_disk_neighbours(pos, 1.5)
+    assert idx.shape == (1, 100, 9)
+    idx12, valid12 = unit_disk_neighbours(pos, 1.5, capacity=12)
+    assert idx12.shape == (1, 100, 12)
+    np.testing.assert_array_equal(idx12[..., :9], idx)
+    np.testing.assert_array_equal(valid12[..., :9], valid)
+    np.testing.assert_array_equal(
+        idx12[..., 9:], np.broadcast_to(np.arange(100)[:, None], (100, 3))[None]
+    )
+    assert not valid12[..., 9:].any()
+    assert_same(unit_disk_neighbours(pos, 1.5, capacity=9), (idx, valid))
+    with pytest.raises(ValueError, match=r"max degree found is 8.*capacity >= 9"):
+        unit_disk_neighbours(pos, 1.5, capacity=5)
+    idx1, valid1 = unit_disk_neighbours(pos, 0.5, capacity=1)
+    assert idx1.shape == (1, 100, 1)
+    for bad in (0, -3, 2.5, True, "4"):
+        with pytest.raises(ValueError, match="capacity"):
+            unit_disk_neighbours(pos, 1.5, capacity=bad)
+
+
+@pytest.mark.parametrize(
+    ("positions", "radius", "active", "match"),
+    [
+        (np.zeros((5, 2)), 1.0, None, r"\(B, N, 3\) or \(N, 3\)"),
+        (np.zeros((2, 5, 3, 1)), 1.0, None, r"\(B, N, 3\) or \(N, 3\)"),
+        (np.zeros(3), 1.0, None, r"\(B, N, 3\) or \(N, 3\)"),
+        (np.zeros((5, 3)), 0.0, None, "radius"),
+        (np.zeros((5, 3)), -1.0, None, "radius"),
+        (np.zeros((5, 3)), np.nan, None, "radius"),
+        (np.zeros((5, 3)), np.inf, None, "radius"),
+        (np.zeros((2, 5, 3)), np.array([1.0, 1.0, 1.0]), None, "radius"),
+        (np.zeros((2, 5, 3)), np.array([1.0, -1.0]), None, "radius"),
+        (np.array([[0.0, np.nan, 0.0], [1.0, 1.0, 1.0]]), 1.0, None, "finite"),
+        (np.array([[0.0, np.inf, 0.0], [1.0, 1.0, 1.0]]), 1.0, None, "finite"),
+        (np.zeros((2, 5, 3)), 1.0, np.ones((5, 2), bool), "active"),
+        (np.zeros((2, 5, 3)), 1.0, np.ones((2, 5), int), "active"),
+    ],
+)
+def test_input_validation(
+    positions: np.ndarray, radius: float, active: np.ndarray | None, match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        unit_disk_neighbours(positions, radius, active=active)
+    with pytest.raises(ValueError, match=match):
+        brute_force_neighbours(positions, radius, active=active)
+
+
+def test_module_does_not_import_jax() -> None:
+    code = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('nb', {str(MODULE_PATH)!r})\n"
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m)\n"
+        "assert 'jax' not in sys.modules, 'jax imported at module import'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# --------------------------------------------------------------------------------------------
+# JAX
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _x64():
+    """Enable float64 in JAX for the tests of this module (restored afterwards)."""
+    old = jax.config.jax_enable_x64
+    jax.config.update("jax_enable_x64", True)
+    yield
+    jax.config.update("jax_enable_x64", old)
+
+
+STATIC = ("capacity", "cell_capacity", "box_min", "box_max", "cell_size")
+jit_neighbours = jax.jit(neighbours_jax, static_argnames=STATIC)
+
+
+def run_jax(positions, radius, capacity, cell_capacity, box_min, box_max, active=None):
+    """jit with radius baked in as a static (closure) value."""
+    fn = jax.jit(
+        functools.partial(
+            neighbours_jax,
+            radius=radius,
+            capacity=capacity,
+            cell_capacity=cell_capacity,
+            box_min=box_min,
+            box_max=box_max,
+        )
+    )
+    return fn(jnp.asarray(positions), active=None if active is None else jnp.asarray(active))
+
+
+def test_jax_matches_numpy_random() -> None:
+    pos = random_positions(500, box=(40.0, 40.0), replicas=2, seed=9)
+    pos[1, :, 2] = np.random.default_rng(1).uniform(0.0, 2.0, 500)  # z varies in replica 1
+    want = unit_disk_neighbours(pos, 2.0)
+    k = want[0].shape[-1]
+    idx, valid, overflow = run_jax(pos, 2.0, k, 16, (0.0, 0.0, 0.0), (40.0, 40.0, 0.0))
+    assert not np.asarray(overflow).any()
+    assert_same((idx, valid), want)
+    # Larger capacity: same lists, padded.
+    idx, valid, overflow = run_jax(pos, 2.0, k + 5, 16, (0.0, 0.0, 0.0), (40.0, 40.0, 0.0))
+    assert not np.asarray(overflow).any()
+    assert_same((idx, valid), unit_disk_neighbours(pos, 2.0, capacity=k + 5))
+
+
+def test_jax_matches_numpy_grid_ties_and_clamping() -> None:
+    # Grid extends far outside the box on every side: border cells are clamped but exact.
+    pos = grid_positions(30, 30, 1.0, origin=(-10.0, -10.0))
+    want = unit_disk_neighbours(pos, 1.0)  # ties at distance == radius exactly
+    idx, valid, overflow = run_jax(pos, 1.0, 5, 64, (0.0, 0.0), (8.0, 8.0))
+    assert not np.asarray(overflow).any()
+    assert idx.shape == (1, 900, 5)
+    assert_same((idx, valid), want)
+
+
+def test_jax_traced_per_replica_radius_and_active() -> None:
+    pos = random_positions(300, box=(20.0, 20.0), replicas=3, seed=2)
+    radius = np.array([0.8, 1.5, 2.0])
+    active = np.random.default_rng(3).random((3, 300)) < 0.7
+    want = unit_disk_neighbours(pos, radius, active=active, capacity=40)
+    idx, valid, overflow = jit_neighbours(
+        jnp.asarray(pos),
+        jnp.asarray(radius),
+        capacity=40,
+        cell_capacity=32,
+        box_min=(0.0, 0.0, 0.0),
+        box_max=(20.0, 20.0, 0.0),
+        active=jnp.asarray(active),
+        cell_size=2.0,
+    )
+    assert not np.asarray(overflow).any()
+    assert_same((idx, valid), want)
+    assert_slot_convention(np.asarray(idx), np.asarray(valid))
+    with pytest.raises(ValueError, match="cell_size"):
+        jax.jit(neighbours_jax, static_argnames=STATIC[:-1])(
+            jnp.asarray(pos), jnp.asarray(radius), 40, 32, (0.0, 0.0), (20.0, 20.0)
+        )
+
+
+def test_jax_overflow_flags() -> None:
+    pos = np.stack([grid_positions(10, 10, 1.0), grid_positions(10, 10, 3.0)])
+    box = ((0.0, 0.0), (30.0, 30.0))
+    # Replica 0 has degree 8 at radius 1.5, replica 1 has no neighbours at all.
+    _, _, overflow = run_jax(pos, 1.5, 6, 16, *box)
+    np.testing.assert_array_equal(np.asarray(overflow), [True, False])
+    idx, valid, overflow = run_jax(pos, 1.5, 9, 16, *box)
+    np.testing.assert_array_equal(np.asarray(overflow), [False, False])
+    assert_same((idx, valid), unit_disk_neighbours(pos, 1.5))
+    # Cell capacity too small: cells of side ~1.5 hold up to 4 points of replica 0.
+    _, _, overflow = run_jax(pos, 1.5, 9, 2, *box)
+    np.testing.assert_array_equal(np.asarray(overflow), [True, False])
+    # Radius larger than the static cell size.
+    _, _, overflow = jit_neighbours(
+        jnp.asarray(pos),
+        jnp.asarray([1.5, 2.5]),
+        capacity=9,
+        cell_capacity=16,
+        box_min=box[0],
+        box_max=box[1],
+        cell_size=2.0,
+    )
+    np.testing.assert_array_equal(np.asarray(overflow), [False, True])
+
+
+def test_jax_inside_scan() -> None:
+    rng = np.random.default_rng(6)
+    start = random_positions(120, box=(10.0, 10.0), seed=6)
+    steps = rng.normal(0.0, 0.3, (4, 1, 120, 3))
+    steps[..., 2] = 0.0
+    box = ((0.0, 0.0, 0.0), (10.0, 10.0, 0.0))
+
+    def body(p, dp):
+        p = p + dp
+        idx, valid, overflow = neighbours_jax(p, 1.2, 24, 32, *box)
+        return p, (idx, valid, overflow)
+
+    _, (idx, valid, overflow) = jax.jit(lambda p, d: jax.lax.scan(body, p, d))(
+        jnp.asarray(start), jnp.asarray(steps)
+    )
+    assert not np.asarray(overflow).any()
+    p = start
+    for t in range(4):
+        p = p + steps[t]
+        assert_same((idx[t], valid[t]), unit_disk_neighbours(p, 1.2, capacity=24))
+
+
+def test_jax_validation() -> None:
+    pos = jnp.zeros((1, 4, 3))
+    with pytest.raises(ValueError, match=r"\(B, N, 3\) or \(N, 3\)"):
+        neighbours_jax(jnp.zeros((4, 2)), 1.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
+    with pytest.raises(ValueError, match="capacity"):
+        neighbours_jax(pos, 1.0, 0, 4, (0.0, 0.0), (1.0, 1.0))
+    with pytest.raises(ValueError, match="box_max"):
+        neighbours_jax(pos, 1.0, 4, 4, (0.0, 0.0), (-1.0, 1.0))
+    with pytest.raises(ValueError, match="radius"):
+        neighbours_jax(pos, 0.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
+    idx, valid, overflow = neighbours_jax(jnp.zeros((4, 3)), 1.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
+    assert idx.shape == (1, 4, 4) and bool(valid.all()) and not bool(overflow.any())
