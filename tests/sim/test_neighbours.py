@@ -368,7 +368,7 @@ def test_jax_matches_numpy_grid_ties_and_clamping() -> None:
     # Grid extends far outside the box on every side: border cells are clamped but exact.
     pos = grid_positions(30, 30, 1.0, origin=(-10.0, -10.0))
     want = unit_disk_neighbours(pos, 1.0)  # ties at distance == radius exactly
-    idx, valid, overflow = run_jax(pos, 1.0, 5, 64, (0.0, 0.0), (8.0, 8.0))
+    idx, valid, overflow = run_jax(pos, 1.0, 5, 192, (0.0, 0.0), (8.0, 8.0))
     assert not np.asarray(overflow).any()
     assert idx.shape == (1, 900, 5)
     assert_same((idx, valid), want)
@@ -455,5 +455,5 @@ def test_jax_validation() -> None:
         neighbours_jax(pos, 1.0, 4, 4, (0.0, 0.0), (-1.0, 1.0))
     with pytest.raises(ValueError, match="radius"):
         neighbours_jax(pos, 0.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
-    idx, valid, overflow = neighbours_jax(jnp.zeros((4, 3)), 1.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
+    idx, valid, overflow = run_jax(jnp.zeros((4, 3)), 1.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
     assert idx.shape == (1, 4, 4) and bool(valid.all()) and not bool(overflow.any())
