@@ -153,6 +153,9 @@ def nbr_vector() -> NbrField:
 
 def nbr_range() -> NbrField:
     """Distance to each neighbour, ``(B, N, K)`` in metres (ScaFi ``nbrRange``); 0 at self."""
+    ctx = current()
+    if ctx.env.nbr_distance is not None:
+        return NbrField(ctx.env.nbr_distance, ctx.full_mask())
     return norm(nbr_vector())
 
 

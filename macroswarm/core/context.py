@@ -67,6 +67,8 @@ class RoundEnv:
         nbr_valid: ``(B, N, K)`` true for real neighbours (slot 0, self, always true).
         inbox: the neighbours' exports.
         active: ``(B, N)`` devices that compute at all (failed ones don't).
+        nbr_distance: ``(B, N, K)`` norms of ``nbr_vector`` if the platform has them at hand
+            (saves recomputing them in every ``nbr_range`` call), else None.
     """
 
     xp: Any
@@ -80,6 +82,7 @@ class RoundEnv:
     nbr_valid: Any
     inbox: Inbox
     active: Any = None
+    nbr_distance: Any = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from . import slots as _slots
 from .errors import (
     CONVERSION_MESSAGE,
     TRUTH_MESSAGE,
@@ -311,35 +312,39 @@ class NbrField(_FieldOps):
     def min(self, include_self: bool = True) -> Field:
         """Minimum over the neighbourhood (ScaFi ``minHood`` / ``minHoodPlus``); empty → +inf
         (the dtype's largest value for integers)."""
-        return Field(self._masked(include_self, self._identity("min")).min(axis=2))
+        return Field(
+            _slots.reduce(self.xp, "min", self._masked(include_self, self._identity("min")))
+        )
 
     def max(self, include_self: bool = True) -> Field:
         """Maximum over the neighbourhood; empty → -inf (smallest integer)."""
-        return Field(self._masked(include_self, self._identity("max")).max(axis=2))
+        return Field(
+            _slots.reduce(self.xp, "max", self._masked(include_self, self._identity("max")))
+        )
 
     def sum(self, include_self: bool = True) -> Field:
         """Sum over the neighbourhood (``sumHood``); empty → 0."""
-        return Field(self._masked(include_self, 0).sum(axis=2))
+        return Field(_slots.reduce(self.xp, "sum", self._masked(include_self, 0)))
 
     def count(self, include_self: bool = True) -> Field:
         """Number of valid slots (``foldhood(0)(_+_)(1)``); without self, the neighbour count."""
-        return Field(self._mask(include_self).sum(axis=2))
+        return Field(_slots.reduce(self.xp, "sum", self._mask(include_self)))
 
     def mean(self, include_self: bool = True, default: Any = 0.0) -> Field:
         """Mean over the neighbourhood; empty → ``default`` (0 by default)."""
         xp = self.xp
-        n = self._mask(include_self).sum(axis=2)
+        n = _slots.reduce(xp, "sum", self._mask(include_self))
         n = n.reshape(n.shape + (1,) * (self.data.ndim - 3))
-        s = self._masked(include_self, 0).sum(axis=2)
+        s = _slots.reduce(xp, "sum", self._masked(include_self, 0))
         return Field(xp.where(n > 0, s / xp.maximum(n, 1), default))
 
     def any(self, include_self: bool = True) -> Field:
         """True if any valid slot is true (``anyHood``); empty → False."""
-        return Field(self._masked(include_self, False).astype(bool).any(axis=2))
+        return Field(_slots.reduce(self.xp, "any", self._masked(include_self, False).astype(bool)))
 
     def all(self, include_self: bool = True) -> Field:
         """True if every valid slot is true (``everyHood``); empty → True."""
-        return Field(self._masked(include_self, True).astype(bool).all(axis=2))
+        return Field(_slots.reduce(self.xp, "all", self._masked(include_self, True).astype(bool)))
 
     def _select(self, values: Any, include_self: bool, default: Any, largest: bool) -> Any:
         from .tree import tree_map
@@ -351,12 +356,9 @@ class NbrField(_FieldOps):
                 f"{self.value_shape}; select a component first (e.g. key[0])"
             )
         d, m = self._view(include_self)
-        fill = -np.inf if largest else np.inf
-        key = xp.where(m, d, fill)
-        best = (key.max if largest else key.min)(axis=2, keepdims=True)
-        cand = m & (key == best)  # first valid slot reaching the extreme (ties: lowest slot)
-        k = cand.argmax(axis=2) + (0 if include_self else 1)
-        empty = ~m.any(axis=2)
+        k, empty = _slots.select(xp, d, m, largest)
+        if not include_self:
+            k = k + 1
 
         def pick(v: Any) -> Any:
             if not isinstance(v, NbrField):

@@ -40,14 +40,17 @@ def dot(a: Any, b: Any) -> Any:
     """Dot product over the last axis: ``(B, N, 3) · (B, N, 3) -> (B, N)``."""
     _check_vec(a, "dot")
     _check_vec(b, "dot")
-    return apply(lambda x, y: (x * y).sum(axis=-1), a, b)
+    return apply(
+        lambda x, y: x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2], a, b
+    )
 
 
 def norm(v: Any) -> Any:
     """Euclidean length ``|v|``: ``(..., 3) -> (...)``."""
     _check_vec(v, "norm")
     xp = _xp(v)
-    return apply(lambda x: xp.sqrt((x * x).sum(axis=-1)), v)
+    # explicit components: numpy sums a trailing axis of 3 several times slower
+    return apply(lambda x: xp.sqrt(x[..., 0] ** 2 + x[..., 1] ** 2 + x[..., 2] ** 2), v)
 
 
 def normalize(v: Any) -> Any:
@@ -56,7 +59,7 @@ def normalize(v: Any) -> Any:
     xp = _xp(v)
 
     def f(x: Any) -> Any:
-        n = xp.sqrt((x * x).sum(axis=-1, keepdims=True))
+        n = xp.sqrt(x[..., 0:1] ** 2 + x[..., 1:2] ** 2 + x[..., 2:3] ** 2)
         return xp.where(n > 0, x / xp.where(n > 0, n, 1.0), 0.0)
 
     return apply(f, v)

@@ -103,6 +103,7 @@ def make_step(program: Any, xp: Any, static: dict[str, Any], schedule: Schedule,
             sensors=static["sensors"],
             nbr_vector=static["nbr_vector"],
             nbr_valid=static["nbr_valid"],
+            nbr_distance=static.get("nbr_distance"),
             inbox=GatherInbox(export, static["flat"]),
         )
         out, ex2, st2 = evaluate(program, env, state)

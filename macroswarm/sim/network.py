@@ -70,6 +70,7 @@ class Network:
         b, n, k = self.idx.shape
         vec = p[np.arange(b)[:, None, None], self.idx] - p[:, :, None, :]
         self.nbr_vector = np.where(self.valid[..., None], vec, 0.0)
+        self.nbr_distance = np.sqrt((self.nbr_vector**2).sum(axis=-1))
         self.flat = (self.idx[:, :, 1:] + (np.arange(b) * n)[:, None, None]).astype(np.int64)
 
     @property
@@ -138,6 +139,7 @@ class Network:
             "sensors": sens,
             "nbr_vector": self.nbr_vector,
             "nbr_valid": self.valid,
+            "nbr_distance": self.nbr_distance,
             "flat": self.flat,
         }
         if xp is not np:

@@ -1,0 +1,60 @@
+"""Reductions over the neighbour-slot axis (axis 2 of ``(B, N, K, ...)``).
+
+numpy reduces a short axis slowly when it is not the outermost one (measured here: ``min`` over
+``K = 8`` slots of ``(1, 10 000, 8)`` takes 0.9 ms, while folding ``np.minimum`` over the 8 slot
+slices takes 0.09 ms), so on numpy the slots are folded slice by slice — K whole-swarm ufunc
+calls, vectorised over every device. On JAX, XLA fuses the plain axis reduction.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+_UFUNC = {
+    "min": np.minimum,
+    "max": np.maximum,
+    "sum": np.add,
+    "any": np.logical_or,
+    "all": np.logical_and,
+}
+
+
+def reduce(xp: Any, kind: str, data: Any) -> Any:
+    """Reduce ``data`` ``(B, N, K, ...)`` over axis 2 with min / max / sum / any / all."""
+    k = data.shape[2]
+    if xp is not np or k == 0:
+        return getattr(xp, kind)(data, axis=2)
+    f = _UFUNC[kind]
+    acc = data[:, :, 0].copy() if kind != "sum" or data.dtype != bool else data[:, :, 0].astype(int)
+    for j in range(1, k):
+        f(acc, data[:, :, j], out=acc)
+    return acc
+
+
+def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
+    """Slot index of the first valid slot with the smallest (largest) key, and emptiness.
+
+    Args:
+        key: ``(B, N, K)`` numbers. mask: ``(B, N, K)`` valid slots.
+    Returns:
+        ``(index (B, N) int, empty (B, N) bool)``; index is 0 where no slot is valid.
+    """
+    if xp is not np:
+        fill = -np.inf if largest else np.inf
+        kk = xp.where(mask, key, fill)
+        best = (kk.max if largest else kk.min)(axis=2, keepdims=True)
+        cand = mask & (kk == best)
+        return cand.argmax(axis=2), ~mask.any(axis=2)
+    best = key[:, :, 0].astype(float, copy=True)
+    found = mask[:, :, 0].copy()
+    idx = np.zeros(found.shape, dtype=np.int64)
+    for j in range(1, key.shape[2]):
+        kj = key[:, :, j]
+        better = (kj > best) if largest else (kj < best)
+        take = mask[:, :, j] & (~found | better)
+        np.copyto(best, kj, where=take)
+        np.copyto(idx, j, where=take)
+        found |= mask[:, :, j]
+    return idx, ~found
