@@ -33,6 +33,15 @@ def reduce(xp: Any, kind: str, data: Any) -> Any:
     return acc
 
 
+def take(xp: Any, data: Any, index: Any) -> Any:
+    """``data[b, n, index[b, n]]`` for ``data`` ``(B, N, K, ...)`` and ``index`` ``(B, N)``."""
+    b, n, k = data.shape[:3]
+    if xp is np:
+        return data[np.arange(b)[:, None], np.arange(n)[None, :], index]
+    idx = index.reshape(index.shape + (1,) * (data.ndim - 2))
+    return xp.take_along_axis(data, idx, axis=2)[:, :, 0]
+
+
 def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
     """Slot index of the first valid slot with the smallest (largest) key, and emptiness.
 
@@ -45,8 +54,10 @@ def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
         fill = -np.inf if largest else np.inf
         kk = xp.where(mask, key, fill)
         best = (kk.max if largest else kk.min)(axis=2, keepdims=True)
-        cand = mask & (kk == best)
-        return cand.argmax(axis=2), ~mask.any(axis=2)
+        k = key.shape[2]
+        # first valid slot reaching the extreme, as an integer min (XLA's argmax is slower)
+        first = xp.where(mask & (kk == best), xp.arange(k), k).min(axis=2)
+        return xp.minimum(first, k - 1) * (first < k), first >= k
     best = key[:, :, 0].astype(float, copy=True)
     found = mask[:, :, 0].copy()
     idx = np.zeros(found.shape, dtype=np.int64)

@@ -366,8 +366,9 @@ class NbrField(_FieldOps):
                     "min_select/max_select choose among neighbour fields: pass nbr(...) values"
                 )
             vd = v.data
-            idx = k.reshape(k.shape + (1,) * (vd.ndim - 2))
-            out = xp.take_along_axis(vd, idx, axis=2)[:, :, 0]
+            if vd.shape[:3] != d.shape[:2] + (self.data.shape[2],):
+                vd = xp.broadcast_to(vd, self.data.shape[:3] + vd.shape[3:])
+            out = _slots.take(xp, vd, k)
             e = empty.reshape(empty.shape + (1,) * (out.ndim - 2))
             return Field(xp.where(e, vd[:, :, 0] if default is None else default, out))
 
@@ -400,7 +401,7 @@ class NbrField(_FieldOps):
             if isinstance(init, Field)
             else Field(
                 xp.broadcast_to(
-                    xp.asarray(init, dtype=self.data.dtype),
+                    xp.asarray(init, dtype=xp.result_type(init, self.data.dtype)),
                     self.data.shape[:2] + self.data.shape[3:],
                 )
             )

@@ -88,18 +88,19 @@ def cross(a: Any, b: Any) -> Any:
 def rotate(v: Any, angle: Any) -> Any:
     """Rotate ``v`` around the z axis by ``angle`` radians (counter-clockwise)."""
     _check_vec(v, "rotate")
-    xp = _xp(v)
+    xp = _xp(v) if isinstance(v, Field | NbrField) else _xp(angle)
+
+    field_angle = isinstance(angle, Field | NbrField)
 
     def f(x: Any, a: Any) -> Any:
         a = xp.asarray(a)
         c, s = xp.cos(a), xp.sin(a)
-        if a.ndim == x.ndim:  # a field angle carries a trailing axis of 1
+        if field_angle or a.ndim == x.ndim:  # a field angle carries a trailing axis of 1
             c, s = c[..., 0], s[..., 0]
-        return xp.stack(
-            [c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1], x[..., 2]], axis=-1
-        )
+        rx, ry = c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]
+        return xp.stack([rx, ry, xp.broadcast_to(x[..., 2], rx.shape)], axis=-1)
 
-    if isinstance(angle, Field | NbrField):
+    if field_angle:
         # give the angle a trailing axis so it lines up with the vector's components
         angle = angle.map(lambda a: a[..., None])
     return apply(f, v, angle)

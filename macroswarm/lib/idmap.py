@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..core import Field, NbrField, mid, mux
+from ..core import Field, NbrField, mid
 
 
 class IdMap:
@@ -44,7 +44,7 @@ class IdMap:
         """Union; where both have an id, this map's value wins."""
         p = self.present | other.present
         sel = self.present.map(lambda a: a.reshape(a.shape + (1,) * (self.values.data.ndim - 3)))
-        return IdMap(p, mux(sel, self.values, other.values))
+        return IdMap(p, Field(sel.xp.where(sel.data, self.values.data, other.values.data)))
 
     @staticmethod
     def union_of(present: NbrField, values: NbrField) -> IdMap:

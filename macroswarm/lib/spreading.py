@@ -69,6 +69,9 @@ def G(source: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None 
         d, v = dv
         key = d + m
         best_d, best_v = key.min_select((key, acc(v)), include_self=False)
+        # no neighbour at all: (+inf, value), not the device's own previous pair (ScaFi's
+        # minHoodSelector(...).getOrElse((inf, field)))
+        best_d = mux(key.count(include_self=False) == 0, np.inf, best_d)
         reached = best_d < np.inf
         return mux(source, (0.0, value), (best_d, mux(reached, best_v, value)))
 

@@ -50,7 +50,9 @@ class Param:
 
     def check(self, name: str, value: Any) -> Any:
         if self.choices is not None and value not in self.choices:
-            raise ValueError(f"{name}={value!r}: must be one of {', '.join(map(str, self.choices))}")
+            raise ValueError(
+                f"{name}={value!r}: must be one of {', '.join(map(str, self.choices))}"
+            )
         if self.min is not None and value < self.min:
             raise ValueError(f"{name}={value!r}: must be >= {self.min} ({self.help})")
         if self.max is not None and value > self.max:

@@ -66,30 +66,23 @@ def tree_where(xp: Any, cond: Any, new: Any, old: Any) -> Any:
 @dataclass(frozen=True)
 class Schedule:
     """When devices fire. ``kind``: "sync" (all, every round), "random" (each device with
-    probability ``p`` per round, counter-based), or "explicit" (``mask`` ``(R, B, N)``)."""
+    probability ``p`` per round, counter-based), or "explicit" (a ``(R, B, N)`` firing mask,
+    passed to the step as ``static["mask"]``)."""
 
     kind: str
     p: float = 0.5
-    mask: Any = None
-
-    def fire(self, xp: Any, seed: Any, tick: Any, ids: Any, step: Any) -> Any:
-        if self.kind == "sync":
-            return None
-        if self.kind == "random":
-            return uniform(xp, seed, tick, stable_hash("schedule"), ids) < self.p
-        return self.mask[step]
 
 
-def make_step(program: Any, xp: Any, static: dict[str, Any], schedule: Schedule, dt: float):
-    """Build ``step(carry, step_index) -> (carry, outputs)``.
+def make_step(program: Any, xp: Any, schedule: Schedule, dt: float):
+    """Build ``step(static, carry, step_index) -> (carry, outputs)``.
 
-    ``carry`` is ``(state, export, outputs, last_fire_time, round_counter)``; ``step_index``
-    counts the steps of this run (it indexes an explicit schedule).
-
-    ``static`` holds ``ids``, ``seed``, ``sensors``, ``nbr_vector``, ``nbr_valid``, ``flat``.
+    ``static`` holds ``ids``, ``seed``, ``sensors``, ``nbr_vector``, ``nbr_valid``,
+    ``nbr_distance``, ``flat`` (and ``mask`` for an explicit schedule); ``carry`` is
+    ``(state, export, outputs, last_fire_time, round_counter)``; ``step_index`` counts the steps
+    of this run (it indexes an explicit schedule).
     """
 
-    def step(carry: Any, step_index: Any) -> Any:
+    def step(static: dict[str, Any], carry: Any, step_index: Any) -> Any:
         state, export, out_prev, last_t, i = carry
         t = i * dt
         time = xp.full(static["ids"].shape, 1.0) * t
@@ -107,11 +100,16 @@ def make_step(program: Any, xp: Any, static: dict[str, Any], schedule: Schedule,
             inbox=GatherInbox(export, static["flat"]),
         )
         out, ex2, st2 = evaluate(program, env, state)
-        fire = schedule.fire(xp, static["seed"], i, static["ids"], step_index)
-        if fire is None:
+        if schedule.kind == "sync":
             check_structure(st2, state)
             check_structure(ex2, export)
             return (st2, ex2, out, time, i + 1), out
+        if schedule.kind == "random":
+            fire = (
+                uniform(xp, static["seed"], i, stable_hash("schedule"), static["ids"]) < schedule.p
+            )
+        else:
+            fire = static["mask"][step_index]
         state = tree_where(xp, fire, st2, state)
         export = tree_where(xp, fire, ex2, export)
         out = tree_where(xp, fire, out, out_prev)
@@ -120,12 +118,29 @@ def make_step(program: Any, xp: Any, static: dict[str, Any], schedule: Schedule,
     return step
 
 
-def run_loop(step: Any, carry: Any, rounds: int, xp: Any, history: bool) -> tuple[Any, Any]:
-    """Run ``rounds`` steps: a Python loop on numpy, one jitted ``lax.scan`` on JAX."""
+_JIT_CACHE: dict[Any, Any] = {}
+
+
+def run_loop(
+    program: Any,
+    xp: Any,
+    schedule: Schedule,
+    dt: float,
+    static: dict[str, Any],
+    carry: Any,
+    rounds: int,
+    history: bool,
+) -> tuple[Any, Any]:
+    """Run ``rounds`` steps: a Python loop on numpy, one jitted ``lax.scan`` on JAX.
+
+    On JAX the compiled scan is cached per (program, schedule, dt, rounds, history), and JAX
+    re-uses it for every network of the same shapes.
+    """
+    step = make_step(program, xp, schedule, dt)
     if xp is np:
         hist = []
         for i in range(rounds):
-            carry, out = step(carry, np.int64(i))
+            carry, out = step(static, carry, np.int64(i))
             if history:
                 hist.append(out)
         if history:
@@ -136,12 +151,19 @@ def run_loop(step: Any, carry: Any, rounds: int, xp: Any, history: bool) -> tupl
         return carry, None
     import jax
 
-    def body(c: Any, i: Any) -> Any:
-        c2, out = step(c, i)
-        return c2, (out if history else None)
+    key = (program, schedule.kind, schedule.p, dt, rounds, history)
+    fn = _JIT_CACHE.get(key)
+    if fn is None:
 
-    @jax.jit
-    def scan(c: Any) -> Any:
-        return jax.lax.scan(body, c, xp.arange(rounds, dtype=np.int64))
+        def scan(st: Any, c: Any) -> Any:
+            def body(c2: Any, i: Any) -> Any:
+                c3, out = step(st, c2, i)
+                return c3, (out if history else None)
 
-    return scan(carry)
+            return jax.lax.scan(body, c, xp.arange(rounds, dtype=np.int64))
+
+        fn = jax.jit(scan)
+        if len(_JIT_CACHE) > 64:
+            _JIT_CACHE.clear()
+        _JIT_CACHE[key] = fn
+    return fn(static, carry)

@@ -24,7 +24,7 @@ from ..core import backend as _backend
 from ..core.context import RoundEnv
 from ..core.round import initial
 from ..core.tree import tree_map
-from .engine import Schedule, make_step, run_loop
+from .engine import Schedule, run_loop
 from .neighbours import grid_positions, random_positions, unit_disk_neighbours
 
 
@@ -146,7 +146,7 @@ class Network:
             st = tree_map(xp.asarray, st)
         return st
 
-    def _schedule(self, schedule: Any, rounds: int, p: float, xp: Any) -> Schedule:
+    def _schedule(self, schedule: Any, rounds: int, p: float, xp: Any) -> tuple[Schedule, Any]:
         if isinstance(schedule, str):
             if schedule not in ("sync", "random"):
                 raise ValueError(
@@ -155,14 +155,14 @@ class Network:
                 )
             if not 0.0 < p <= 1.0:
                 raise ValueError(f"fire_probability must be in (0, 1], got {p}")
-            return Schedule(schedule, p=p)
+            return Schedule(schedule, p=p), None
         m = np.asarray(schedule, dtype=bool)
         if m.shape != (rounds,) + self.shape:
             raise ValueError(
                 f"an explicit schedule needs shape (rounds, B, N) = {(rounds,) + self.shape}, "
                 f"got {m.shape}"
             )
-        return Schedule("explicit", mask=xp.asarray(m))
+        return Schedule("explicit"), xp.asarray(m)
 
     def initial_state(
         self, program: Callable[[], Any], *, sensors: dict | None = None, backend: str = "numpy"
@@ -225,7 +225,9 @@ class Network:
             raise ValueError(f"rounds must be a non-negative integer, got {rounds!r}")
         xp = _backend.get(backend)
         st = self._static(xp, sensors, seed)
-        sched = self._schedule(schedule, int(rounds), fire_probability, xp)
+        sched, mask = self._schedule(schedule, int(rounds), fire_probability, xp)
+        if mask is not None:
+            st["mask"] = mask
         carry = (
             state
             if state is not None
@@ -233,8 +235,7 @@ class Network:
         )
         if xp is not np:
             carry = tree_map(xp.asarray, carry)
-        step = make_step(program, xp, st, sched, float(dt))
-        carry, hist = run_loop(step, carry, int(rounds), xp, history)
+        carry, hist = run_loop(program, xp, sched, float(dt), st, carry, int(rounds), history)
         to_np = _backend.to_numpy
         return RunResult(
             outputs=to_np(carry[2]), history=to_np(hist) if history else None, state=carry

@@ -1,0 +1,139 @@
+"""``moving-gradient``: a gradient computed by a swarm that keeps moving.
+
+``n`` devices start uniformly at random in a square and wander (a correlated random walk: each
+round a device keeps its heading, perturbed by a random direction, at ``speed``; one that leaves
+the square turns back toward its centre). Device 0 is the source of a :func:`~macroswarm.lib.
+gradient` (ScaFi ``fastGradient``); as the devices move, the topology changes under it and the
+gradient keeps re-stabilising.
+
+Metrics (from the true positions, each sample):
+
+- ``reached``: fraction of devices with a finite gradient;
+- ``error``: mean absolute difference, in metres, between the gradient and the true shortest-path
+  distance from the source on the unit-disk graph of that instant (devices the source can
+  reach), computed by Bellman–Ford inside the metric;
+- ``rel_error``: ``error`` divided by the mean true distance.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..core import mid, mux, norm, normalize, random_direction, sense
+from ..lib import gradient
+from .registry import Param, Scenario, register
+
+
+def wander_program(speed: float, box: float, turn: float):
+    """The aggregate program.
+
+    Args:
+        speed: m/s. box: side of the square the devices stay in (corner at the origin), m.
+        turn: weight of the random perturbation of the heading each round (0 = straight lines).
+    Returns:
+        A zero-argument program returning ``{"velocity", "gradient"}``.
+    """
+    centre = np.array([box / 2, box / 2, 0.0])
+
+    def program() -> dict[str, Any]:
+        d = gradient(mid() == 0)
+        pos = sense("position")
+        heading = normalize(normalize(sense("velocity")) + turn * random_direction())
+        home = normalize(centre - pos)
+        outside = norm(pos - centre) > box / 2
+        return {"velocity": speed * mux(outside, home, heading), "gradient": d}
+
+    return program
+
+
+def shortest_paths(positions: Any, alive: Any, radius: float, iterations: int, xp: Any) -> Any:
+    """Distances from device 0 on the unit-disk graph, ``(B, N)`` (+inf where unreachable).
+
+    Bellman–Ford with ``iterations`` relaxations over dense ``(B, N, N)`` weights: exact when
+    the shortest paths have at most ``iterations`` hops.
+    """
+    delta = positions[:, :, None, :] - positions[:, None, :, :]
+    w = xp.sqrt((delta**2).sum(axis=-1))
+    link = (w <= radius) & alive[:, :, None] & alive[:, None, :]
+    w = xp.where(link, w, xp.inf)
+    n = positions.shape[1]
+    d = xp.where((xp.arange(n) == 0) & alive, 0.0, xp.inf)
+    for _ in range(iterations):
+        d = xp.minimum(d, (d[:, None, :] + w).min(axis=-1))
+    return d
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    from ..sim import Simulation
+
+    n, box, radius = p["n"], p["box"], p["radius"]
+    rng_seeds = p["seed"] + np.arange(p["replicas"])
+    pos = np.zeros((p["replicas"], n, 3))
+    for b, s in enumerate(rng_seeds):
+        pos[b, :, :2] = np.random.default_rng(int(s)).uniform(0.0, box, size=(n, 2))
+    # enough relaxations for any shortest path that crosses the square a few times
+    iterations = int(min(n - 1, math.ceil(4 * math.sqrt(2) * box / radius) + 10))
+
+    def _truth(frame: Any, xp: Any) -> tuple[Any, Any, Any]:
+        true = shortest_paths(frame.positions, frame.alive, radius, iterations, xp)
+        g = frame.outputs["gradient"]
+        ok = xp.isfinite(true) & xp.isfinite(g) & frame.alive
+        return true, g, ok
+
+    def reached(frame: Any, xp: Any) -> Any:
+        g = frame.outputs["gradient"]
+        alive = frame.alive
+        return (xp.isfinite(g) & alive).sum(axis=-1) / xp.maximum(alive.sum(axis=-1), 1)
+
+    def error(frame: Any, xp: Any) -> Any:
+        true, g, ok = _truth(frame, xp)
+        diff = xp.where(ok, xp.abs(g - xp.where(ok, true, 0.0)), 0.0)
+        return diff.sum(axis=-1) / xp.maximum(ok.sum(axis=-1), 1)
+
+    def rel_error(frame: Any, xp: Any) -> Any:
+        true, g, ok = _truth(frame, xp)
+        diff = xp.where(ok, xp.abs(g - xp.where(ok, true, 0.0)), 0.0).sum(axis=-1)
+        return diff / xp.maximum(xp.where(ok, true, 0.0).sum(axis=-1), 1e-9)
+
+    sim = Simulation(
+        wander_program(p["speed"], box, p["turn"]),
+        pos,
+        replicas=p["replicas"],
+        seed=p["seed"],
+        radius=radius,
+        dt=1.0,
+        max_speed=p["speed"],
+        loss=p["loss"],
+        noise=p["noise"],
+        backend=p["backend"],
+    )
+    run = {
+        "record_every": p["record_every"],
+        "record": ("gradient",),
+        "metrics": {"reached": reached, "error": error, "rel_error": rel_error},
+    }
+    return sim, run
+
+
+SCENARIO = register(
+    Scenario(
+        name="moving-gradient",
+        summary="a gradient from device 0 over a swarm doing a random walk",
+        params={
+            "n": Param(100, "devices", int, min=2, max=2000),
+            "box": Param(400.0, "side of the square the devices wander in, m", float, min=1.0),
+            "radius": Param(80.0, "communication range, m", float, min=0.1),
+            "speed": Param(1.0, "devices' speed, m/s", float, min=0.0),
+            "turn": Param(0.3, "random perturbation of the heading per round", float, min=0.0),
+            "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
+            "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
+            "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
+        },
+        build=build,
+        duration=200.0,
+    )
+)

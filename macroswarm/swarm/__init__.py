@@ -1,0 +1,1 @@
+"""MacroSwarm blocks: movement, flocking, leader-based, team, pattern, planning, consensus."""

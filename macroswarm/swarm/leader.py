@@ -1,0 +1,133 @@
+"""Leader-based blocks (MacroSwarm ``LeaderBasedLib``): follow, reach, orbit a leader.
+
+A leader is a boolean field (true at leaders): predetermined (a sensor), virtual, or elected
+(:func:`~macroswarm.lib.S`). Each leader has an area of influence — the devices nearer to it
+than to any other leader, along the network — spread with gradient-cast
+(:func:`~macroswarm.lib.G`), so every block here is self-stabilising.
+
+Paper / ScaFi name → Python: ``alignWithLeader`` → :func:`align_with_leader`, ``sinkAt`` →
+:func:`sink_at`, ``spinAround`` → :func:`spin_around`; the plumbing they share:
+:func:`vector_to_leader` (the hop-by-hop vector to the leader) and :func:`leader_heading`
+(the leader's direction of motion, the same at every follower).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..core import Field, cross, mux, nbr_vector, norm, normalize, vec
+from ..core.vector import ZERO
+from ..lib import G, broadcast
+
+UP = vec(0.0, 0.0, 1.0)
+"""The z axis: ``spin_around`` turns around it."""
+
+
+def align_with_leader(source: Any, velocity: Any) -> Any:
+    """Move as the leader does (MacroSwarm ``alignWithLeader``).
+
+    ``G(source, velocity, identity)``: every device takes the velocity of its nearest leader.
+
+    Args:
+        source: boolean field ``(B, N)``, true at leaders.
+        velocity: the leaders' velocity field ``(B, N, 3)``, m/s (only its value at leaders
+            matters).
+    Returns:
+        Velocity field ``(B, N, 3)``, m/s: the nearest leader's velocity (a device that no
+        leader reaches keeps its own ``velocity``).
+
+    Example:
+        >>> leader = mid() == 0
+        >>> v = align_with_leader(leader, maintain_trajectory(brownian, 30.0))
+    """
+    return broadcast(source, velocity)
+
+
+def vector_to_leader(source: Any) -> Field:
+    """The vector from the device to its nearest leader, accumulated hop by hop.
+
+    ``G(source, zero, v → v + nbr_vector)``: the sum of the hop vectors along the gradient,
+    i.e. ``leader − me`` in metres, without any device knowing absolute positions. Zero at
+    leaders and at devices no leader reaches.
+
+    Args:
+        source: boolean field ``(B, N)``, true at leaders.
+    Returns:
+        Vector field ``(B, N, 3)``, metres.
+
+    Example:
+        >>> to_leader = vector_to_leader(mid() == 0)
+        >>> far = norm(to_leader) > 100.0
+    """
+    return G(source, ZERO, lambda v: v + nbr_vector())
+
+
+def sink_at(source: Any) -> Field:
+    """Head toward the leader (MacroSwarm ``sinkAt``).
+
+    ``normalize(G(source, zero, v → v + nbr_vector))``: the unit vector toward the nearest
+    leader along the network (:func:`vector_to_leader`, normalised).
+
+    Args:
+        source: boolean field ``(B, N)``, true at leaders.
+    Returns:
+        Velocity field ``(B, N, 3)``, m/s: unit length at followers, zero at leaders.
+
+    Example:
+        >>> v = sink_at(mid() == 0)                         # everyone gathers at device 0
+        >>> v = rep(ZERO, lambda v: normalize(sink_at(lead) + separation(v, near)))
+    """
+    return normalize(vector_to_leader(source))
+
+
+def spin_around(center: Any) -> Field:
+    """Orbit the leader (MacroSwarm ``spinAround``).
+
+    ``sink_at(center) × (0, 0, 1)``: the unit vector perpendicular to the direction of the
+    leader, in the xy-plane — clockwise around the leader seen from +z (negative angular
+    velocity). Moving along the tangent in discrete steps drifts outward; add a little
+    :func:`sink_at` to hold the radius.
+
+    Args:
+        center: boolean field ``(B, N)``, true at the leader(s).
+    Returns:
+        Velocity field ``(B, N, 3)``, m/s: unit length at followers, zero at the leader.
+
+    Example:
+        >>> lead = mid() == 0
+        >>> v = normalize(spin_around(lead) + sink_at(lead) * 0.1)
+    """
+    return cross(sink_at(center), UP)
+
+
+def leader_heading(source: Any, velocity: Any, default: Any = None) -> Field:
+    """The leader's direction of motion, the same at every device of its area.
+
+    ``normalize(broadcast(source, velocity))``, or ``default`` where the leader stands still.
+    Used to orient shapes by one common heading (orienting by each follower's own velocity
+    lets the slots turn with the follower, and the shape never forms).
+
+    Args:
+        source: boolean field ``(B, N)``, true at leaders.
+        velocity: the leaders' velocity field ``(B, N, 3)``, m/s.
+        default: unit vector used while the leader is still (default ``(0, 1, 0)``, north).
+    Returns:
+        Unit vector field ``(B, N, 3)``.
+
+    Example:
+        >>> heading = leader_heading(lead, leader_velocity)
+        >>> ahead = heading * 10.0     # 10 m ahead of me, in the leader's frame
+    """
+    d = vec(0.0, 1.0, 0.0) if default is None else default
+    h = normalize(broadcast(source, velocity))
+    return mux(norm(h) > 0.0, h, d)
+
+
+__all__ = [
+    "UP",
+    "align_with_leader",
+    "leader_heading",
+    "sink_at",
+    "spin_around",
+    "vector_to_leader",
+]
