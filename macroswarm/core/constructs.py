@@ -159,6 +159,9 @@ def nbr_range() -> NbrField:
     return norm(nbr_vector())
 
 
+_TREES = (tuple, list, dict)
+
+
 def mux(cond: Any, then: Any, otherwise: Any) -> Any:
     """Per-device choice: ``then`` where ``cond`` holds, else ``otherwise`` (both evaluated).
 
@@ -166,6 +169,13 @@ def mux(cond: Any, then: Any, otherwise: Any) -> Any:
     """
     if isinstance(cond, bool | np.bool_):
         return then if cond else otherwise
+    if (
+        type(cond) is Field
+        and cond.data.ndim == 2
+        and not isinstance(then, _TREES)
+        and not isinstance(otherwise, _TREES)
+    ):
+        return apply(cond.xp.where, cond, then, otherwise)
     t_leaves, ts = flatten(then)
     o_leaves, os_ = flatten(otherwise)
     if len(t_leaves) != len(o_leaves):

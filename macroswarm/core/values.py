@@ -106,8 +106,41 @@ def _wrap(data: Any, lead: int, mask: Any) -> Field | NbrField:
     return NbrField(data, mask) if lead == 3 else Field(data)
 
 
+_SCALARS = (int, float, bool, np.generic)
+
+
+def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
+    """The common cases without shape analysis: operands of one kind and one shape, plus
+    Python / numpy scalars. None when the general alignment is needed."""
+    shape = None
+    kind = None
+    mask = None
+    arrays = []
+    for x in operands:
+        if isinstance(x, _SCALARS):
+            arrays.append(x)
+            continue
+        t = type(x)
+        if t is not Field and t is not NbrField:
+            return None
+        if kind is None:
+            kind, shape = t, x.data.shape
+        elif t is not kind or x.data.shape != shape:
+            return None
+        if t is NbrField:
+            mask = x.mask if mask is None or mask is x.mask else mask & x.mask
+        arrays.append(x.data)
+    if kind is None:
+        return None
+    return arrays, (3 if kind is NbrField else 2), mask
+
+
 def apply(fn: Callable[..., Any], *operands: Any) -> Any:
     """Apply an elementwise array function to fields, neighbour fields and constants."""
+    fast = _fast(operands)
+    if fast is not None:
+        arrays, lead, mask = fast
+        return _wrap(fn(*arrays), lead, mask)
     if not any(isinstance(x, Field | NbrField) for x in operands):
         return fn(*operands)
     arrays, lead, mask = _align(list(operands))
