@@ -24,6 +24,10 @@ _UFUNC = {
 def reduce(xp: Any, kind: str, data: Any) -> Any:
     """Reduce ``data`` ``(B, N, K, ...)`` over axis 2 with min / max / sum / any / all."""
     k = data.shape[2]
+    if k == 0 and kind in ("min", "max"):
+        # no slot at all (e.g. without self in a network with no edges): the identity, as
+        # for an all-masked neighbourhood (numpy / JAX min and max have none of their own)
+        return xp.full(data.shape[:2] + data.shape[3:], _identity(kind, data.dtype), data.dtype)
     if xp is not np or k == 0:
         return getattr(xp, kind)(data, axis=2)
     f = _UFUNC[kind]
@@ -31,6 +35,17 @@ def reduce(xp: Any, kind: str, data: Any) -> Any:
     for j in range(1, k):
         f(acc, data[:, :, j], out=acc)
     return acc
+
+
+def _identity(kind: str, dtype: Any) -> Any:
+    """Identity of min / max for ``dtype``: +-inf, the integer bounds, True / False."""
+    dt = np.dtype(dtype)
+    if dt.kind == "f":
+        return np.inf if kind == "min" else -np.inf
+    if dt.kind == "b":
+        return kind == "min"
+    info = np.iinfo(dt)
+    return info.max if kind == "min" else info.min
 
 
 def take(xp: Any, data: Any, index: Any) -> Any:
@@ -50,6 +65,8 @@ def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
     Returns:
         ``(index (B, N) int, empty (B, N) bool)``; index is 0 where no slot is valid.
     """
+    if key.shape[2] == 0:  # no slot at all: empty everywhere
+        return xp.zeros(key.shape[:2], dtype=np.int64), xp.ones(key.shape[:2], dtype=bool)
     if xp is not np:
         fill = -np.inf if largest else np.inf
         kk = xp.where(mask, key, fill)

@@ -390,7 +390,7 @@ class NbrField(_FieldOps):
             )
         d, m = self._view(include_self)
         k, empty = _slots.select(xp, d, m, largest)
-        if not include_self:
+        if not include_self and d.shape[2] > 0:  # (with no neighbour slot, k = 0 is empty)
             k = k + 1
 
         def pick(v: Any) -> Any:

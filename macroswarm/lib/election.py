@@ -49,7 +49,10 @@ def S(grain: float, metric: Callable[[], NbrField] | None = None, uid: Any = Non
     def compete(lead: Any) -> Any:
         lu, lid = lead
         is_lead = (lu == u) & (lid == my_id)
-        d = G(is_lead, 0.0, lambda v: v + _metric(metric), metric)
+        # distance to my leader; +inf where no leader is reachable (G's default value), so that
+        # a device whose leader is gone proposes itself (0.0 there would keep a dead leader
+        # forever and S would not self-stabilise)
+        d = G(is_lead, mux(is_lead, 0.0, np.inf), lambda v: v + _metric(metric), metric)
         nd = nbr(d) + _metric(metric)
         cand_u = mux(nd >= 0.5 * grain, np.inf, nbr(lu))
         cand_id = mux(nd >= 0.5 * grain, nbr(my_id), nbr(lid))

@@ -92,7 +92,10 @@ def make_step(program: Any, xp: Any, schedule: Schedule, dt: float):
             seed=static["seed"],
             tick=i,
             time=time,
-            dt=xp.where(last_t < 0, dt, time - last_t),
+            # synchronous rounds are exactly dt apart (time - last_t would add rounding error)
+            dt=xp.full(time.shape, dt)
+            if schedule.kind == "sync"
+            else xp.where(last_t < 0, dt, time - last_t),
             sensors=static["sensors"],
             nbr_vector=static["nbr_vector"],
             nbr_valid=static["nbr_valid"],
@@ -146,7 +149,11 @@ def run_loop(
         if history:
             from ..core.tree import tree_map
 
-            stacked = tree_map(lambda *xs: np.stack(xs), *hist) if hist else None
+            stacked = (
+                tree_map(lambda *xs: np.stack(xs), *hist)
+                if hist
+                else tree_map(lambda a: a[None][:0], carry[2])  # 0 rounds: (0, B, N, ...)
+            )
             return carry, stacked
         return carry, None
     import jax

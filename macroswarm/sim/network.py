@@ -210,11 +210,16 @@ class Network:
             program: zero-argument aggregate program (see :mod:`macroswarm.core`).
             rounds: number of rounds (ticks of ``dt`` seconds).
             sensors: name → ``(N, ...)`` or ``(B, N, ...)`` arrays; ``position`` is built in.
+                An array whose first two axes are ``(B, N)`` is read per replica (when
+                B == N, give per-device sensors as ``(B, N, ...)`` to avoid the ambiguity).
             schedule: ``"sync"`` (everyone every round), ``"random"`` (each device fires with
                 probability ``fire_probability`` per round: asynchronous rounds), or an explicit
                 ``(rounds, B, N)`` boolean firing mask.
             seed: replica seed(s): an int ``s`` gives replicas seeds ``s, s+1, ...``.
-            backend: ``"numpy"`` (eager) or ``"jax"`` (the whole run as one jitted scan).
+            backend: ``"numpy"`` (eager) or ``"jax"`` (the whole run as one jitted scan). On
+                JAX the compiled run is cached per program object (as ``jax.jit`` caches per
+                function): a program must not read Python state that changes between runs —
+                pass such data as ``sensors``.
             history: also return every round's outputs, leaves ``(R, B, N, ...)``.
             state: a runner state to start from (``RunResult.state`` or :meth:`initial_state`).
             dt: seconds per round (what ``delta_time`` sees in synchronous rounds).
