@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from macroswarm.core import mid
+from macroswarm.core import branch, mid
 from macroswarm.lib import C, G, S, gradient
-from macroswarm.core import branch
 from macroswarm.sim import Network
 
 
@@ -40,8 +39,13 @@ def prog_mixed():
 
 
 PROGRAMS = {"gradient": prog_gradient, "branch+G+C+S": prog_mixed}
-SIZES = [("7x7", 7, 7, 1), ("~1k", 32, 32, 1), ("~10k", 100, 100, 1), ("~100k", 316, 316, 1),
-         ("80 x 7x7", 7, 7, 80)]
+SIZES = [
+    ("7x7", 7, 7, 1),
+    ("~1k", 32, 32, 1),
+    ("~10k", 100, 100, 1),
+    ("~100k", 316, 316, 1),
+    ("80 x 7x7", 7, 7, 80),
+]
 
 
 def measure(net: Network, program, backend: str, budget_s: float) -> tuple[float, float, int]:
@@ -76,26 +80,41 @@ def main() -> None:
                 if args.quick and label == "~100k" and backend == "numpy":
                     continue
                 rate, first, rounds = measure(net, prog, backend, budget)
-                rows.append(dict(size=label, B=reps, N=r * c, program=pname, backend=backend,
-                                 rate=rate, us_per_device_round=1e6 / rate, rounds=rounds,
-                                 first_call_s=first))
-                print(f"{label:9s} {pname:13s} {backend:5s} {rate / 1e6:9.2f} M dev-rounds/s",
-                      flush=True)
+                rows.append(
+                    dict(
+                        size=label,
+                        B=reps,
+                        N=r * c,
+                        program=pname,
+                        backend=backend,
+                        rate=rate,
+                        us_per_device_round=1e6 / rate,
+                        rounds=rounds,
+                        first_call_s=first,
+                    )
+                )
+                print(
+                    f"{label:9s} {pname:13s} {backend:5s} {rate / 1e6:9.2f} M dev-rounds/s",
+                    flush=True,
+                )
     lines = [
         "| devices | program | backend | M device-rounds/s | µs / device-round | first call s |",
         "|---|---|---|---:|---:|---:|",
     ]
     for x in rows:
-        lines.append(f"| {x['size']} (B={x['B']}, N={x['N']}) | {x['program']} | {x['backend']} | "
-                     f"{x['rate'] / 1e6:.2f} | {x['us_per_device_round']:.3f} | "
-                     f"{x['first_call_s']:.2f} |")
+        lines.append(
+            f"| {x['size']} (B={x['B']}, N={x['N']}) | {x['program']} | {x['backend']} | "
+            f"{x['rate'] / 1e6:.2f} | {x['us_per_device_round']:.3f} | "
+            f"{x['first_call_s']:.2f} |"
+        )
     by = {(x["size"], x["program"], x["backend"]): x["rate"] for x in rows}
     lines.append("")
     for pname in PROGRAMS:
         for backend in ("numpy", "jax"):
             s = by[("80 x 7x7", pname, backend)] / by[("7x7", pname, backend)]
-            lines.append(f"- B=80×49 vs B=1×49, {pname}, {backend}: {s:.1f}× faster per "
-                         "device-round")
+            lines.append(
+                f"- B=80×49 vs B=1×49, {pname}, {backend}: {s:.1f}× faster per device-round"
+            )
     host = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     text = f"# Engine benchmark ({time.strftime('%Y-%m-%d')}, {host})\n\n" + "\n".join(lines) + "\n"
     print(text)
