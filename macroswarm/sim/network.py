@@ -173,7 +173,10 @@ class Network:
         env = self._env(xp, st)
         state, export, out = initial(program, env)
         out0 = tree_map(lambda a: xp.zeros(a.shape, a.dtype), out)
-        return (state, export, out0, xp.full(self.shape, -1.0), xp.asarray(np.int64(0)))
+        # a strongly typed float64 clock (jnp.full(..., -1.0) would be weakly typed, and a run
+        # continued from a result's state would then compile its scan a second time)
+        last = xp.full(self.shape, -1.0, dtype=np.float64)
+        return (state, export, out0, last, xp.asarray(np.int64(0)))
 
     def _env(self, xp: Any, st: dict[str, Any]) -> RoundEnv:
         b, n = self.shape
