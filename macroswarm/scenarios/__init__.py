@@ -1,5 +1,5 @@
 """Ready scenarios (the paper's and demos), one small module each; see :mod:`.registry`."""
 
-from .registry import Param, Scenario, get, register, scenarios
+from .registry import RUN_SETTINGS, Param, Scenario, get, load_errors, register, scenarios
 
-__all__ = ["Param", "Scenario", "get", "register", "scenarios"]
+__all__ = ["RUN_SETTINGS", "Param", "Scenario", "get", "load_errors", "register", "scenarios"]

@@ -11,9 +11,13 @@ following the reference's ``formShape`` (see REFERENCE.md, "Pattern formation"):
 2. every device learns the vector to the leader, *leader − me*, by summing hop vectors along the
    potential (``G_along(potential, 0, v -> v + nbr_vector())``);
 3. ``C`` with a union of :class:`~macroswarm.lib.IdMap` collects id → position relative to the
-   leader at the leader, and ``broadcast_along`` sends the map back to everyone;
+   leader at the leader, which keeps an id for ``hold`` seconds after it last arrived (the
+   collection tree changes as the drones move), and ``broadcast_along`` sends the map back to
+   everyone; from it the swarm also estimates its own formation error (``believed_error``);
 4. every device ranks the followers it knows by id (leader excluded) and takes the slot of its
-   rank: the first half on the left arm, the second half on the right arm, ``spacing`` apart;
+   rank, ranks alternating between the left and the right arm, ``spacing`` apart (the reference
+   splits the followers in two halves instead: then one follower missing from the map for a
+   round moves a whole half to the other arm, and the V never settles on a moving swarm);
 5. the V is oriented by the **leader's** heading, broadcast to everyone (so that all followers
    compute the same slots — orienting by each follower's own velocity, as the paper's listing
    does, never forms the V), and each follower moves with the leader's velocity plus a
@@ -38,6 +42,7 @@ from ..lib import C, G_along, IdMap, broadcast_along, gradient
 from .registry import Param, Scenario, register
 
 ROWS = COLS = 7
+"""The lattice: 7 × 7 = 49 drones, the leader in the centre (id 24)."""
 
 
 def v_offsets(rank: Any, heading: Any, spacing: float, opening: float, xp: Any) -> Any:
@@ -142,17 +147,6 @@ def v_shape_program(
     return program
 
 
-def lattice(step: float, jitter: float, seed: int) -> np.ndarray:
-    """The 7×7 lattice of the paper's artifact, jittered uniformly by ±``jitter`` (N, 3)."""
-    rng = np.random.default_rng(seed)
-    r, c = np.meshgrid(np.arange(ROWS), np.arange(COLS), indexing="ij")
-    p = np.zeros((ROWS * COLS, 3))
-    p[:, 0] = c.ravel() * step
-    p[:, 1] = r.ravel() * step
-    p[:, :2] += rng.uniform(-jitter, jitter, size=(ROWS * COLS, 2))
-    return p
-
-
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     from ..sim import Simulation, deployments
@@ -174,18 +168,18 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         0.0,
     )
     eps = p["eps"]
+    follower_ids = np.nonzero(followers)[0]
+
+    def _errors(frame: Any, xp: Any) -> Any:
+        pos = frame.positions
+        target = pos[:, leader_id : leader_id + 1] + xp.asarray(offsets)
+        return xp.sqrt(((pos - target) ** 2).sum(axis=-1))[:, follower_ids]
 
     def slot_error(frame: Any, xp: Any) -> Any:
-        pos = frame.positions
-        target = pos[:, leader_id : leader_id + 1] + xp.asarray(offsets)
-        err = xp.sqrt(((pos - target) ** 2).sum(axis=-1))
-        return err[:, followers].mean(axis=-1)
+        return _errors(frame, xp).mean(axis=-1)
 
     def in_slot(frame: Any, xp: Any) -> Any:
-        pos = frame.positions
-        target = pos[:, leader_id : leader_id + 1] + xp.asarray(offsets)
-        err = xp.sqrt(((pos - target) ** 2).sum(axis=-1))
-        return (err[:, followers] <= eps).mean(axis=-1)
+        return (_errors(frame, xp) <= eps).mean(axis=-1)
 
     step = p["step"]
     sim = Simulation(
@@ -204,7 +198,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     )
     run = {
         "record_every": p["record_every"],
-        "record": ("slot_distance",),
+        "record": ("slot_distance", "believed_error"),
         "metrics": {"slot_error": slot_error, "in_slot": in_slot},
     }
     return sim, run
@@ -234,7 +228,7 @@ SCENARIO = register(
             "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
         },
         build=build,
-        duration=900.0,
+        duration=600.0,
         tags=("demo",),
     )
 )

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from ..core import nbr, normalize, random_direction, rep
 from .registry import Param, Scenario, register
 
@@ -64,16 +62,12 @@ def spread(frame: Any, xp: Any) -> Any:
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Simulation
+    from ..sim import Simulation, deployments
 
     n, box = p["n"], p["box"]
-    pos = np.zeros((p["replicas"], n, 3))
-    for b in range(p["replicas"]):
-        rng = np.random.default_rng(p["seed"] + b)
-        pos[b, :, :2] = rng.uniform(0.0, box, size=(n, 2))
     sim = Simulation(
         vicsek_program(p["speed"], p["alpha"], p["noise"]),
-        pos,
+        deployments.uniform_box(n, (0.0, 0.0), (box, box)),
         replicas=p["replicas"],
         seed=p["seed"],
         radius=p["radius"],
@@ -96,7 +90,7 @@ SCENARIO = register(
         summary="a Vicsek flock from nbr + mean: random headings align into one",
         params={
             "n": Param(50, "devices", int, min=1, max=5000),
-            "box": Param(60.0, "side of the starting square, m", float, min=1.0),
+            "box": Param(50.0, "side of the starting square, m", float, min=1.0),
             "radius": Param(30.0, "communication range, m", float, min=0.1),
             "speed": Param(1.0, "devices' speed, m/s", float, min=0.0),
             "alpha": Param(1.0, "weight of the neighbours' mean heading", float, min=0, max=1),

@@ -1,10 +1,10 @@
 """``moving-gradient``: a gradient computed by a swarm that keeps moving.
 
 ``n`` devices start uniformly at random in a square and wander (a correlated random walk: each
-round a device keeps its heading, perturbed by a random direction, at ``speed``; one that leaves
-the square turns back toward its centre). Device 0 is the source of a :func:`~macroswarm.lib.
-gradient` (ScaFi ``fastGradient``); as the devices move, the topology changes under it and the
-gradient keeps re-stabilising.
+round a device keeps its heading, perturbed by a random direction, at ``speed``; one farther
+than ``box / 2`` from the square's centre heads back toward it). Device 0 is the source of a
+:func:`~macroswarm.lib.gradient` (ScaFi ``fastGradient``); as the devices move, the topology
+changes under it and the gradient keeps re-stabilising.
 
 Metrics (from the true positions, each sample):
 
@@ -68,13 +68,9 @@ def shortest_paths(positions: Any, alive: Any, radius: float, iterations: int, x
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Simulation
+    from ..sim import Simulation, deployments
 
     n, box, radius = p["n"], p["box"], p["radius"]
-    rng_seeds = p["seed"] + np.arange(p["replicas"])
-    pos = np.zeros((p["replicas"], n, 3))
-    for b, s in enumerate(rng_seeds):
-        pos[b, :, :2] = np.random.default_rng(int(s)).uniform(0.0, box, size=(n, 2))
     # enough relaxations for any shortest path that crosses the square a few times
     iterations = int(min(n - 1, math.ceil(4 * math.sqrt(2) * box / radius) + 10))
 
@@ -101,7 +97,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 
     sim = Simulation(
         wander_program(p["speed"], box, p["turn"]),
-        pos,
+        deployments.uniform_box(n, (0.0, 0.0), (box, box)),
         replicas=p["replicas"],
         seed=p["seed"],
         radius=radius,

@@ -10,11 +10,19 @@ A scenario module (one per scenario, in this package) builds a
         build=build,            # params -> (Simulation, run kwargs for Simulation.run)
         duration=100.0,
     ))
+
+``build`` receives the scenario's resolved parameters **and** the run settings under the
+reserved keys of :data:`RUN_SETTINGS` — ``seed`` (int: replica ``b`` gets ``seed + b``),
+``replicas`` (int B), ``backend`` (``"numpy"`` or ``"jax"``) and ``duration`` (simulated
+seconds) — and must pass ``seed``, ``replicas`` and ``backend`` on to the ``Simulation``. The
+command passes ``duration`` to ``Simulation.run`` itself, so the run kwargs must not hold it.
+A scenario cannot declare a parameter with a reserved name.
 """
 
 from __future__ import annotations
 
 import importlib
+import math
 import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -49,6 +57,9 @@ class Param:
         return self.check(name, value)
 
     def check(self, name: str, value: Any) -> Any:
+        """Check an already-typed value against the choices and the range; return it."""
+        if isinstance(value, float) and math.isnan(value):
+            raise ValueError(f"{name}=nan: expected a number ({self.help})")
         if self.choices is not None and value not in self.choices:
             raise ValueError(
                 f"{name}={value!r}: must be one of {', '.join(map(str, self.choices))}"
@@ -99,12 +110,22 @@ class Scenario:
         return out
 
 
+RUN_SETTINGS = ("seed", "replicas", "duration", "backend")
+"""Keys ``build`` finds in its parameters besides the scenario's own (see the module doc)."""
+
 _REGISTRY: dict[str, Scenario] = {}
+_FAILED: dict[str, Exception] = {}
 _LOADED = False
 
 
 def register(scenario: Scenario) -> Scenario:
-    """Add a scenario (names are unique)."""
+    """Add a scenario (names are unique; parameters cannot use the reserved names)."""
+    reserved = sorted(set(scenario.params) & set(RUN_SETTINGS))
+    if reserved:
+        raise ValueError(
+            f"scenario {scenario.name!r} declares {', '.join(reserved)}: these are run settings "
+            "(command options, passed to build under those keys); rename the parameter(s)"
+        )
     if scenario.name in _REGISTRY and _REGISTRY[scenario.name] is not scenario:
         raise ValueError(f"scenario {scenario.name!r} is registered twice")
     _REGISTRY[scenario.name] = scenario
@@ -115,12 +136,21 @@ def _load_all() -> None:
     global _LOADED
     if _LOADED:
         return
+    _LOADED = True
     import macroswarm.scenarios as pkg
 
     for info in pkgutil.iter_modules(pkg.__path__):
         if info.name not in ("registry",) and not info.name.startswith("_"):
-            importlib.import_module(f"{pkg.__name__}.{info.name}")
-    _LOADED = True
+            try:
+                importlib.import_module(f"{pkg.__name__}.{info.name}")
+            except Exception as e:  # one broken module must not hide the others
+                _FAILED[info.name] = e
+
+
+def load_errors() -> dict[str, Exception]:
+    """Scenario modules that failed to import, by module name (the others still load)."""
+    _load_all()
+    return dict(_FAILED)
 
 
 def scenarios() -> dict[str, Scenario]:

@@ -50,15 +50,23 @@ def certainty(p: Any) -> Any:
         p: probability field ``(B, N, C)``.
     Returns:
         Number field ``(B, N)`` in ``(0, 1]`` (1 for a one-hot vector).
+
+    Example:
+        >>> p = consensus_state(prefs)
+        >>> sure = certainty(p) > 0.9
     """
     xp = p.xp
-    return p.map(lambda a: 1.0 / (1.0 - (a * xp.log2(xp.maximum(a, 1e-300))).sum(axis=-1) + 1.0))
+    return p.map(lambda a: 1.0 / (1.0 - (a * xp.log2(xp.maximum(a, 1e-300))).sum(axis=-1)))
 
 
 def consensus_state(preferences: Any, importance: Callable[[Any], Any] | Any = 1.0) -> Field:
     """The probability vectors of :func:`consensus_with_preferences`, ``(B, N, C)``.
 
     Same arguments; returns the whole distribution instead of its arg-max.
+
+    Example:
+        >>> p = consensus_state(random_uniform(shape=(4,)))
+        >>> confidence = p.map(lambda a: a.max(axis=-1))
     """
     ids = mid()
     xp = ids.xp

@@ -73,6 +73,11 @@ def sink_at(source: Any) -> Field:
     Returns:
         Velocity field ``(B, N, 3)``, m/s: unit length at followers, zero at leaders.
 
+    Alone, it makes every follower collapse onto the leader; then devices at (almost) the
+    same point give each other zero-length hops, and a pair can keep passing each other a
+    stale vector and drift off together (the fast gradient's slow rise). Compose it with
+    :func:`~macroswarm.swarm.flocking.separation` to keep devices apart.
+
     Example:
         >>> v = sink_at(mid() == 0)                         # everyone gathers at device 0
         >>> v = rep(ZERO, lambda v: normalize(sink_at(lead) + separation(v, near)))
@@ -84,9 +89,9 @@ def spin_around(center: Any) -> Field:
     """Orbit the leader (MacroSwarm ``spinAround``).
 
     ``sink_at(center) × (0, 0, 1)``: the unit vector perpendicular to the direction of the
-    leader, in the xy-plane — clockwise around the leader seen from +z (negative angular
-    velocity). Moving along the tangent in discrete steps drifts outward; add a little
-    :func:`sink_at` to hold the radius.
+    leader, in the xy-plane — counter-clockwise around the leader seen from +z (positive
+    angular velocity ``|v| / r``). Moving along the tangent in discrete steps drifts outward;
+    add a little :func:`sink_at` to hold the radius (or subtract the block for clockwise).
 
     Args:
         center: boolean field ``(B, N)``, true at the leader(s).

@@ -41,7 +41,8 @@ class NeighbourhoodQuery:
                 return field
             m = self._mask(field[0])
             return type(field)(NbrField(f.data, f.mask & m) for f in field)
-        return NbrField(field.data, field.mask & self._mask(field))
+        m = self._mask(field)
+        return NbrField(field.data, field.mask & m)
 
     def _mask(self, field: NbrField) -> Any:
         if not isinstance(field, NbrField):

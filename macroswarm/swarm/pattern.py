@@ -48,7 +48,21 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from ..core import ZERO, Field, delta_time, mid, mux, nbr_vector, norm, normalize, rep, vec
+from ..core import (
+    ZERO,
+    Field,
+    NbrField,
+    delta_time,
+    mid,
+    mux,
+    nbr_range,
+    nbr_vector,
+    norm,
+    normalize,
+    rep,
+    timestamp,
+    vec,
+)
 from ..lib import C, G_along, IdMap, broadcast_along, gradient
 
 __all__ = [
@@ -61,6 +75,7 @@ __all__ = [
     "distance_based",
     "form_shape",
     "formation",
+    "hops",
     "id_based",
     "is_circle_formed",
     "line",
@@ -110,6 +125,10 @@ class Line:
     Args:
         distance: spacing between neighbours on the line, metres.
         oriented: turn the line with the leader's heading.
+
+    Example:
+        >>> offsets = Line(20.0)(np.arange(4), 4, NORTH, np)   # (4, 3): x = -20, -40, 20, 40
+        >>> v = form_shape(mid() == 0, ZERO, Line(20.0), confidence=1.0)
     """
 
     distance: float
@@ -133,6 +152,10 @@ class Circle:
     Args:
         radius: circle radius, metres.
         oriented: turn the circle with the leader's heading (rank 0 ahead of the leader).
+
+    Example:
+        >>> offsets = Circle(50.0)(np.arange(4), 4, NORTH, np)  # N, E, S, W of the leader
+        >>> v = form_shape(mid() == 0, ZERO, Circle(50.0), confidence=1.0)
     """
 
     radius: float
@@ -158,6 +181,10 @@ class VShape:
     Args:
         distance: spacing along each arm, metres.
         angle: opening of the V, radians (the reference calls it ``radius``).
+
+    Example:
+        >>> offsets = VShape(30.0, np.pi / 2)(np.arange(2), 2, NORTH, np)  # behind, SE and SW
+        >>> v = form_shape(mid() == 0, ZERO, VShape(30.0, np.pi / 2), confidence=1.0)
     """
 
     distance: float
@@ -191,6 +218,10 @@ def id_based(present: Any, positions: Any, slots: Any, xp: Any) -> Any:
         xp: array namespace.
     Returns:
         ``(B, N, M)`` int: the rank of each follower id, −1 where absent.
+
+    Example:
+        >>> id_based(np.array([[[True, False, True]]]), None, None, np)   # [[[0, -1, 1]]]
+        >>> v = v_shape(mid() == 0, 30.0, np.pi / 2, 1.0, allocation=id_based)
     """
     rank = xp.cumsum(present.astype(np.int64), axis=-1) - 1
     return xp.where(present, rank, -1)
@@ -204,7 +235,8 @@ def distance_based(present: Any, positions: Any, slots: Any, xp: Any) -> Any:
     nearest free slot.
 
     Once the shape is formed it is a fixed point (every follower's nearest free slot is its
-    own). Cost O(M²) per device per round (M = number of ids): for small swarms.
+    own). :func:`formation` re-allocates only when the membership changes, from the positions
+    of that moment. Cost O(M²) per device per round (M = number of ids): for small swarms.
 
     Args:
         present: ``(B, N, M)`` bool, the followers by id.
@@ -213,6 +245,10 @@ def distance_based(present: Any, positions: Any, slots: Any, xp: Any) -> Any:
         xp: array namespace.
     Returns:
         ``(B, N, M)`` int: the rank (slot) of each follower id, −1 where absent.
+
+    Example:
+        >>> v = v_shape(mid() == 0, 30.0, np.pi / 2, 1.0, allocation=distance_based)
+        >>> st = formation(mid() == 0, Circle(50.0), 1.0, allocation=distance_based)
     """
     m = present.shape[-1]
     n = present.sum(axis=-1)  # (B, N)
@@ -221,7 +257,9 @@ def distance_based(present: Any, positions: Any, slots: Any, xp: Any) -> Any:
     order = xp.argsort(dist, axis=-1)  # nearest first; absent ids (inf) last
     free = ids < n[..., None]  # (B, N, M) slots still to give
     rank = xp.full(present.shape, -1, dtype=np.int64)
-    for j in range(m):
+
+    def turn(j: Any, carry: tuple[Any, Any]) -> tuple[Any, Any]:
+        rank, free = carry
         f = order[..., j]  # (B, N) the follower whose turn it is
         active = j < n
         p = xp.take_along_axis(positions, f[..., None, None], axis=2)[:, :, 0]  # (B, N, 3)
@@ -230,7 +268,16 @@ def distance_based(present: Any, positions: Any, slots: Any, xp: Any) -> Any:
         s = xp.argmin(d, axis=-1)  # (B, N)
         rank = xp.where((ids == f[..., None]) & active[..., None], s[..., None], rank)
         free = free & ~((ids == s[..., None]) & active[..., None])
-    return rank
+        return rank, free
+
+    if xp is np:
+        carry = (rank, free)
+        for j in range(m):
+            carry = turn(j, carry)
+        return carry[0]
+    import jax
+
+    return jax.lax.fori_loop(0, m, turn, (rank, free))[0]
 
 
 distance_based.needs_positions = True  # type: ignore[attr-defined]
@@ -239,6 +286,17 @@ Allocation = Callable[[Any, Any, Any, Any], Any]
 
 
 # -- formShape ---------------------------------------------------------------------------------
+
+
+def hops() -> NbrField:
+    """The hop metric: 1 to every neighbour (a gradient on it counts hops).
+
+    Example:
+        >>> hop_count = gradient(mid() == 0, hops)
+        >>> st = formation(mid() == 0, Line(10.0), 1.0, metric=hops)
+    """
+    d = nbr_range()
+    return d.map(lambda a: d.xp.ones_like(a))
 
 
 class FormationState(NamedTuple):
@@ -256,6 +314,7 @@ class FormationState(NamedTuple):
         leader_id: ``(B, N)`` int, the id of my leader.
         heading: ``(B, N, 3)`` the leader's heading the slots are oriented by.
         in_formation: ``(B, N)`` bool, followers that know their slot.
+        lost: ``(B, N)`` bool, followers cut off from the leader (dead-reckoning).
     """
 
     velocity: Field
@@ -267,6 +326,7 @@ class FormationState(NamedTuple):
     leader_id: Field
     heading: Field
     in_formation: Field
+    lost: Field
 
 
 def _as_field(value: Any, like: Field) -> Field:
@@ -316,6 +376,8 @@ def formation(
     gain: float = 0.5,
     old_velocity: Any = None,
     hold: float = 5.0,
+    patience: float | None = 5.0,
+    metric: Callable[[], NbrField] | None = hops,
     n_ids: int | None = None,
 ) -> FormationState:
     """Form ``shape`` around ``leader`` (MacroSwarm ``formShape``), returning all the state.
@@ -345,6 +407,19 @@ def formation(
             (the collection tree changes as devices move; 0 keeps only what arrived this
             round). A failed follower leaves the shape ``hold`` seconds after its last message
             expires.
+        patience: seconds without fresher news from the leader (its timestamp, broadcast)
+            after which a follower considers itself cut off and dead-reckons toward its slot
+            (the last leader-relative vector, moved by the leader's last velocity and by its
+            own output) until it hears the leader again; None disables it (and ``"unit"``
+            never uses it, as the reference). Assumes the platform moves the device as told
+            (keep ``max_speed`` within the platform's).
+        metric: the neighbour distance the potential (and the trees of ``C`` and ``G``) is
+            built on: :func:`hops` (default) or ``None`` for ``nbr_range``, the reference.
+            Followers crowd at their slots, and two devices a few decimetres apart then prop
+            each other's distance up when the real one grows: a metric gradient rises by
+            centimetres per round (count to infinity), the broadcast loops, and followers
+            lose the leader for minutes; a hop count rises a hop per round, and the fewest
+            hops is also the freshest path.
         n_ids: number of possible device ids M (ids are ``0..M-1``; default: N).
     Returns:
         A :class:`FormationState`; ``.velocity`` is what :func:`form_shape` returns.
@@ -367,8 +442,8 @@ def formation(
     )
     lv = _as_field(leader_velocity, me)
 
-    potential = gradient(lead)
-    relative = G_along(potential, ZERO, lambda v: v + nbr_vector())  # leader − me
+    potential = gradient(lead, metric)
+    relative = G_along(potential, ZERO, lambda v: v + nbr_vector(), metric)  # leader − me
 
     # the leader's heading: its last non-zero velocity, north before it moves
     speed = norm(lv)
@@ -384,12 +459,30 @@ def formation(
         present, positions = _held(members.present, members.values, hold)
         n_here = present.map(lambda a: a.sum(axis=-1))
         all_slots = shape(ids, n_here.data[..., None], own_heading.data[:, :, None, :], xp)
-        ranks = Field(allocation(present.data, positions.data, all_slots, xp))
+        fresh = Field(allocation(present.data, positions.data, all_slots, xp))
+
+        def keep(state: tuple[Field, Field]) -> tuple[Field, Field]:
+            # re-allocate only when the membership changes: allocating from positions every
+            # round makes the slots chatter as the followers move (measured: a few followers
+            # swap slots for good)
+            was, ranks_prev = state
+            same = Field((was.data == present.data).all(axis=-1))
+            return present, mux(same, ranks_prev, fresh)
+
+        _, ranks = rep((present, fresh), keep)
     else:
-        present, _ = _held(C(potential, "or", mine), None, hold)
-        ranks = Field(allocation(present.data, None, None, xp))
+        # the allocation needs only who the followers are: send the (boolean) membership in
+        # place of the ranks and let every device rank it (the leader's ranks, 8x less to send)
+        ranks, _ = _held(C(potential, "or", mine), None, hold)
     # one broadcast for everything the leader tells its followers
-    leader_id, heading, follow_v, ranks = broadcast_along(potential, (me, own_heading, lv, ranks))
+    # (the leader's clock tells a follower whether what it hears is news: a device with no
+    # neighbour "hears" its own values, so it sends -inf)
+    clock = mux(lead, timestamp(), -np.inf)
+    leader_id, heading, follow_v, ranks, leader_time = broadcast_along(
+        potential, (me, own_heading, lv, ranks, clock), metric
+    )
+    if not needs_pos:
+        ranks = Field(allocation(ranks.data, None, None, xp))
     if old_velocity is not None:
         ov = _as_field(old_velocity, me)
         heading = mux(norm(ov) > 0.0, normalize(ov), NORTH)
@@ -400,16 +493,48 @@ def formation(
     in_formation = (my_rank >= 0) & (potential < np.inf) & ~is_leader
     offset = Field(shape(my_rank.data, size.data, heading.data, xp))
     offset = mux(in_formation, offset, ZERO)
-    direction = offset + relative
-    dist = norm(direction)
-    if approach == "unit":
-        move = normalize(direction) * max_speed
-        follow = ZERO
+
+    def approach_slot(rel: Field, off: Field, active: Field, lead_v: Any) -> Field:
+        direction = off + rel
+        dist = norm(direction)
+        if approach == "unit":
+            move = normalize(direction) * max_speed
+            follow: Any = ZERO
+        else:
+            move = normalize(direction) * Field(xp.minimum(max_speed, gain * dist.data))
+            follow = lead_v
+        velocity = mux(dist < confidence, ZERO, move) + follow
+        return mux(lead, lv, mux(active, velocity, ZERO))
+
+    if approach == "unit" or patience is None:
+        velocity = approach_slot(relative, offset, in_formation, follow_v)
+        direction = offset + relative
+        lost = Field(xp.zeros(me.data.shape, dtype=bool))
     else:
-        move = normalize(direction) * Field(xp.minimum(max_speed, gain * dist.data))
-        follow = follow_v
-    velocity = mux(dist < confidence, ZERO, move) + follow
-    velocity = mux(lead, lv, mux(in_formation, velocity, ZERO))
+        now, dt = timestamp(), delta_time()
+
+        def remember(state: tuple) -> tuple:
+            v_prev, rel_prev, seen, since, off_prev, lv_prev, had_slot = state
+            fresh = (leader_time > seen) | is_leader
+            since = mux(fresh, now, since)
+            cut_off = (now - since > patience) & ~is_leader
+            # without news, dead reckoning from the last news: the leader moved by its last
+            # known velocity, I by my own output; and the slot is the last one I was given
+            lv_known = mux(fresh, follow_v, lv_prev)
+            rel = mux(fresh, relative, rel_prev + (lv_known - v_prev) * dt)
+            news = in_formation & fresh
+            off = mux(news, offset, off_prev)
+            # a follower that drops out of the leader's map (cut off while crossing the swarm)
+            # keeps heading to its last slot rather than stopping where nobody can hear it
+            had = (news | had_slot) & ~is_leader
+            v = approach_slot(rel, off, had, lv_known)
+            state = (v, rel, mux(fresh, leader_time, seen), since, off, lv_known, had)
+            return (*state, cut_off)
+
+        init = (ZERO, ZERO, -np.inf, 0.0, ZERO, ZERO, False, False)
+        velocity, rel_used, _, _, off_used, _, _, lost = rep(init, lambda st: remember(st[:7]))
+        direction = off_used + rel_used
+
     return FormationState(
         velocity=velocity,
         offset=offset,
@@ -420,6 +545,7 @@ def formation(
         leader_id=leader_id,
         heading=heading,
         in_formation=in_formation,
+        lost=lost,
     )
 
 
@@ -552,9 +678,10 @@ def is_circle_formed(source: Any, target_distance: float, confidence: float) -> 
     """True when every follower is ``target_distance ± confidence`` from the leader
     (MacroSwarm ``isCircleFormed``), known at every device of the leader's area.
 
-    Distances are the hop-vector estimate of ``|leader − me|`` (Euclidean); the reference uses
-    the gradient's path length, which equals it when every follower is one hop away. False
-    while the leader has no follower.
+    Distances are the hop-vector estimate of ``|leader − me|`` (Euclidean), along a hop-count
+    potential (see :func:`formation`'s ``metric``); the reference uses the distance
+    gradient's path length, which equals it when every follower is one hop away. False while
+    the leader has no follower.
 
     Args:
         source: boolean field, true at the leader.
@@ -572,9 +699,9 @@ def is_circle_formed(source: Any, target_distance: float, confidence: float) -> 
         if isinstance(source, Field)
         else Field(me.xp.broadcast_to(me.xp.asarray(source), me.data.shape))
     )
-    potential = gradient(src)
-    d = norm(G_along(potential, ZERO, lambda v: v + nbr_vector()))
+    potential = gradient(src, hops)
+    d = norm(G_along(potential, ZERO, lambda v: v + nbr_vector(), hops))
     ok = src | ((d > target_distance - confidence) & (d < target_distance + confidence))
     all_ok = C(potential, "and", ok)
     any_follower = C(potential, "or", ~src)
-    return broadcast_along(potential, all_ok & any_follower)
+    return broadcast_along(potential, all_ok & any_follower, hops)

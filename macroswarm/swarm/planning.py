@@ -15,6 +15,11 @@ program's structure does not depend on data) and the current plan's velocity is 
 Behaviours and conditions may be given as values or as zero-argument functions (called every
 round).
 
+A led mission spreads the leader's plan index with :func:`~macroswarm.lib.broadcast`; keep the
+devices apart while they travel (compose the behaviours with
+:func:`~macroswarm.swarm.flocking.separation`): devices collapsed on one point give each other
+zero-length hops, keep passing an old index around and miss the leader's switch.
+
 Paper / ScaFi name → Python: ``plan(behaviour).endWhen(condition)`` →
 ``plan(behaviour).end_when(condition)``, ``execute.once`` / ``execute.repeat`` →
 :meth:`execute.once` / :meth:`execute.repeat`, ``.run()`` → :meth:`Mission.run`.

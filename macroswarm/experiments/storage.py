@@ -1,0 +1,153 @@
+"""Result folders that appear whole or not at all, and JSON that numpy values survive.
+
+A run writes into a hidden staging folder next to its target and renames it into place when
+everything is written (:class:`Staging`), so an interrupted or failed run leaves nothing at the
+target. :func:`check_target` says, before anything runs, whether the target can be written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used (exists, is not writable, ...)."""
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _existing_ancestor(path: Path) -> Path:
+    p = path
+    while not p.exists():
+        if p.parent == p:
+            break
+        p = p.parent
+    return p
+
+
+def check_target(target: str | os.PathLike[str]) -> Path:
+    """Check that a result folder can be created at ``target``; return it as an absolute path.
+
+    Raises:
+        OutputError: ``target`` exists and is not an empty folder, or the nearest existing
+            folder above it is not a writable folder.
+    """
+    t = Path(target).expanduser().absolute()
+    if t.exists() or t.is_symlink():
+        if not t.is_dir():
+            raise OutputError(f"output {str(t)!r} exists and is not a folder")
+        if any(t.iterdir()):
+            raise OutputError(
+                f"output folder {str(t)!r} already exists and is not empty; choose another --out "
+                "or remove it"
+            )
+    anc = _existing_ancestor(t.parent)
+    if not anc.is_dir():
+        raise OutputError(f"cannot create {str(t)!r}: {str(anc)!r} is not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot create {str(t)!r}: folder {str(anc)!r} is not writable")
+    return t
+
+
+class Staging:
+    """A staging folder next to ``target``, renamed to ``target`` by :meth:`commit`.
+
+    Use as a context manager: on leaving without a commit (an error, an interrupt) the staging
+    folder and any parent folders it had to create are removed.
+
+    Example:
+        >>> staging = Staging("runs/x")              # doctest: +SKIP
+        >>> with staging as tmp:                      # doctest: +SKIP
+        ...     (tmp / "a.json").write_text("{}")
+        ...     final = staging.commit()
+    """
+
+    def __init__(self, target: str | os.PathLike[str]) -> None:
+        self.target = check_target(target)
+        self.path: Path | None = None
+        self._created: list[Path] = []
+        self._committed = False
+
+    def __enter__(self) -> Path:
+        parent = self.target.parent
+        missing = []
+        p = parent
+        while not p.exists():
+            missing.append(p)
+            p = p.parent
+        try:
+            for d in reversed(missing):
+                d.mkdir()
+                self._created.append(d)
+            self.path = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", dir=parent))
+            self.path.chmod(0o777 & ~_umask())  # mkdtemp makes it private (0700)
+        except OSError as e:
+            self._cleanup()
+            raise OutputError(f"cannot write to {str(parent)!r}: {e.strerror or e}") from e
+        return self.path
+
+    def commit(self) -> Path:
+        """Rename the staging folder to the target (atomic on one filesystem)."""
+        if self.path is None:
+            raise RuntimeError("Staging.commit() outside of its with-block")
+        if self.target.is_dir() and not any(self.target.iterdir()):
+            self.target.rmdir()
+        os.replace(self.path, self.target)
+        self._committed = True
+        return self.target
+
+    def _cleanup(self) -> None:
+        if self.path is not None and self.path.exists():
+            shutil.rmtree(self.path, ignore_errors=True)
+        for d in reversed(self._created):
+            with contextlib.suppress(OSError):
+                d.rmdir()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if not self._committed:
+            self._cleanup()
+
+
+def jsonable(x: Any) -> Any:
+    """``x`` with numpy scalars/arrays as Python values and non-finite floats as None."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return jsonable(x.item())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, Path):
+        return str(x)
+    if x is None or isinstance(x, bool | int | float | str):
+        return x
+    return repr(x)
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write ``obj`` (through :func:`jsonable`) as indented JSON."""
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(jsonable(obj), f, indent=2, sort_keys=False)
+        f.write("\n")

@@ -1,0 +1,179 @@
+"""What the pattern-formation scenarios (line, circle, V) share: the paper's setup and metrics.
+
+The swarm starts on the paper's 7×7 jittered lattice (150 m step, ±12.5 m jitter); the centre
+device (id 24) is the leader; the followers form a shape around it with
+:func:`macroswarm.swarm.pattern.formation`. The defaults are the paper's text: 200 m range,
+20 km/h (5.5 m/s) top speed; the artifact's values (350 m / 250 m range, ~1 m/s) are a
+``--set`` away.
+
+Metrics (from the true positions and the slot each follower was assigned, recorded as the
+program's ``offset``; the paper's error metric with ``p* = leader position + offset``):
+
+- ``in_slot``: fraction of the alive followers within ``eps`` of their slot;
+- ``slot_error``: mean distance of the alive followers from their slot, metres;
+- ``lost``: number of followers cut off from the leader (dead-reckoning);
+- one shape metric per scenario (arm angle, line deviation, radius).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..core import ZERO, mid, mux, rep, vec
+from .registry import Param
+
+ROWS = COLS = 7
+LEADER = ROWS * COLS // 2
+"""The leader: the centre of the lattice, id 24."""
+
+
+def common_params(max_speed: float = 5.5, radius: float = 200.0) -> dict[str, Param]:
+    """The parameters every formation scenario takes."""
+    return {
+        "step": Param(150.0, "lattice step, m", float, min=1.0),
+        "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
+        "radius": Param(radius, "communication range, m", float, min=1.0),
+        "max_speed": Param(max_speed, "drones' top speed, m/s", float, min=0.0),
+        "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
+        "eps": Param(2.0, "in_slot counts followers within eps of their slot, m", float, min=0),
+        "approach": Param(
+            "proportional",
+            "'proportional' (P-controller + leader feed-forward) or 'unit' (the reference)",
+            str,
+            choices=("proportional", "unit"),
+        ),
+        "gain": Param(0.5, "proportional gain, 1/s", float, min=0.0),
+        "allocation": Param(
+            "id", "slot allocation: 'id' (reference) or 'distance'", str, choices=("id", "distance")
+        ),
+        "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),
+        "leader_heading": Param(90.0, "the leader's heading, degrees from +x", float),
+        "failure_fraction": Param(
+            0.0, "fraction of the devices removed (the leader never)", float, min=0.0, max=0.9
+        ),
+        "failure_at": Param(300.0, "when they are removed, s", float, min=0.0),
+        "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
+        "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
+        "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
+    }
+
+
+def leader_velocity(p: dict[str, Any]) -> np.ndarray:
+    """The leader's constant velocity from ``leader_speed`` and ``leader_heading``."""
+    t = math.radians(p["leader_heading"])
+    return p["leader_speed"] * vec(math.cos(t), math.sin(t))
+
+
+def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) -> Callable:
+    """The aggregate program: ``formation`` of ``shape`` around device :data:`LEADER`.
+
+    Returns ``{"velocity", "offset", "lost"}``. With ``own_heading`` every device orients the
+    slots by its own previous velocity (the reference's ``vShape`` listing).
+    """
+    from ..swarm.pattern import distance_based, formation, id_based
+
+    lv = leader_velocity(p)
+    options = {
+        "allocation": id_based if p["allocation"] == "id" else distance_based,
+        "approach": p["approach"],
+        "max_speed": p["max_speed"],
+        "gain": p["gain"],
+    }
+
+    def program() -> dict[str, Any]:
+        leader = mid() == LEADER
+        v_lead = mux(leader, lv, ZERO)
+        if own_heading:
+
+            def step(state: tuple) -> tuple:
+                st = formation(
+                    leader, shape, p["confidence"], v_lead, old_velocity=state[0], **options
+                )
+                return st.velocity, st.offset, st.lost
+
+            velocity, offset, lost = rep((ZERO, ZERO, False), step)
+        else:
+            st = formation(leader, shape, p["confidence"], v_lead, **options)
+            velocity, offset, lost = st.velocity, st.offset, st.lost
+        return {"velocity": velocity, "offset": offset, "lost": lost}
+
+    return program
+
+
+def _followers(frame: Any, xp: Any) -> Any:
+    ids = xp.arange(frame.positions.shape[1])
+    return frame.alive & (ids != LEADER)[None, :]
+
+
+def _mean(values: Any, mask: Any, xp: Any) -> Any:
+    return xp.where(mask, values, 0.0).sum(axis=-1) / xp.maximum(mask.sum(axis=-1), 1)
+
+
+def relative(frame: Any) -> Any:
+    """``(B, N, 3)`` every device's true position relative to the leader."""
+    pos = frame.positions
+    return pos - pos[:, LEADER : LEADER + 1]
+
+
+def slot_errors(frame: Any, xp: Any) -> Any:
+    """``(B, N)`` distance of each device from its slot (leader + recorded offset), m."""
+    d = relative(frame) - frame.outputs["offset"]
+    return xp.sqrt((d * d).sum(axis=-1))
+
+
+def metrics(eps: float, shape_metric: tuple[str, Callable]) -> dict[str, Callable]:
+    """The metric functions of a formation scenario."""
+
+    def in_slot(frame: Any, xp: Any) -> Any:
+        f = _followers(frame, xp)
+        return _mean((slot_errors(frame, xp) <= eps) * 1.0, f, xp)
+
+    def slot_error(frame: Any, xp: Any) -> Any:
+        return _mean(slot_errors(frame, xp), _followers(frame, xp), xp)
+
+    def lost(frame: Any, xp: Any) -> Any:
+        return (frame.outputs["lost"] & frame.alive).sum(axis=-1) * 1.0
+
+    name, fn = shape_metric
+
+    def shape(frame: Any, xp: Any) -> Any:
+        return _mean(fn(frame, xp), _followers(frame, xp), xp)
+
+    return {"in_slot": in_slot, "slot_error": slot_error, "lost": lost, name: shape}
+
+
+def build_formation(
+    p: dict[str, Any], shape: Any, shape_metric: tuple[str, Callable], own_heading: bool = False
+) -> tuple[Any, dict[str, Any]]:
+    """The ``Simulation`` and the run options of a formation scenario."""
+    from ..sim import Failures, Simulation, deployments
+
+    step = p["step"]
+    failures = None
+    if p["failure_fraction"] > 0:
+        failures = Failures(fraction=p["failure_fraction"], at=p["failure_at"], protected=[LEADER])
+    sim = Simulation(
+        formation_program(p, shape, own_heading),
+        deployments.grid(
+            (0.0, 0.0), ((COLS - 1) * step, (ROWS - 1) * step), step=step, jitter=p["jitter"]
+        ),
+        replicas=p["replicas"],
+        seed=p["seed"],
+        radius=p["radius"],
+        dt=1.0,
+        max_speed=p["max_speed"],
+        loss=p["loss"],
+        noise=p["noise"],
+        failures=failures,
+        backend=p["backend"],
+    )
+    run = {
+        "record_every": p["record_every"],
+        "record": ("offset", "lost"),
+        "metrics": metrics(p["eps"], shape_metric),
+    }
+    return sim, run

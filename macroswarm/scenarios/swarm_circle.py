@@ -1,0 +1,43 @@
+"""``circle``: the followers form a circle around the leader (MacroSwarm ``centeredCircle``).
+
+The paper's block-verification setup (see :mod:`._formation`): follower ``i`` of ``n`` sits at
+angle ``2π·i/n`` on a circle of ``circle_radius`` metres centred on the leader.
+
+Metrics: ``in_slot``, ``slot_error``, ``lost`` (see :mod:`._formation`) and ``distance``, the
+paper's mean distance of the followers from the leader (metres; the radius once formed).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ._formation import build_formation, common_params, relative
+from .registry import Param, Scenario, register
+
+
+def distance(frame: Any, xp: Any) -> Any:
+    """Metric: distance of every device from the leader, metres."""
+    r = relative(frame)
+    return xp.sqrt((r * r).sum(axis=-1))
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    from ..swarm.pattern import Circle
+
+    return build_formation(p, Circle(p["circle_radius"]), ("distance", distance))
+
+
+params = common_params()
+params["circle_radius"] = Param(60.0, "radius of the circle, m", float, min=0.0)
+
+SCENARIO = register(
+    Scenario(
+        name="circle",
+        summary="followers form a circle around the leader (pattern formation, centeredCircle)",
+        params=params,
+        build=build,
+        duration=600.0,
+        tags=("pattern",),
+    )
+)

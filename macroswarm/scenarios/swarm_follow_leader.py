@@ -1,0 +1,59 @@
+"""``follow-leader``: the leader wanders, everyone takes its velocity (``alignWithLeader``).
+
+The leader flies a random walk (``maintain_trajectory(brownian, period)``); ``align_with_leader``
+spreads its velocity with gradient-cast, so the whole swarm moves as one body.
+
+Metrics: ``velocity_error`` (mean ``|v_i − v_leader|``, m/s: 0 except for the few rounds after
+each change of the leader's heading), ``order`` (1 when all fly the same way), ``spread`` (m:
+constant, the swarm keeps its shape).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..core import mid
+from ..swarm.leader import align_with_leader
+from ..swarm.movement import brownian, maintain_trajectory
+from ._swarm_common import (
+    build_simulation,
+    centre_id,
+    lattice_params,
+    order,
+    spread,
+    velocity_error,
+)
+from .registry import Param, Scenario, register
+
+
+def program_of(leader: int, period: float):
+    """The aggregate program."""
+
+    def program() -> Any:
+        lead = mid() == leader
+        return align_with_leader(lead, maintain_trajectory(brownian, period))
+
+    return program
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    leader = centre_id(p)
+    sim = build_simulation(p, program_of(leader, p["period"]))
+    metrics = {"velocity_error": velocity_error(leader), "order": order, "spread": spread}
+    return sim, {"record_every": p["record_every"], "metrics": metrics}
+
+
+params = lattice_params(rows=5, cols=5, step=15.0, radius=40.0)
+params["period"] = Param(20.0, "the leader keeps each random heading this long, s", float, min=0.01)
+
+SCENARIO = register(
+    Scenario(
+        name="follow-leader",
+        summary="the leader wanders and the swarm takes its velocity (align_with_leader)",
+        params=params,
+        build=build,
+        duration=200.0,
+        tags=("leader",),
+    )
+)

@@ -1,0 +1,67 @@
+"""``reynolds``: boids — separation, alignment and cohesion (MacroSwarm ``reynold``, Sect. 4.4).
+
+``rep(brownian(), v -> normalize(reynolds(v, vision, separation_query, w_sep, w_align, w_coh)))``
+with the vision ``OneHopNeighbourhoodWithinRange(vision)`` and the separation query
+``OneHopNeighbourhoodWithinRange(separation)``.
+
+Metrics: ``min_distance`` (the closest pair, m: stays near or above the separation range once
+the flock has packed), ``nearest`` (m: settles just under the separation range),
+``order``, ``spread`` (m: bounded, cohesion holds the flock together).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..core import normalize, rep
+from ..swarm.flocking import OneHopNeighbourhoodWithinRange, reynolds
+from ..swarm.movement import brownian
+from ._swarm_common import build_simulation, flock_metrics, lattice_params
+from .registry import Param, Scenario, register
+
+
+def program_of(p: dict[str, Any]):
+    """The aggregate program."""
+    vision = OneHopNeighbourhoodWithinRange(p["vision"])
+    near = OneHopNeighbourhoodWithinRange(p["separation"])
+    w = (p["separation_weight"], p["alignment_weight"], p["cohesion_weight"])
+    weighting = p["weighting"]
+
+    def program() -> Any:
+        def step(v: Any) -> Any:
+            return normalize(reynolds(v, vision, near, *w, separation_weighting=weighting))
+
+        return rep(brownian(), step) * p["max_speed"]
+
+    return program
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    sim = build_simulation(p, program_of(p))
+    return sim, {"record_every": p["record_every"], "metrics": flock_metrics()}
+
+
+params = lattice_params(step=15.0, radius=60.0)
+params["vision"] = Param(40.0, "range of alignment and cohesion, m", float, min=0.0)
+params["separation"] = Param(10.0, "range of separation, m", float, min=0.0)
+params["separation_weight"] = Param(3.0, "weight of separation", float)
+params["alignment_weight"] = Param(1.0, "weight of alignment", float)
+params["cohesion_weight"] = Param(0.3, "weight of cohesion", float)
+params["weighting"] = Param(
+    "reference",
+    "separation weighting: 'reference' or 'inverse_distance'",
+    str,
+    choices=("reference", "inverse_distance"),
+)
+
+SCENARIO = register(
+    Scenario(
+        name="reynolds",
+        summary="boids: separation, alignment and cohesion (reynolds)",
+        params=params,
+        build=build,
+        duration=150.0,
+        tags=("flocking",),
+    )
+)

@@ -1,0 +1,82 @@
+"""``towards-leader``: followers gather at a leader keeping a distance from each other.
+
+The paper's separation experiment (Sect. 6): ``normalize(w · sink_at(leader) +
+separation(v, OneHopNeighbourhoodWithinRange(distance)))`` with ``w = 0.05``, on the 7 × 7
+jittered lattice with the leader in the centre. ``weighting="inverse_distance"`` (the default
+here) pushes hardest from the nearest neighbour so the spacing settles at ``distance``;
+``"reference"`` is the reference's plain mean, with which devices in a crowd can end up on top
+of each other.
+
+Metrics: ``nearest`` (mean distance to the nearest neighbour, m: settles near ``distance``),
+``rho`` (the paper's metric, mean distance to the 3 nearest, m), ``min_distance`` (m: stays
+well above 0 with ``inverse_distance``), ``leader_distance`` (mean follower–leader distance, m:
+shrinks, then holds).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..core import ZERO, mid, normalize, rep
+from ..swarm.flocking import OneHopNeighbourhoodWithinRange, separation
+from ..swarm.leader import sink_at
+from ._swarm_common import (
+    build_simulation,
+    centre_id,
+    lattice_params,
+    leader_distance,
+    min_distance,
+    nearest,
+    nearest_k,
+)
+from .registry import Param, Scenario, register
+
+
+def program_of(leader: int, distance: float, weight: float, weighting: str):
+    """The aggregate program (the paper's listing, in Python)."""
+    query = OneHopNeighbourhoodWithinRange(distance)
+
+    def program() -> Any:
+        lead = mid() == leader
+
+        def step(v: Any) -> Any:
+            return normalize(sink_at(lead) * weight + separation(v, query, weighting=weighting))
+
+        return rep(ZERO, step)
+
+    return program
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    leader = centre_id(p)
+    sim = build_simulation(p, program_of(leader, p["distance"], p["sink_weight"], p["weighting"]))
+    metrics = {
+        "nearest": nearest,
+        "rho": nearest_k(3),
+        "min_distance": min_distance,
+        "leader_distance": leader_distance(leader),
+    }
+    return sim, {"record_every": p["record_every"], "metrics": metrics}
+
+
+params = lattice_params(rows=7, cols=7, step=15.0, jitter=2.0, radius=60.0, record_every=5.0)
+params["distance"] = Param(20.0, "separation distance, m", float, min=0.0)
+params["sink_weight"] = Param(0.05, "weight of sink_at against separation", float, min=0.0)
+params["weighting"] = Param(
+    "inverse_distance",
+    "separation weighting: 'inverse_distance' or 'reference'",
+    str,
+    choices=("inverse_distance", "reference"),
+)
+
+SCENARIO = register(
+    Scenario(
+        name="towards-leader",
+        summary="followers gather at the leader keeping a distance (sink_at + separation)",
+        params=params,
+        build=build,
+        duration=300.0,
+        tags=("leader", "flocking"),
+    )
+)

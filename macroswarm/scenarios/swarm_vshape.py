@@ -1,0 +1,71 @@
+"""``v-shape``: the followers form a V behind the leader (MacroSwarm ``vShape``, paper Sect. 6).
+
+The paper's block-verification setup (see :mod:`._formation`): 7×7 jittered lattice, leader in
+the centre, V of ``spacing`` metres per slot and ``opening`` degrees between the arms, oriented
+by the leader's heading (north while it stands still). ``orient=own`` reproduces the paper's
+listing, where every follower orients the V by its own previous velocity (it never forms).
+
+Metrics: ``in_slot``, ``slot_error``, ``lost`` (see :mod:`._formation`) and ``arm_angle``, the
+mean angle (degrees) between a follower's offset from the leader and the leader's backward
+heading: half the opening once formed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ._formation import build_formation, common_params, leader_velocity, relative
+from .registry import Param, Scenario, register
+
+
+def arm_angle(heading: np.ndarray):
+    """Metric: angle between each device's offset from the leader and ``-heading``, degrees."""
+    back = -np.asarray(heading, dtype=float)
+
+    def fn(frame: Any, xp: Any) -> Any:
+        r = relative(frame)
+        n = xp.sqrt((r * r).sum(axis=-1))
+        c = (r * xp.asarray(back)).sum(axis=-1) / xp.maximum(n, 1e-9)
+        return xp.degrees(xp.arccos(xp.clip(c, -1.0, 1.0)))
+
+    return fn
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    from ..swarm.pattern import VShape
+
+    v = leader_velocity(p)
+    speed = float(np.linalg.norm(v))
+    heading = v / speed if speed > 0 else np.array([0.0, 1.0, 0.0])
+    shape = VShape(p["spacing"], math.radians(p["opening"]))
+    return build_formation(p, shape, ("arm_angle", arm_angle(heading)), p["orient"] == "own")
+
+
+params = common_params()
+params.update(
+    {
+        "spacing": Param(30.0, "distance between slots of an arm, m", float, min=0.0),
+        "opening": Param(90.0, "angle between the arms, degrees", float, min=0.0, max=180.0),
+        "orient": Param(
+            "leader",
+            "orient by the 'leader' heading or by each follower's 'own' velocity (reference)",
+            str,
+            choices=("leader", "own"),
+        ),
+    }
+)
+
+SCENARIO = register(
+    Scenario(
+        name="v-shape",
+        summary="followers form a V behind the leader (pattern formation, vShape)",
+        params=params,
+        build=build,
+        duration=600.0,
+        tags=("pattern",),
+    )
+)

@@ -1,0 +1,128 @@
+"""Input checks shared by the simulator's configuration objects (clear ValueErrors)."""
+
+from __future__ import annotations
+
+import math
+import operator
+from typing import Any
+
+import numpy as np
+
+
+def positive_int(value: Any, name: str, minimum: int = 1) -> int:
+    """``value`` as an int ``>= minimum`` or a ValueError saying what is expected."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    try:
+        out = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}") from None
+    if out < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {out}")
+    return out
+
+
+def finite_float(value: Any, name: str, *, low: float | None = None, strict: bool = False) -> float:
+    """``value`` as a finite float (optionally ``> low`` / ``>= low``)."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (out <= low if strict else out < low):
+        raise ValueError(f"{name} must be {'>' if strict else '>='} {low}, got {out}")
+    return out
+
+
+def per_replica(
+    value: Any,
+    b: int,
+    name: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    strict_low: bool = False,
+    allow_inf: bool = False,
+    unit: str = "",
+) -> np.ndarray:
+    """A scalar or one value per replica, as a float64 ``(B,)`` array, range-checked.
+
+    Args:
+        value: a number or a sequence/array of ``B`` numbers.
+        b: number of replicas B.
+        name: the parameter's name (for messages).
+        low, high: allowed range (``low`` exclusive when ``strict_low``).
+        allow_inf: accept ``+inf``.
+        unit: appended to messages (e.g. ``"m"``).
+    """
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be a number or {b} numbers (one per replica), got {value!r}"
+        ) from None
+    if a.ndim == 0:
+        a = np.full(b, float(a))
+    if a.shape != (b,):
+        raise ValueError(
+            f"{name} must be a number or {b} numbers (one per replica), got shape {a.shape}"
+        )
+    bad = np.isnan(a) | (np.isinf(a) if not allow_inf else np.isneginf(a))
+    if bad.any():
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    u = f" {unit}" if unit else ""
+    if low is not None and (np.any(a <= low) if strict_low else np.any(a < low)):
+        raise ValueError(f"{name} must be {'>' if strict_low else '>='} {low}{u}, got {value!r}")
+    if high is not None and np.any(a > high):
+        raise ValueError(f"{name} must be <= {high}{u}, got {value!r}")
+    return a
+
+
+def ticks_of(seconds: float, dt: float, name: str) -> int:
+    """``seconds / dt`` as an integer number of ticks, or a ValueError if not a multiple."""
+    q = seconds / dt
+    r = round(q)
+    if abs(q - r) > 1e-6 * max(1.0, abs(q)):
+        raise ValueError(
+            f"{name} = {seconds} s is not a whole number of ticks of dt = {dt} s; choose a "
+            f"multiple of dt (e.g. {max(1, r) * dt:g})"
+        )
+    return int(r)
+
+
+def per_device(value: Any, b: int, n: int, name: str) -> np.ndarray:
+    """A scalar, ``(N,)`` or ``(B, N)`` array broadcast to ``(B, N)`` float64."""
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim == 0:
+        return np.full((b, n), float(a))
+    if a.shape == (n,):
+        return np.broadcast_to(a, (b, n)).copy()
+    if a.shape == (b, n):
+        return a.copy()
+    raise ValueError(
+        f"{name} must be a number, one per device (N,) = ({n},) or (B, N) = ({b}, {n}); "
+        f"got shape {a.shape}"
+    )
+
+
+def jsonable(x: Any) -> Any:
+    """Convert numpy scalars/arrays (and nested containers) to JSON-friendly values."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating | float):
+        f = float(x)
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        if math.isnan(f):
+            return "nan"
+        return f
+    return x

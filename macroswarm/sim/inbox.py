@@ -1,0 +1,236 @@
+"""A lossy inbox with retention, for moving devices (implements :class:`core.context.Inbox`).
+
+Messages: when a device fires in tick ``i`` its export is broadcast to the devices in range
+(the neighbour slots of tick ``i``); each delivery is lost with probability D (a counter-based
+draw of (replica seed, tick, receiver id, sender id)). A receiver reads, for every neighbour,
+the last export it *received* from it, until that is older than the retention time; a neighbour
+from which nothing fresh arrived is masked out.
+
+Storage, without an N × N table:
+
+* a ring of the exports of the last ``H`` ticks, ``(H, B, N, ...)`` per exported leaf, written
+  whole at slot ``tick mod H`` every tick (``H = floor(retention / dt) + 1``, so an export still
+  within retention is never overwritten). Without loss a single slot is enough (``H = 1``):
+  what a receiver holds of a neighbour is then always the neighbour's last committed export
+  (a delivery happens at every round while the edge exists, and a broken edge forgets);
+* per edge slot ``(B, N, K-1)`` the tick of the last arrival (``NEVER`` when none).
+
+When the topology changes, the per-edge arrival ticks are carried over to the new slots by
+matching (receiver, sender) keys — sort + searchsorted on numpy, an all-pairs comparison of the
+``K - 1`` old and new slots of each device on JAX — so loss and retention stay exact as devices
+move. A message sent in tick ``i`` is read from tick ``i + 1`` on.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..core.context import ContextError
+from ..core.random import hash_counters, stable_hash, to_uniform
+
+NEVER = -(2**62)  # arrival tick of an edge that never received anything
+_LOSS = stable_hash("inbox.loss")
+
+
+class RingInbox:
+    """What every device received, read through its edge slots.
+
+    Args:
+        ring: path → (value leaves ``(H, B, N, ...)``, domain mask ``(H, B, N)``).
+        flat: ``(B, N, K-1)`` flat indices ``(h·B + b)·N + sender`` into the ring.
+        fresh: ``(B, N, K-1)`` edges whose last arrival is within retention.
+    """
+
+    def __init__(self, ring: dict[str, Any], flat: Any, fresh: Any) -> None:
+        self.ring, self.flat, self.fresh = ring, flat, fresh
+
+    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
+        if path not in self.ring:
+            raise ContextError(
+                f"no export for {path}: the program's structure changed since the first round "
+                "(a construct called only in some rounds?). Call every construct in every round; "
+                "choose results with mux/branch instead of Python if."
+            )
+        vals, mask = self.ring[path]
+        out = [v.reshape((-1,) + v.shape[3:])[self.flat] for v in vals]
+        return out, mask.reshape(-1)[self.flat] & self.fresh
+
+
+def empty_ring(xp: Any, export: dict[str, Any], h: int) -> dict[str, Any]:
+    """A ring of ``h`` ticks shaped like ``export`` (path → (leaves, mask)), nothing valid."""
+    return {
+        p: (
+            tuple(xp.zeros((h,) + tuple(v.shape), v.dtype) for v in vals),
+            xp.zeros((h,) + tuple(m.shape), bool),
+        )
+        for p, (vals, m) in export.items()
+    }
+
+
+def write_ring(
+    xp: Any, ring: dict[str, Any], export: dict[str, Any], slot: Any, fire: Any = None
+) -> dict:
+    """The ring with slot ``slot`` replaced by this tick's ``export``.
+
+    With ``fire`` ``(B, N)`` (the lossless one-slot ring), only the devices that fired replace
+    their entry: the slot then holds every device's last committed export.
+    """
+    if fire is not None:
+        export = {
+            p: (
+                tuple(
+                    _where_dev(xp, fire, v, r[slot]) for v, r in zip(vals, ring[p][0], strict=True)
+                ),
+                _where_dev(xp, fire, m, ring[p][1][slot]),
+            )
+            for p, (vals, m) in export.items()
+            if p in ring
+        } | {p: e for p, e in export.items() if p not in ring}
+    out = {}
+    for p, (vals, mask) in ring.items():
+        if p not in export:
+            raise ContextError(
+                f"the program's structure changed between rounds (path {p} missing). A program "
+                "must call the same constructs in every round; use mux/branch to choose values."
+            )
+        new_vals, new_mask = export[p]
+        if xp is np:
+            for r, v in zip(vals, new_vals, strict=True):
+                r[slot] = v
+            mask[slot] = new_mask
+            out[p] = (vals, mask)
+        else:
+            import jax
+
+            upd = jax.lax.dynamic_update_index_in_dim
+            out[p] = (
+                tuple(
+                    upd(r, v.astype(r.dtype), slot, 0) for r, v in zip(vals, new_vals, strict=True)
+                ),
+                upd(mask, new_mask, slot, 0),
+            )
+    if len(export) != len(ring):
+        extra = sorted(set(export) - set(ring))
+        raise ContextError(
+            f"the program's structure changed between rounds (new paths {extra[:4]}). A program "
+            "must call the same constructs in every round; use mux/branch to choose values."
+        )
+    return out
+
+
+def _where_dev(xp: Any, cond: Any, new: Any, old: Any) -> Any:
+    c = cond.reshape(cond.shape + (1,) * (new.ndim - 2))
+    return xp.where(c, new, old)
+
+
+def carry_edges(
+    xp: Any, old_idx: Any, old_valid: Any, old_tick: Any, new_idx: Any, new_valid: Any
+) -> Any:
+    """Arrival ticks ``(B, N, K-1)`` of the new edge slots, carried from the old ones.
+
+    Args:
+        old_idx, old_valid: the previous tick's slots ``(B, N, K_old)``.
+        old_tick: ``(B, N, K_old - 1)`` last arrival per old edge slot.
+        new_idx, new_valid: this tick's slots ``(B, N, K)``.
+    Returns:
+        ``(B, N, K-1)``: the arrival tick of the same (receiver, sender) edge if it existed,
+        else :data:`NEVER`.
+    """
+    if xp is np:
+        return _carry_numpy(old_idx, old_valid, old_tick, new_idx, new_valid)
+    import jax
+
+    def match(_: Any) -> Any:
+        return _carry_compare(xp, old_idx, old_valid, old_tick, new_idx, new_valid)
+
+    if old_idx.shape != new_idx.shape:
+        return match(None)
+    same = xp.array_equal(old_idx, new_idx) & xp.array_equal(old_valid, new_valid)
+    return jax.lax.cond(same, lambda _: old_tick, match, None)
+
+
+def _carry_compare(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> Any:
+    k_old = old_idx.shape[2]
+    if k_old - 1 <= 48:
+        eq = (new_idx[:, :, 1:, None] == old_idx[:, :, None, 1:]) & old_valid[:, :, None, 1:]
+        t = xp.max(xp.where(eq, old_tick[:, :, None, :], NEVER), axis=3)
+        return xp.where(new_valid[:, :, 1:], t, NEVER)
+    b, n, _ = new_idx.shape
+    rows = xp.arange(b * n, dtype=np.int64).reshape(b, n, 1) * (n + 1)
+    okey = (rows + xp.where(old_valid[:, :, 1:], old_idx[:, :, 1:], n)).reshape(-1)
+    nkey = (rows + new_idx[:, :, 1:]).reshape(-1)
+    pos = xp.clip(xp.searchsorted(okey, nkey, method="sort"), 0, okey.shape[0] - 1)
+    found = (okey[pos] == nkey).reshape(new_idx.shape[0], n, -1) & new_valid[:, :, 1:]
+    return xp.where(found, old_tick.reshape(-1)[pos].reshape(found.shape), NEVER)
+
+
+def _carry_numpy(old_idx, old_valid, old_tick, new_idx, new_valid) -> np.ndarray:
+    if (
+        old_idx.shape == new_idx.shape
+        and np.array_equal(old_idx, new_idx)
+        and np.array_equal(old_valid, new_valid)
+    ):
+        return old_tick
+    b, n, _ = new_idx.shape
+    rows = np.arange(b * n, dtype=np.int64).reshape(b, n, 1) * (n + 1)
+    okey = (rows + np.where(old_valid[:, :, 1:], old_idx[:, :, 1:], n)).ravel()
+    nkey = (rows + new_idx[:, :, 1:]).ravel()
+    if okey.size == 0:
+        return np.full(new_idx[:, :, 1:].shape, NEVER, dtype=np.int64)
+    pos = np.searchsorted(okey, nkey)
+    np.minimum(pos, okey.size - 1, out=pos)
+    found = (okey[pos] == nkey).reshape(b, n, -1) & new_valid[:, :, 1:]
+    return np.where(found, old_tick.ravel()[pos].reshape(found.shape), NEVER)
+
+
+def deliver(
+    xp: Any,
+    edge_tick: Any,
+    idx: Any,
+    valid: Any,
+    fire: Any,
+    tick: Any,
+    seeds: Any,
+    ids: Any,
+    loss: Any | None,
+) -> tuple[Any, Any, Any]:
+    """Record this tick's deliveries.
+
+    Args:
+        edge_tick: ``(B, N, K-1)`` last arrivals. idx, valid: this tick's slots ``(B, N, K)``.
+        fire: ``(B, N)`` devices that sent (fired) this tick. tick: the tick number.
+        seeds: ``(B,)``. ids: ``(B, N)``. loss: ``(B,)`` loss probabilities, or None for none.
+    Returns:
+        ``(edge_tick', sent (B,), delivered (B,))``: the counts are this tick's attempted and
+        successful deliveries per replica.
+    """
+    b, n, k = idx.shape
+    snd = idx[:, :, 1:]
+    flat = snd + (xp.arange(b, dtype=snd.dtype) * n)[:, None, None]
+    sent = valid[:, :, 1:] & fire.reshape(-1)[flat]
+    ok = sent
+    if loss is not None:
+        h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_LOSS), ids[:, :, None], snd)
+        ok = sent & (to_uniform(xp, h) >= loss[:, None, None])
+    new = xp.where(ok, tick, edge_tick)
+    return new, sent.sum(axis=(1, 2)), ok.sum(axis=(1, 2))
+
+
+def reading(
+    xp: Any, edge_tick: Any, idx: Any, valid: Any, tick: Any, h: int, max_age: Any
+) -> tuple[Any, Any]:
+    """``(flat, fresh)`` for a :class:`RingInbox` at tick ``tick``.
+
+    Args:
+        max_age: ``(B,)`` the retention in ticks (an export that arrived ``a <= max_age`` ticks
+            ago is still valid).
+    """
+    b, n, _ = idx.shape
+    age = tick - edge_tick
+    fresh = valid[:, :, 1:] & (age <= max_age[:, None, None]) & (age >= 1)
+    slot = xp.where(fresh, edge_tick, 0) % h
+    flat = (slot * b + xp.arange(b, dtype=np.int64)[:, None, None]) * n + idx[:, :, 1:]
+    return flat, fresh

@@ -1,0 +1,78 @@
+"""Actuation: from the program's goals to motion (paper Sect. 4.2).
+
+The program returns a velocity goal (m/s) and optionally named actuators. A goal is set by the
+round that computed it and applied by the platform every tick while it is valid:
+
+* ``"round"`` (round-based): valid for one round period (``1 / rate`` s) after the round that set
+  it, then zero — a device whose rounds stop, stops;
+* ``"long"`` (long-standing): valid until the device's next round revises it.
+
+Velocities are clamped to the maximum speed (the direction is kept) and integrated every tick:
+``p ← p + v · dt``. Removed devices do not move.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+MODES = ("round", "long")
+
+
+def split_outputs(out: Any) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+    """``(velocity or None, actuators, other outputs)`` of a program's result.
+
+    A program returns a velocity field ``(B, N, 3)``, or a dict with ``"velocity"``, optionally
+    ``"actuators"`` (a dict of fields) and any other named outputs.
+    """
+    if isinstance(out, dict):
+        acts = out.get("actuators", {})
+        if not isinstance(acts, dict):
+            raise ValueError(
+                "the program's 'actuators' output must be a dict of named fields, e.g. "
+                "{'heal': field}; got " + type(acts).__name__
+            )
+        others = {k: v for k, v in out.items() if k not in ("velocity", "actuators")}
+        return out.get("velocity"), dict(acts), others
+    return out, {}, {}
+
+
+def check_velocity(v: Any, b: int, n: int) -> None:
+    """Raise a ValueError unless ``v`` (an array or a shape struct) is ``(B, N, 3)``."""
+    shape = tuple(getattr(v, "shape", ()))
+    if shape != (b, n, 3):
+        raise ValueError(
+            f"the program's velocity must be a vector field of shape (B, N, 3) = ({b}, {n}, 3), "
+            f"got shape {shape}; return e.g. normalize(v) * speed, or a dict "
+            "{'velocity': ..., 'other output': ...}"
+        )
+    if not np.issubdtype(np.dtype(v.dtype), np.floating):
+        raise ValueError(f"the program's velocity must be a float field, got dtype {v.dtype}")
+
+
+def clamp(xp: Any, v: Any, max_speed: Any) -> Any:
+    """``v`` ``(B, N, 3)`` with norms above ``max_speed`` ``(B,)`` scaled down to it."""
+    speed = xp.sqrt(v[..., 0] ** 2 + v[..., 1] ** 2 + v[..., 2] ** 2)
+    top = max_speed[:, None]
+    scale = xp.where(speed > top, top / xp.where(speed > 0, speed, 1.0), 1.0)
+    out = v * scale[..., None]
+    return xp.where(xp.isfinite(out), out, 0.0)
+
+
+def valid_goal(xp: Any, mode: str, last_round: Any, t: Any, period: Any, dt: float) -> Any:
+    """``(B, N)`` devices whose last goal still applies at time ``t``."""
+    if mode == "long":
+        return last_round > -np.inf
+    return (t - last_round) < period[:, None] - 1e-9 * dt
+
+
+def hold(xp: Any, value: Any, ok: Any) -> Any:
+    """``value`` where ``ok`` ``(B, N)``, else zero (false for booleans)."""
+    m = ok.reshape(ok.shape + (1,) * (value.ndim - 2))
+    return xp.where(m, value, xp.zeros((), value.dtype))
+
+
+def integrate(xp: Any, pos: Any, v: Any, dt: float) -> Any:
+    """Positions after one tick: ``pos + v · dt``."""
+    return pos + v * dt

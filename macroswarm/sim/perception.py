@@ -1,0 +1,70 @@
+"""What devices perceive of positions: the true geometry plus Gaussian noise of σ = P.
+
+* the ``position`` sensor: ``p + ε`` with ``ε ~ N(0, σ²)`` per axis, drawn per device per tick;
+* ``nbr_vector`` (and so ``nbr_range``): ``(p_j - p_i) + ε_ij``, one draw per axis per
+  (receiver, sender) pair per tick — a range-and-bearing measurement of each neighbour.
+
+The noise is in the plane (x, y) for planar worlds and on every axis in 3-D worlds; the true
+positions (what moves, what decides who is in range, what metrics see) are never touched. Draws
+are counter-based (replica seed, tick, device ids), so they do not depend on the batch.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..core.random import hash_counters, mix, stable_hash, to_uniform
+
+_POS = stable_hash("noise.position")
+_NBR = stable_hash("noise.nbr_vector")
+
+
+def _normal3(xp: Any, h: Any) -> Any:
+    """Three standard normals from the hash ``h`` ``(...)`` (Box–Muller, 6 uniforms)."""
+    comp = xp.arange(6, dtype=np.uint64)
+    u = to_uniform(xp, mix(xp, h[..., None], comp))  # (..., 6)
+    u1, u2 = u[..., 0:3], u[..., 3:6]
+    return xp.sqrt(-2.0 * xp.log1p(-u1)) * xp.cos(2.0 * np.pi * u2)
+
+
+def sensed_position(
+    xp: Any, pos: Any, sigma: Any, seeds: Any, tick: Any, ids: Any, axes: Any
+) -> Any:
+    """``(B, N, 3)`` perceived positions: ``pos + σ·z`` on the noisy ``axes`` (a 0/1 (3,))."""
+    h = hash_counters(xp, seeds[:, None], tick, np.int64(_POS), ids)
+    return pos + (sigma[:, None, None] * axes) * _normal3(xp, h)
+
+
+def neighbour_vectors(
+    xp: Any,
+    pos: Any,
+    idx: Any,
+    valid: Any,
+    sigma: Any | None,
+    seeds: Any,
+    tick: Any,
+    ids: Any,
+    axes: Any,
+) -> tuple[Any, Any]:
+    """``(nbr_vector (B, N, K, 3), nbr_distance (B, N, K))`` as the receivers perceive them.
+
+    Zero at slot 0 (self) and at invalid slots; ``sigma`` None means no noise.
+    """
+    b, n, k = idx.shape
+    flat = idx + (xp.arange(b, dtype=idx.dtype) * n)[:, None, None]
+    vec = pos.reshape(b * n, 3)[flat] - pos[:, :, None, :]
+    if sigma is not None:
+        h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_NBR), ids[:, :, None], idx)
+        vec = vec + (sigma[:, None, None, None] * axes) * _normal3(xp, h)
+    keep = valid.at[:, :, 0].set(False) if xp is not np else _no_self(valid)
+    vec = xp.where(keep[..., None], vec, 0.0)
+    dist = xp.sqrt(vec[..., 0] ** 2 + vec[..., 1] ** 2 + vec[..., 2] ** 2)
+    return vec, dist
+
+
+def _no_self(valid: np.ndarray) -> np.ndarray:
+    out = valid.copy()
+    out[:, :, 0] = False
+    return out

@@ -1,0 +1,251 @@
+"""One tick of the world, written once for numpy and JAX (``xp``), and the sample taken from it.
+
+Order of a tick ``i`` at time ``t = i · dt``:
+
+1. failures: who is alive; removed devices lose their state (they come back fresh);
+2. topology: unit-disk neighbours of the alive devices at their true positions; per-edge
+   arrival ticks carried over from the previous topology;
+3. rounds: who fires in ``[t, t + dt)``;
+4. perception: sensed position and neighbour vectors (with noise), environment sensors;
+5. the program is evaluated for every device; the devices that fire commit their state,
+   export, outputs and actuation goals; the others keep theirs;
+6. network: this tick's exports enter the ring; every fired sender's export is delivered to
+   each neighbour unless lost (read from tick ``i + 1`` on);
+7. actuation: valid goals are applied (clamped), the environment reacts to the actuators, and
+   positions are integrated: ``p ← p + v · dt``.
+
+The carry is a dict (a pytree) of arrays; the static configuration is a :class:`Spec`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core.context import RoundEnv
+from ..core.round import evaluate
+from . import faults, inbox, kinematics, perception, rounds, topology
+from .engine import tree_where
+from .environment import Environment
+from .recording import Frame
+
+BUILTIN_RECORDS = ("velocity", "goal", "fired", "rounds", "neighbours", "alive")
+
+
+@dataclass(frozen=True, eq=False)
+class Spec:
+    """The static (Python-level) configuration of a run; part of a compiled JAX program.
+
+    Attributes:
+        program: the aggregate program.
+        b, n: replicas and devices. h: ring length in ticks. dt: the tick, s.
+        rounds: the round kind. actuation: ``"round"`` or ``"long"``.
+        noise, loss, failures: whether each model is on (off: skipped entirely).
+        environment: the environment (or None).
+        record: names of the per-device values to sample. sensors_recorded: those that are
+            sensors (taken from the last tick's perception).
+        metrics: name → metric function.
+        every: ticks per sample.
+        plan: the JAX neighbour-search plan (None on numpy).
+    """
+
+    program: Callable[[], Any]
+    b: int
+    n: int
+    h: int
+    dt: float
+    rounds: str
+    actuation: str
+    noise: bool
+    loss: bool
+    failures: bool
+    environment: Environment | None
+    record: tuple[str, ...]
+    sensors_recorded: tuple[str, ...]
+    metrics: dict[str, Callable[..., Any]] = field(default_factory=dict)
+    every: int = 1
+    plan: topology.Plan | None = None
+
+
+def make_env(
+    spec: Spec, xp: Any, static: dict, carry: dict, alive: Any, idx: Any, valid: Any, box: Any
+) -> tuple[RoundEnv, dict[str, Any]]:
+    """The round environment of tick ``carry["i"]`` (and the sensors, for recording)."""
+    i = carry["i"]
+    t = i * spec.dt
+    pos = carry["pos"]
+    ids, seeds = static["ids"], static["seeds"]
+    sensors = dict(static["consts"])
+    if spec.environment is not None:
+        sensors.update(spec.environment.sense(xp, static["env"], carry["env"], pos, t))
+    sensors["position"] = (
+        perception.sensed_position(xp, pos, static["noise"], seeds, i, ids, static["axes"])
+        if spec.noise
+        else pos
+    )
+    sensors["velocity"] = carry["vel"]
+    nv, nd = perception.neighbour_vectors(
+        xp, pos, idx, valid, static["noise"] if spec.noise else None, seeds, i, ids, static["axes"]
+    )
+    last = carry["last"]
+    period = static["period"][:, None]
+    env = RoundEnv(
+        xp=xp,
+        ids=ids,
+        seed=seeds,
+        tick=i,
+        time=xp.zeros(ids.shape) + t,
+        dt=xp.where(last > -np.inf, t - last, period),
+        sensors=sensors,
+        nbr_vector=nv,
+        nbr_valid=valid,
+        inbox=box,
+        active=alive,
+        nbr_distance=nd,
+    )
+    return env, sensors
+
+
+def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
+    """Advance the world by one tick; returns ``(carry', record)``.
+
+    ``record`` holds this tick's values of the names in ``spec.record`` (and ``alive``).
+    """
+    i = carry["i"]
+    t = i * spec.dt
+    ids, seeds = static["ids"], static["seeds"]
+
+    # 1. failures
+    if spec.failures:
+        alive = faults.alive_at(xp, static["fail"], t)
+        state = {p: {**e, "alive": e["alive"] & alive} for p, e in carry["state"].items()}
+    else:
+        alive = carry["alive"]
+        state = carry["state"]
+
+    # 2. topology
+    pos = carry["pos"]
+    extra: dict[str, Any] = {}
+    if xp is np:
+        idx, valid, _ = topology.search_numpy(pos, static["radius"], alive, carry["idx"].shape[2])
+    else:
+        idx, valid, overflow, degree = topology.search_jax(pos, static["radius"], alive, spec.plan)
+        extra["overflow"] = carry["overflow"] | overflow
+        # the degree is only trustworthy up to the first overflow (a truncated topology makes
+        # the rest of the chunk wrong): the re-allocation sizes itself on that tick's degree
+        extra["maxdeg"] = xp.where(
+            carry["overflow"].any(), carry["maxdeg"], xp.maximum(carry["maxdeg"], degree)
+        )
+        if spec.plan.method == "cells":
+            p = xp.where(alive[..., None], pos, pos[0, 0]).reshape(-1, 3)
+            extra["lo"] = xp.minimum(carry["lo"], p.min(axis=0))
+            extra["hi"] = xp.maximum(carry["hi"], p.max(axis=0))
+    edge = inbox.carry_edges(xp, carry["idx"], carry["valid"], carry["edge"], idx, valid)
+    flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, static["max_age"])
+    box = inbox.RingInbox(carry["ring"], flat, fresh)
+
+    # 3. rounds
+    due, nxt = rounds.advance(
+        xp, spec.rounds, carry["next"], static["phase"], i, spec.dt, seeds, ids, static["period"]
+    )
+    fire = due & alive & (carry["next"] < static["until"])
+
+    # 4.-5. perception and the program
+    env, sensors = make_env(spec, xp, static, carry, alive, idx, valid, box)
+    out, ex2, st2 = evaluate(spec.program, env, state)
+    vel, acts, others = kinematics.split_outputs(out)
+    state = tree_where(xp, fire, st2, state)
+    outs = tree_where(xp, fire, others, carry["out"]) if others else carry["out"]
+    goal = carry["goal"]
+    if vel is not None:
+        goal = xp.where(fire[..., None], kinematics.clamp(xp, vel, static["max_speed"]), goal)
+    held = {
+        k: xp.where(fire.reshape(fire.shape + (1,) * (a.ndim - 2)), acts[k].astype(a.dtype), a)
+        for k, a in carry["acts"].items()
+    }
+    last = xp.where(fire, t, carry["last"])
+
+    # 6. network
+    lossless = spec.h == 1 and not spec.loss
+    ring = inbox.write_ring(xp, carry["ring"], ex2, i % spec.h, fire if lossless else None)
+    edge, sent, delivered = inbox.deliver(
+        xp, edge, idx, valid, fire, i, seeds, ids, static["loss"] if spec.loss else None
+    )
+
+    # 7. actuation
+    ok = kinematics.valid_goal(xp, spec.actuation, last, t, static["period"], spec.dt) & alive
+    v = kinematics.hold(xp, goal, ok)
+    env_state = carry["env"]
+    if spec.environment is not None:
+        applied = {k: kinematics.hold(xp, a, ok) for k, a in held.items()}
+        env_state = spec.environment.act(xp, static["env"], env_state, pos, alive, applied, t)
+    new = {
+        **carry,
+        **extra,
+        "i": i + 1,
+        "pos": kinematics.integrate(xp, pos, v, spec.dt),
+        "vel": v,
+        "goal": goal,
+        "acts": held,
+        "last": last,
+        "rounds": carry["rounds"] + fire,
+        "next": nxt,
+        "state": state,
+        "ring": ring,
+        "out": outs,
+        "idx": idx,
+        "valid": valid,
+        "edge": edge,
+        "alive": alive,
+        "env": env_state,
+        "sent": carry["sent"] + sent,
+        "delivered": carry["delivered"] + delivered,
+    }
+    values = {
+        "velocity": v,
+        "goal": goal,
+        "fired": fire,
+        "rounds": new["rounds"],
+        "neighbours": valid.sum(axis=2) - 1,
+        "alive": alive,
+        **held,
+        **outs,
+    }
+    rec = {name: values[name] for name in spec.record if name not in spec.sensors_recorded}
+    rec.update({name: sensors[name] for name in spec.sensors_recorded})
+    rec["alive"] = alive
+    return new, rec
+
+
+def sample(spec: Spec, xp: Any, static: dict, carry: dict, rec: dict) -> dict[str, Any]:
+    """The sample after a tick: positions, alive, recorded values and metrics."""
+    t = carry["i"] * spec.dt
+    outputs = {k: rec[k] for k in spec.record}
+    env = (
+        spec.environment.frame(xp, static["env"], carry["env"], t)
+        if spec.environment is not None
+        else {}
+    )
+    frame = Frame(
+        positions=carry["pos"],
+        velocity=carry["vel"],
+        alive=rec["alive"],
+        outputs=outputs,
+        env=env,
+        time=t,
+    )
+    metrics = {}
+    for name, fn in spec.metrics.items():
+        m = xp.asarray(fn(frame, xp))
+        if m.ndim == 0:
+            m = xp.broadcast_to(m, (spec.b,))
+        metrics[name] = m
+    return {
+        "positions": carry["pos"],
+        "alive": rec["alive"],
+        "outputs": outputs,
+        "metrics": metrics,
+    }
