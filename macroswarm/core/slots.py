@@ -27,7 +27,7 @@ def reduce(xp: Any, kind: str, data: Any) -> Any:
     if k == 0 and kind in ("min", "max"):
         # no slot at all (e.g. without self in a network with no edges): the identity, as
         # for an all-masked neighbourhood (numpy / JAX min and max have none of their own)
-        return xp.full(data.shape[:2] + data.shape[3:], _identity(kind, data.dtype), data.dtype)
+        return xp.full(data.shape[:2] + data.shape[3:], identity(kind, data.dtype), data.dtype)
     if xp is not np or k == 0:
         return getattr(xp, kind)(data, axis=2)
     f = _UFUNC[kind]
@@ -37,7 +37,7 @@ def reduce(xp: Any, kind: str, data: Any) -> Any:
     return acc
 
 
-def _identity(kind: str, dtype: Any) -> Any:
+def identity(kind: str, dtype: Any) -> Any:
     """Identity of min / max for ``dtype``: +-inf, the integer bounds, True / False."""
     dt = np.dtype(dtype)
     if dt.kind == "f":

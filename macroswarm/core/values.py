@@ -335,12 +335,7 @@ class NbrField(_FieldOps):
         return self.xp.where(m, d, fill)
 
     def _identity(self, kind: str) -> Any:
-        dt = np.dtype(self.data.dtype)
-        if kind == "min":
-            return np.inf if dt.kind == "f" else (True if dt.kind == "b" else np.iinfo(dt).max)
-        if kind == "max":
-            return -np.inf if dt.kind == "f" else (False if dt.kind == "b" else np.iinfo(dt).min)
-        return 0
+        return _slots.identity(kind, self.data.dtype)
 
     def min(self, include_self: bool = True) -> Field:
         """Minimum over the neighbourhood (ScaFi ``minHood`` / ``minHoodPlus``); empty → +inf
