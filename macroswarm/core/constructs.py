@@ -69,8 +69,8 @@ def _check_same(what: str, path: str, init: list[Field], new: list[Field]) -> li
     return out
 
 
-def _lift_result(ctx: Any, what: str, path: str, init: list[Field], struct: Any, new: Any):
-    leaves, s2 = ctx.lift(new, what)
+def _lift_result(ctx: Any, what: str, path: str, init: list[Field], new: Any) -> list[Field]:
+    leaves, _ = ctx.lift(new, what)
     if len(leaves) != len(init):
         raise FieldShapeError(
             f"{what} at {path}: the function returned {len(leaves)} values but init has "
@@ -96,7 +96,7 @@ def rep(init: Any, f: Callable[[Any], Any]) -> Any:
     path = ctx.next_path("rep")
     init_l, struct = ctx.lift(init, "rep")
     prev = ctx.restore(path, init_l)
-    new = _lift_result(ctx, "rep", path, init_l, struct, f(unflatten(struct, prev)))
+    new = _lift_result(ctx, "rep", path, init_l, f(unflatten(struct, prev)))
     ctx.store(path, new)
     return unflatten(struct, new)
 
@@ -117,7 +117,7 @@ def share(init: Any, f: Callable[[Any], Any]) -> Any:
     init_l, struct = ctx.lift(init, "share")
     prev = ctx.restore(path, init_l)
     nbrs = ctx.neighbour_values(path, prev)
-    new = _lift_result(ctx, "share", path, init_l, struct, f(unflatten(struct, nbrs)))
+    new = _lift_result(ctx, "share", path, init_l, f(unflatten(struct, nbrs)))
     ctx.store(path, new)
     ctx.export(path, new)
     return unflatten(struct, new)
@@ -192,7 +192,7 @@ def mux(cond: Any, then: Any, otherwise: Any) -> Any:
     return unflatten(ts, out)
 
 
-def _scope_key(ctx: Any, path: str, key: Field, what: str) -> tuple[Any, Any]:
+def _scope_key(ctx: Any, path: str, key: Field) -> Any:
     """Export ``key`` at ``path``; return the neighbour mask of those with the same key."""
     ctx.export(path, [key])
     (vals,), mask = ctx.env.inbox.read(path, [key.data])
@@ -234,7 +234,7 @@ def branch(cond: Any, then: Callable[[], Any], otherwise: Callable[[], Any]) -> 
     ctx = current()
     path = ctx.next_path("branch")
     c = _as_key(ctx, cond, "branch", boolean=True)
-    same = _scope_key(ctx, path, c, "branch")
+    same = _scope_key(ctx, path, c)
     s = ctx.scope
     outer = ctx.enter(f"{path}.T/", s.domain & c.data, same, s.sig)
     try:
@@ -267,7 +267,7 @@ def align(key: Any, f: Callable[[Field], Any]) -> Any:
     ctx = current()
     path = ctx.next_path("align")
     k = _as_key(ctx, key, "align", boolean=False)
-    same = _scope_key(ctx, path, k, "align")
+    same = _scope_key(ctx, path, k)
     s = ctx.scope
     base = s.sig if s.sig is not None else ctx.xp.zeros(ctx.shape, dtype=np.uint64)
     sig = _rnd.mix(ctx.xp, base, k.data.astype(np.int64).astype(np.uint64))

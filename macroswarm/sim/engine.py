@@ -31,15 +31,20 @@ class GatherInbox:
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         if path not in self.export:
-            raise ContextError(
-                f"no export for {path}: the program's structure changed since the first round "
-                "(a construct called only in some rounds?). Call every construct in every round; "
-                "choose results with mux/branch instead of Python if."
-            )
+            raise missing_export(path)
         vals, mask = self.export[path]
         b, n = mask.shape
         out = [v.reshape((b * n,) + v.shape[2:])[self.flat] for v in vals]
         return out, mask.reshape(b * n)[self.flat]
+
+
+def missing_export(path: str) -> ContextError:
+    """The error for a read of a path no neighbour ever exported."""
+    return ContextError(
+        f"no export for {path}: the program's structure changed since the first round "
+        "(a construct called only in some rounds?). Call every construct in every round; "
+        "choose results with mux/branch instead of Python if."
+    )
 
 
 def check_structure(new: dict, old: dict) -> None:

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.context import ContextError
 from ..core.random import hash_counters, stable_hash, to_uniform
+from .engine import check_structure, missing_export
 
 NEVER = -(2**62)  # arrival tick of an edge that never received anything
 _LOSS = stable_hash("inbox.loss")
@@ -49,11 +49,7 @@ class RingInbox:
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
         if path not in self.ring:
-            raise ContextError(
-                f"no export for {path}: the program's structure changed since the first round "
-                "(a construct called only in some rounds?). Call every construct in every round; "
-                "choose results with mux/branch instead of Python if."
-            )
+            raise missing_export(path)
         vals, mask = self.ring[path]
         out = [v.reshape((-1,) + v.shape[3:])[self.flat] for v in vals]
         return out, mask.reshape(-1)[self.flat] & self.fresh
@@ -89,13 +85,9 @@ def write_ring(
             for p, (vals, m) in export.items()
             if p in ring
         } | {p: e for p, e in export.items() if p not in ring}
+    check_structure(export, ring)
     out = {}
     for p, (vals, mask) in ring.items():
-        if p not in export:
-            raise ContextError(
-                f"the program's structure changed between rounds (path {p} missing). A program "
-                "must call the same constructs in every round; use mux/branch to choose values."
-            )
         new_vals, new_mask = export[p]
         if xp is np:
             for r, v in zip(vals, new_vals, strict=True):
@@ -112,12 +104,6 @@ def write_ring(
                 ),
                 upd(mask, new_mask, slot, 0),
             )
-    if len(export) != len(ring):
-        extra = sorted(set(export) - set(ring))
-        raise ContextError(
-            f"the program's structure changed between rounds (new paths {extra[:4]}). A program "
-            "must call the same constructs in every round; use mux/branch to choose values."
-        )
     return out
 
 
