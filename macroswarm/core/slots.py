@@ -53,12 +53,11 @@ def take(xp: Any, data: Any, index: Any) -> Any:
     b, n, k = data.shape[:3]
     if xp is np:
         return data[np.arange(b)[:, None], np.arange(n)[None, :], index]
-    # a chain of selects over the K slots: fused by XLA, cheaper than a gather on CPU
-    idx = index.reshape(index.shape + (1,) * (data.ndim - 3))
-    out = data[:, :, 0]
-    for j in range(1, k):
-        out = xp.where(idx == j, data[:, :, j], out)
-    return out
+    # one gather along the slot axis: XLA fuses it with the producer of ``data`` (often itself
+    # a gather from the inbox), touching one slot per device. (A chain of K selects was
+    # measured 40x slower at B=80, N=49, K=32 with a (49, 3) payload read from the inbox.)
+    idx = index.reshape(index.shape + (1,) * (data.ndim - 2))
+    return xp.take_along_axis(data, idx, axis=2)[:, :, 0]
 
 
 def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ..core import Field, NbrField, mid
 
 
@@ -52,12 +54,18 @@ class IdMap:
         where several have an id, the lowest slot wins."""
         xp = present.xp
         p = present.data[:, :, 1:] & present.mask[:, :, 1:, None]
-        anyp = p.any(axis=2)
-        k = p.argmax(axis=2)  # (B, N, M): first slot holding each id
+        kk = p.shape[2]
         vd = values.data[:, :, 1:]
+        if kk == 0:  # no neighbour slot: nothing received
+            return IdMap(Field(p.any(axis=2)), Field(values.data[:, :, 0]))
+        # the first slot holding each id, as a plain min over slot numbers (an argmax is a
+        # variadic reduction, measured 2x slower on XLA CPU); int32 halves the traffic
+        slot = xp.arange(kk, dtype=np.int32).reshape(1, 1, kk, 1)
+        first = xp.where(p, slot, np.int32(kk)).min(axis=2)  # (B, N, M); kk = none
+        k = xp.minimum(first, kk - 1)
         idx = k[:, :, None].reshape(k.shape[:2] + (1,) + k.shape[2:] + (1,) * (vd.ndim - 4))
         picked = xp.take_along_axis(vd, idx, axis=2)[:, :, 0]
-        return IdMap(Field(anyp), Field(picked))
+        return IdMap(Field(first < kk), Field(picked))
 
     def get(self, key: Any) -> tuple[Field, Field]:
         """``(present, value)`` at the given id field."""

@@ -47,7 +47,8 @@ class Network:
     """Devices at fixed positions with unit-disk neighbourhoods.
 
     Args:
-        positions: ``(N, 3)``, ``(N, 2)`` or ``(B, N, 3)`` metres; B replicas share N.
+        positions: ``(N, 3)``, ``(N, 2)``, ``(B, N, 3)`` or ``(B, N, 2)`` metres; B replicas
+            share N.
         radius: communication range in metres (a number, or one per replica ``(B,)``).
         capacity: neighbour slots per device, self included (default: max degree + 1).
     """
@@ -56,13 +57,14 @@ class Network:
         self, positions: Any, radius: float | Sequence[float], *, capacity: int | None = None
     ):
         p = np.asarray(positions, dtype=float)
-        if p.ndim == 2 and p.shape[-1] == 2:
+        if p.ndim in (2, 3) and p.shape[-1] == 2:
             p = np.concatenate([p, np.zeros(p.shape[:-1] + (1,))], axis=-1)
         if p.ndim == 2:
             p = p[None]
         if p.ndim != 3 or p.shape[-1] != 3:
             raise ValueError(
-                f"positions must have shape (N, 3), (N, 2) or (B, N, 3); got {np.shape(positions)}"
+                f"positions must have shape (N, 3), (N, 2), (B, N, 3) or (B, N, 2); got "
+                f"{np.shape(positions)}"
             )
         self.positions = p
         self.radius = radius
