@@ -36,3 +36,47 @@ def to_numpy(tree: Any) -> Any:
     from .tree import tree_map
 
     return tree_map(lambda a: np.asarray(a), tree)
+
+
+def take_rows(xp: Any, a: Any, index: Any) -> Any:
+    """``a[index]`` (along axis 0) for indices known to be in bounds.
+
+    On JAX the gather is told so (no clamping, no negative-index wrapping): measured 2x faster
+    on CPU for the neighbour reads of a tick. Out-of-bounds indices are a bug of the caller.
+    """
+    if xp is np:
+        return a[index]
+    return a.at[index].get(mode="promise_in_bounds", wrap_negative_indices=False)
+
+
+def take_along(xp: Any, a: Any, index: Any, axis: int) -> Any:
+    """``take_along_axis`` for indices known to be in bounds (see :func:`take_rows`)."""
+    if xp is np:
+        return np.take_along_axis(a, index, axis=axis)
+    return xp.take_along_axis(a, index, axis=axis, mode="promise_in_bounds")
+
+
+def namespace_of(a: Any) -> Any:
+    """The array namespace of ``a``: numpy for numpy arrays, else ``jax.numpy``."""
+    if isinstance(a, np.ndarray | np.generic):
+        return np
+    import jax.numpy as jnp
+
+    return jnp
+
+
+def materialize(xp: Any, *arrays: Any) -> Any:
+    """The arrays, computed once (JAX: behind an optimisation barrier; numpy: unchanged).
+
+    XLA on CPU fuses cheap producers into their consumers and recomputes them per element of
+    the consumer: a ``(B, N, K)`` neighbour mask or index computed from several arrays gets
+    recomputed for every component of a ``(B, N, K, M, 3)`` neighbour field reduced with it
+    (measured: 9 ms of a 38 ms tick at B=80, N=49, K=32, M=49). Wrap such small, widely
+    used arrays.
+    """
+    if xp is np:
+        return arrays if len(arrays) != 1 else arrays[0]
+    import jax
+
+    out = jax.lax.optimization_barrier(arrays)
+    return out if len(arrays) != 1 else out[0]

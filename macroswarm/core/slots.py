@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from .backend import take_along
+
 _UFUNC = {
     "min": np.minimum,
     "max": np.maximum,
@@ -57,7 +59,7 @@ def take(xp: Any, data: Any, index: Any) -> Any:
     # a gather from the inbox), touching one slot per device. (A chain of K selects was
     # measured 40x slower at B=80, N=49, K=32 with a (49, 3) payload read from the inbox.)
     idx = index.reshape(index.shape + (1,) * (data.ndim - 2))
-    return xp.take_along_axis(data, idx, axis=2)[:, :, 0]
+    return take_along(xp, data, idx, axis=2)[:, :, 0]
 
 
 def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:

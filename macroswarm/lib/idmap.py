@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..core import Field, NbrField, mid
+from ..core.backend import take_along
 
 
 class IdMap:
@@ -64,7 +65,7 @@ class IdMap:
         first = xp.where(p, slot, np.int32(kk)).min(axis=2)  # (B, N, M); kk = none
         k = xp.minimum(first, kk - 1)
         idx = k[:, :, None].reshape(k.shape[:2] + (1,) + k.shape[2:] + (1,) * (vd.ndim - 4))
-        picked = xp.take_along_axis(vd, idx, axis=2)[:, :, 0]
+        picked = take_along(xp, vd, idx, axis=2)[:, :, 0]
         return IdMap(Field(first < kk), Field(picked))
 
     def get(self, key: Any) -> tuple[Field, Field]:

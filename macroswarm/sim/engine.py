@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.backend import materialize, namespace_of, take_rows
 from ..core.context import ContextError, RoundEnv
 from ..core.random import stable_hash, uniform
 from ..core.round import evaluate
@@ -28,14 +29,15 @@ class GatherInbox:
     def __init__(self, export: dict[str, Any], flat: Any) -> None:
         self.export = export
         self.flat = flat
+        self.xp = namespace_of(flat)
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         if path not in self.export:
             raise missing_export(path)
         vals, mask = self.export[path]
         b, n = mask.shape
-        out = [v.reshape((b * n,) + v.shape[2:])[self.flat] for v in vals]
-        return out, mask.reshape(b * n)[self.flat]
+        out = [take_rows(self.xp, v.reshape((b * n,) + v.shape[2:]), self.flat) for v in vals]
+        return out, materialize(self.xp, take_rows(self.xp, mask.reshape(b * n), self.flat))
 
 
 def missing_export(path: str) -> ContextError:

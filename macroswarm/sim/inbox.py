@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.backend import materialize, namespace_of, take_rows
 from ..core.random import hash_counters, stable_hash, to_uniform
 from .engine import check_structure, missing_export
 
@@ -44,15 +45,19 @@ class RingInbox:
     """
 
     def __init__(self, ring: dict[str, Any], flat: Any, fresh: Any) -> None:
-        self.ring, self.flat, self.fresh = ring, flat, fresh
+        self.xp = namespace_of(flat)
+        self.ring = ring
+        self.flat, self.fresh = materialize(self.xp, flat, fresh)
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
         if path not in self.ring:
             raise missing_export(path)
         vals, mask = self.ring[path]
-        out = [v.reshape((-1,) + v.shape[3:])[self.flat] for v in vals]
-        return out, mask.reshape(-1)[self.flat] & self.fresh
+        out = [take_rows(self.xp, v.reshape((-1,) + v.shape[3:]), self.flat) for v in vals]
+        return out, materialize(
+            self.xp, take_rows(self.xp, mask.reshape(-1), self.flat) & self.fresh
+        )
 
 
 def empty_ring(xp: Any, export: dict[str, Any], h: int) -> dict[str, Any]:
@@ -196,7 +201,7 @@ def deliver(
     b, n, k = idx.shape
     snd = idx[:, :, 1:]
     flat = snd + (xp.arange(b, dtype=snd.dtype) * n)[:, None, None]
-    sent = valid[:, :, 1:] & fire.reshape(-1)[flat]
+    sent = valid[:, :, 1:] & take_rows(xp, fire.reshape(-1), flat)
     ok = sent
     if loss is not None:
         h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_LOSS), ids[:, :, None], snd)

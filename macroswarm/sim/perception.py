@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.backend import take_rows
 from ..core.random import hash_counters, mix, stable_hash, to_uniform
 
 _POS = stable_hash("noise.position")
@@ -54,7 +55,7 @@ def neighbour_vectors(
     """
     b, n, k = idx.shape
     flat = idx + (xp.arange(b, dtype=idx.dtype) * n)[:, None, None]
-    vec = pos.reshape(b * n, 3)[flat] - pos[:, :, None, :]
+    vec = take_rows(xp, pos.reshape(b * n, 3), flat) - pos[:, :, None, :]
     if sigma is not None:
         h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_NBR), ids[:, :, None], idx)
         vec = vec + (sigma[:, None, None, None] * axes) * _normal3(xp, h)

@@ -331,8 +331,10 @@ class Simulation:
             **kw,
         )
 
-    def _carry0(self, static: dict, disc: dict, k: int, h: int) -> dict[str, Any]:
-        """The carry before the first tick (numpy arrays; moved to the device for JAX)."""
+    def _carry0(self, spec: tick.Spec, static: dict, disc: dict, k: int, h: int) -> dict[str, Any]:
+        """The carry before the first tick (numpy arrays; moved to the device for JAX), with
+        the first tick's network (the exact numpy search, padded to the capacity ``k``: the
+        same slots as the JAX search, which holds them in ascending id order too)."""
         b, n = self.replicas, self.n
 
         def zeros_like(a: Any) -> np.ndarray:
@@ -362,9 +364,12 @@ class Simulation:
             "sent": np.zeros((b,), np.int64),
             "delivered": np.zeros((b,), np.int64),
         }
+        carry.update(tick.links(spec, np, static, carry, np.int64(0), pos0))
+        if carry["idx"].shape[2] != k:
+            raise RuntimeError(f"initial neighbour capacity {k} too small; please report this")
         if self.xp is not np:
             carry["overflow"] = np.zeros((b,), bool)
-            carry["maxdeg"] = np.int64(0)
+            carry["maxdeg"] = np.int64(carry["valid"].sum(axis=2).max() - 1)
             p = pos0.reshape(-1, 3)
             carry["lo"], carry["hi"] = p.min(axis=0), p.max(axis=0)
         return carry
@@ -477,7 +482,7 @@ class Simulation:
         spec = self._spec(
             h=h, record=names, sensors_recorded=sens, metrics=metrics, every=every, plan=plan
         )
-        carry = self._carry0(static, disc, k, h)
+        carry = self._carry0(spec, static, disc, k, h)
         if xp is not np:
             import jax
 
@@ -591,7 +596,11 @@ class Simulation:
             fn = self._compiled.get(key)
             if fn is None:
                 fn = jax.jit(_make_chunk(spec, size))
-                self._compiled = {key: fn}  # keep one compiled program per simulation
+                # keep a few compiled programs per simulation: the last chunk of a run is often
+                # shorter, and must not evict the one the next run starts with
+                while len(self._compiled) >= 4:
+                    self._compiled.pop(next(iter(self._compiled)))
+                self._compiled[key] = fn
             start = {**carry, "overflow": carry["overflow"] & False}
             new, part = fn(static, start)
             if not bool(np.any(np.asarray(new["overflow"]))):
@@ -667,8 +676,18 @@ def _pad_carry(carry: dict, k: int) -> dict:
         return carry
     idx, valid = topology.pad_slots(jnp, idx, valid, k)
     b, n = edge.shape[:2]
-    edge = jnp.concatenate([edge, jnp.full((b, n, k - kk), inbox.NEVER, edge.dtype)], axis=2)
-    return {**carry, "idx": idx, "valid": valid, "edge": edge}
+
+    def pad(a: Any, value: Any) -> Any:
+        return jnp.concatenate([a, jnp.full((b, n, k - kk), value, a.dtype)], axis=2)
+
+    return {
+        **carry,
+        "idx": idx,
+        "valid": valid,
+        "edge": pad(edge, inbox.NEVER),
+        "flat": pad(carry["flat"], 0),  # (index 0 is a valid ring entry; never fresh)
+        "fresh": pad(carry["fresh"], False),
+    }
 
 
 def _stack_samples(samples: list[dict]) -> dict[str, Any]:

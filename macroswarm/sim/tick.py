@@ -2,17 +2,19 @@
 
 Order of a tick ``i`` at time ``t = i · dt``:
 
-1. failures: who is alive; removed devices lose their state (they come back fresh);
-2. topology: unit-disk neighbours of the alive devices at their true positions; per-edge
-   arrival ticks carried over from the previous topology;
-3. rounds: who fires in ``[t, t + dt)``;
-4. perception: sensed position and neighbour vectors (with noise), environment sensors;
-5. the program is evaluated for every device; the devices that fire commit their state,
+1. failures and topology, as computed at the end of tick ``i - 1`` (:func:`links`): who is
+   alive (removed devices lose their state: they come back fresh); unit-disk neighbours of
+   the alive devices at their true positions; per-edge arrival ticks carried over from the
+   previous topology;
+2. rounds: who fires in ``[t, t + dt)``;
+3. perception: sensed position and neighbour vectors (with noise), environment sensors;
+4. the program is evaluated for every device; the devices that fire commit their state,
    export, outputs and actuation goals; the others keep theirs;
-6. network: this tick's exports enter the ring; every fired sender's export is delivered to
+5. network: this tick's exports enter the ring; every fired sender's export is delivered to
    each neighbour unless lost (read from tick ``i + 1`` on);
-7. actuation: valid goals are applied (clamped), the environment reacts to the actuators, and
-   positions are integrated: ``p ← p + v · dt``.
+6. actuation: valid goals are applied (clamped), the environment reacts to the actuators, and
+   positions are integrated: ``p ← p + v · dt``; then the network of tick ``i + 1`` is
+   computed from the new positions (:func:`links`).
 
 The carry is a dict (a pytree) of arrays; the static configuration is a :class:`Spec`.
 """
@@ -109,6 +111,38 @@ def make_env(
     return env, sensors
 
 
+def links(spec: Spec, xp: Any, static: dict, carry: dict, i: Any, pos: Any) -> dict[str, Any]:
+    """The network of tick ``i`` at positions ``pos``, from the previous tick's carry.
+
+    Who is alive at ``t = i · dt``; the unit-disk slots ``idx``, ``valid`` ``(B, N, K)`` among
+    the alive devices; the arrival ticks ``edge`` ``(B, N, K-1)`` carried over from the previous
+    slots (``carry["idx"]``, ``carry["valid"]``, ``carry["edge"]``); and the ring indices
+    ``flat`` and ``fresh`` of what each device reads. On JAX also the overflow bookkeeping of
+    the fixed-capacity search.
+    """
+    t = i * spec.dt
+    alive = faults.alive_at(xp, static["fail"], t) if spec.failures else carry["alive"]
+    out: dict[str, Any] = {"alive": alive}
+    if xp is np:
+        idx, valid, _ = topology.search_numpy(pos, static["radius"], alive, carry["idx"].shape[2])
+    else:
+        idx, valid, overflow, degree = topology.search_jax(pos, static["radius"], alive, spec.plan)
+        out["overflow"] = carry["overflow"] | overflow
+        # the degree is only trustworthy up to the first overflow (a truncated topology makes
+        # the rest of the chunk wrong): the re-allocation sizes itself on that tick's degree
+        out["maxdeg"] = xp.where(
+            carry["overflow"].any(), carry["maxdeg"], xp.maximum(carry["maxdeg"], degree)
+        )
+        if spec.plan.method == "cells":
+            p = xp.where(alive[..., None], pos, pos[0, 0]).reshape(-1, 3)
+            out["lo"] = xp.minimum(carry["lo"], p.min(axis=0))
+            out["hi"] = xp.maximum(carry["hi"], p.max(axis=0))
+    edge = inbox.carry_edges(xp, carry["idx"], carry["valid"], carry["edge"], idx, valid)
+    flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, static["max_age"])
+    out.update(idx=idx, valid=valid, edge=edge, flat=flat, fresh=fresh)
+    return out
+
+
 def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     """Advance the world by one tick; returns ``(carry', record)``.
 
@@ -118,43 +152,22 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     t = i * spec.dt
     ids, seeds = static["ids"], static["seeds"]
 
-    # 1. failures
+    # 1.-2. failures and topology: computed at the end of the previous tick (see links)
+    alive, idx, valid = carry["alive"], carry["idx"], carry["valid"]
+    state = carry["state"]
     if spec.failures:
-        alive = faults.alive_at(xp, static["fail"], t)
-        state = {p: {**e, "alive": e["alive"] & alive} for p, e in carry["state"].items()}
-    else:
-        alive = carry["alive"]
-        state = carry["state"]
+        state = {p: {**e, "alive": e["alive"] & alive} for p, e in state.items()}
+    box = inbox.RingInbox(carry["ring"], carry["flat"], carry["fresh"])
 
-    # 2. topology
-    pos = carry["pos"]
-    extra: dict[str, Any] = {}
-    if xp is np:
-        idx, valid, _ = topology.search_numpy(pos, static["radius"], alive, carry["idx"].shape[2])
-    else:
-        idx, valid, overflow, degree = topology.search_jax(pos, static["radius"], alive, spec.plan)
-        extra["overflow"] = carry["overflow"] | overflow
-        # the degree is only trustworthy up to the first overflow (a truncated topology makes
-        # the rest of the chunk wrong): the re-allocation sizes itself on that tick's degree
-        extra["maxdeg"] = xp.where(
-            carry["overflow"].any(), carry["maxdeg"], xp.maximum(carry["maxdeg"], degree)
-        )
-        if spec.plan.method == "cells":
-            p = xp.where(alive[..., None], pos, pos[0, 0]).reshape(-1, 3)
-            extra["lo"] = xp.minimum(carry["lo"], p.min(axis=0))
-            extra["hi"] = xp.maximum(carry["hi"], p.max(axis=0))
-    edge = inbox.carry_edges(xp, carry["idx"], carry["valid"], carry["edge"], idx, valid)
-    flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, static["max_age"])
-    box = inbox.RingInbox(carry["ring"], flat, fresh)
-
-    # 3. rounds
+    # 2. rounds
     due, nxt = rounds.advance(
         xp, spec.rounds, carry["next"], static["phase"], i, spec.dt, seeds, ids, static["period"]
     )
     fire = due & alive & (carry["next"] < static["until"])
 
-    # 4.-5. perception and the program
+    # 3.-4. perception and the program
     env, sensors = make_env(spec, xp, static, carry, alive, idx, valid, box)
+    pos = carry["pos"]
     out, ex2, st2 = evaluate(spec.program, env, state)
     vel, acts, others = kinematics.split_outputs(out)
     state = tree_where(xp, fire, st2, state)
@@ -168,25 +181,25 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     }
     last = xp.where(fire, t, carry["last"])
 
-    # 6. network
+    # 5. network
     lossless = spec.h == 1 and not spec.loss
     ring = inbox.write_ring(xp, carry["ring"], ex2, i % spec.h, fire if lossless else None)
     edge, sent, delivered = inbox.deliver(
-        xp, edge, idx, valid, fire, i, seeds, ids, static["loss"] if spec.loss else None
+        xp, carry["edge"], idx, valid, fire, i, seeds, ids, static["loss"] if spec.loss else None
     )
 
-    # 7. actuation
+    # 6. actuation, and the next tick's network
     ok = kinematics.valid_goal(xp, spec.actuation, last, t, static["period"], spec.dt) & alive
     v = kinematics.hold(xp, goal, ok)
     env_state = carry["env"]
     if spec.environment is not None:
         applied = {k: kinematics.hold(xp, a, ok) for k, a in held.items()}
         env_state = spec.environment.act(xp, static["env"], env_state, pos, alive, applied, t)
+    pos2 = kinematics.integrate(xp, pos, v, spec.dt)
     new = {
         **carry,
-        **extra,
         "i": i + 1,
-        "pos": kinematics.integrate(xp, pos, v, spec.dt),
+        "pos": pos2,
         "vel": v,
         "goal": goal,
         "acts": held,
@@ -196,14 +209,14 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
         "state": state,
         "ring": ring,
         "out": outs,
-        "idx": idx,
-        "valid": valid,
-        "edge": edge,
-        "alive": alive,
         "env": env_state,
         "sent": carry["sent"] + sent,
         "delivered": carry["delivered"] + delivered,
     }
+    # the next tick's network, from the positions it will start at: computed here so that it
+    # reaches that tick as loop-carried arrays (XLA would otherwise fuse the neighbour search
+    # into every consumer of the slots and recompute it per element: measured 9 ms of 38 ms)
+    new.update(links(spec, xp, static, {**carry, "edge": edge}, i + 1, pos2))
     values = {
         "velocity": v,
         "goal": goal,
