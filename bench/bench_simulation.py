@@ -123,6 +123,39 @@ def bench_v(backend: str, replicas: int, duration: float, steady: float) -> dict
     }
 
 
+def bench_library_v(backend: str, replicas: int, duration: float, steady: float) -> dict[str, Any]:
+    """The library's V-shape (``macroswarm.swarm.v_shape``, the registered ``v-shape`` scenario
+    on its defaults: 5.5 m/s, proportional approach), as ``macroswarm run v-shape`` runs it but
+    without writing files."""
+    from macroswarm.scenarios import registry
+
+    sc = registry.get("v-shape")
+    p = {**sc.resolve({}), "replicas": replicas, "seed": 0, "backend": backend}
+    sim, kw = sc.build(p)
+    kw["chunk"] = 25  # samples per compiled chunk: the same in both runs (one compilation)
+    first, wall, cpu = _timed(lambda: sim.run(duration, **kw))
+    _, wall2, _ = _timed(lambda: sim.run(steady, **kw))
+    per_tick = wall2 / steady
+    in_slot = first.metrics["in_slot"]
+    return {
+        "case": "library v_shape (scenario v-shape: 5.5 m/s, formed V)",
+        "backend": backend,
+        "B": replicas,
+        "N": sim.n,
+        "sim_s": duration,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "steady_ticks_per_s": 1.0 / per_tick,
+        "device_rounds_per_s": replicas * sim.n / per_tick,
+        "wall_4000s_s": wall if duration >= 4000 else 4000 * per_tick,
+        "extrapolated": duration < 4000,
+        "compile_s": max(0.0, wall - duration * per_tick) if backend == "jax" else 0.0,
+        "capacity": first.config["neighbours"]["capacity"],
+        "reallocations": len(first.stats["reallocations"]),
+        "in_slot_end": float(np.mean(np.asarray(in_slot)[-1])),
+    }
+
+
 def bench_v_network(backend: str, replicas: int, rounds: int, capacity: int) -> dict[str, Any]:
     """The same program on a fixed network (the language engine alone, no simulator)."""
     n = 49
@@ -207,15 +240,16 @@ def _markdown(rows: list[dict[str, Any]]) -> str:
     load = os.getloadavg()
     return (
         "# Simulator benchmark (`bench/bench_simulation.py`)\n\n"
-        f"Machine: {machine}; load average {load[0]:.1f} (other work shared the machine: wall "
-        "times include it and varied by up to 2x between runs; `cpu_s` in the JSON is this "
-        "process's CPU time).\n\n"
+        f"Machine: {machine}; load average at the end {load[0]:.1f} (wall times include "
+        "whatever else ran; `cpu_s` in the JSON is this process's CPU time).\n\n"
         + table(rows)
         + '\n"4000 s run": the measured wall time of a full 4000 s run, or the steady per-tick '
         'time × 4000 where marked extrapolated. "compile + re-alloc": wall time beyond the '
         "steady rate (JAX compilation, and the chunks redone after a neighbour-capacity "
         "overflow, with their recompilation). K: neighbour slots per device (self included) "
-        "at the end. The V-shape-like program is a load test (it does not hold a tidy V).\n"
+        "at the end. The V-shape-like program is a load test (it does not hold a tidy V); the "
+        "library v_shape forms its V (`in_slot_end` in the JSON: the fraction of followers "
+        "within 2 m of their slot at the end).\n"
     )
 
 
@@ -245,23 +279,15 @@ def main() -> None:
         add(bench_v("numpy", 80, 50.0 if q else 250.0, 50.0 if q else 250.0))
         cap = rows[-2]["capacity"]
         add(bench_v_network("jax", 80, 50 if q else 250, cap))
+        add(bench_library_v("jax", 80, 250.0 if q else 4000.0, 125.0 if q else 500.0))
+        add(bench_library_v("numpy", 80, 50.0 if q else 100.0, 50.0 if q else 100.0))
     if args.only in (None, "gradient"):
         add(bench_gradient("jax", 10_000, 100 if q else 500, 100 if q else 250))
         add(bench_gradient("numpy", 10_000, 10 if q else 20, 10 if q else 20))
         add(bench_gradient("jax", 100_000, 20 if q else 100, 20 if q else 50))
         add(bench_gradient("numpy", 100_000, 3 if q else 5, 3 if q else 5))
 
-    machine = f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
-    load = os.getloadavg()
-    md = (
-        "# Simulator benchmark (`bench/bench_simulation.py`)\n\n"
-        f"Machine: {machine}; load average at the end {load[0]:.1f} (other work was running: "
-        "wall times include it; `cpu_s` in the JSON is this process's CPU time).\n\n"
-        + table(rows)
-        + '\n"4000 s run": the measured wall time of a full 4000 s run, or the steady per-tick '
-        "time × 4000 where marked extrapolated. K: neighbour slots per device (self included) "
-        "after any re-allocation.\n"
-    )
+    md = _markdown(rows)
     RESULTS.mkdir(parents=True, exist_ok=True)
     suffix = "-quick" if q else ""
     (RESULTS / f"simulation{suffix}.md").write_text(md)

@@ -63,20 +63,3 @@ def namespace_of(a: Any) -> Any:
     import jax.numpy as jnp
 
     return jnp
-
-
-def materialize(xp: Any, *arrays: Any) -> Any:
-    """The arrays, computed once (JAX: behind an optimisation barrier; numpy: unchanged).
-
-    XLA on CPU fuses cheap producers into their consumers and recomputes them per element of
-    the consumer: a ``(B, N, K)`` neighbour mask or index computed from several arrays gets
-    recomputed for every component of a ``(B, N, K, M, 3)`` neighbour field reduced with it
-    (measured: 9 ms of a 38 ms tick at B=80, N=49, K=32, M=49). Wrap such small, widely
-    used arrays.
-    """
-    if xp is np:
-        return arrays if len(arrays) != 1 else arrays[0]
-    import jax
-
-    out = jax.lax.optimization_barrier(arrays)
-    return out if len(arrays) != 1 else out[0]

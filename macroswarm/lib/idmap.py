@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core import Field, NbrField, mid
 from ..core.backend import take_along
+from ..core.slots import reduce
 
 
 class IdMap:
@@ -62,7 +63,7 @@ class IdMap:
         # the first slot holding each id, as a plain min over slot numbers (an argmax is a
         # variadic reduction, measured 2x slower on XLA CPU); int32 halves the traffic
         slot = xp.arange(kk, dtype=np.int32).reshape(1, 1, kk, 1)
-        first = xp.where(p, slot, np.int32(kk)).min(axis=2)  # (B, N, M); kk = none
+        first = reduce(xp, "min", xp.where(p, slot, np.int32(kk)))  # (B, N, M); kk = none
         k = xp.minimum(first, kk - 1)
         idx = k[:, :, None].reshape(k.shape[:2] + (1,) + k.shape[2:] + (1,) * (vd.ndim - 4))
         picked = take_along(xp, vd, idx, axis=2)[:, :, 0]

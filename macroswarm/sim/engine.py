@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.backend import materialize, namespace_of, take_rows
+from ..core.backend import namespace_of, take_rows
 from ..core.context import ContextError, RoundEnv
 from ..core.random import stable_hash, uniform
 from ..core.round import evaluate
@@ -37,7 +37,7 @@ class GatherInbox:
         vals, mask = self.export[path]
         b, n = mask.shape
         out = [take_rows(self.xp, v.reshape((b * n,) + v.shape[2:]), self.flat) for v in vals]
-        return out, materialize(self.xp, take_rows(self.xp, mask.reshape(b * n), self.flat))
+        return out, take_rows(self.xp, mask.reshape(b * n), self.flat)
 
 
 def missing_export(path: str) -> ContextError:

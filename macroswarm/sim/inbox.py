@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.backend import materialize, namespace_of, take_rows
+from ..core.backend import namespace_of, take_rows
 from ..core.random import hash_counters, stable_hash, to_uniform
 from .engine import check_structure, missing_export
 
@@ -47,7 +47,7 @@ class RingInbox:
     def __init__(self, ring: dict[str, Any], flat: Any, fresh: Any) -> None:
         self.xp = namespace_of(flat)
         self.ring = ring
-        self.flat, self.fresh = materialize(self.xp, flat, fresh)
+        self.flat, self.fresh = flat, fresh
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
@@ -55,9 +55,7 @@ class RingInbox:
             raise missing_export(path)
         vals, mask = self.ring[path]
         out = [take_rows(self.xp, v.reshape((-1,) + v.shape[3:]), self.flat) for v in vals]
-        return out, materialize(
-            self.xp, take_rows(self.xp, mask.reshape(-1), self.flat) & self.fresh
-        )
+        return out, take_rows(self.xp, mask.reshape(-1), self.flat) & self.fresh
 
 
 def empty_ring(xp: Any, export: dict[str, Any], h: int) -> dict[str, Any]:
