@@ -56,8 +56,11 @@ class Plan:
             lo, hi: ``(3,)`` range of the positions seen (to refit the cell grid's box).
         """
         if self.method == "dense":
+            # generous steps: every re-allocation costs a recompilation and a redone chunk
+            # (a swarm forming a V from a lattice grew 12 -> 18 -> 24 -> 32 in steps of 1.25x,
+            # and grows 12 -> 21 -> 33 in steps of 1.5x)
             need = max(needed or 0, self.capacity + 1)
-            return replace(self, capacity=min(n, max(need + 4, int(np.ceil(need * 1.25)))))
+            return replace(self, capacity=min(n, max(need + 8, int(np.ceil(need * 1.5)))))
         box_min, box_max = self.box_min, self.box_max
         if lo is not None:
             box_min, box_max = _box(np.asarray(lo), np.asarray(hi), self.cell_size)
