@@ -25,6 +25,12 @@ ALL = sorted(scenarios())
 SHORT = "flocking-toy"  # a cheap scenario for the error cases
 
 
+@pytest.fixture(autouse=True)
+def _no_jax_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In-process runs keep nothing under the user's cache (tested in a subprocess below)."""
+    monkeypatch.setenv("MACROSWARM_JAX_CACHE", "off")
+
+
 def call(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
     code = cli.main(list(argv))
     out, err = capsys.readouterr()
@@ -344,6 +350,53 @@ def test_jax_backend_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     s = json.loads(stdout)
     assert s["settings"]["backend"] == "jax"
     assert json.loads((out / "config.json").read_text())["backend"] == "jax"
+
+
+def test_jax_runs_share_a_compilation_cache(tmp_path: Path) -> None:
+    """With MACROSWARM_JAX_CACHE, a JAX run stores its compiled chunk there and a second
+    identical run loads it instead of compiling; ``off`` keeps nothing."""
+    pytest.importorskip("jax")
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    argv = ["run", "moving-gradient", "--duration", "5", "--backend", "jax", "--json"]
+
+    def run(env_value: str, out: str) -> str:
+        env = {
+            **os.environ,
+            "MACROSWARM_JAX_CACHE": env_value,
+            "XDG_CACHE_HOME": str(tmp_path),
+            "JAX_LOG_COMPILES": "1",  # JAX then logs persistent-cache hits as warnings
+        }
+        done = subprocess.run(
+            [sys.executable, "-m", "macroswarm.cli", *argv, "--out", str(tmp_path / out)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stderr
+        return done.stderr
+
+    hit = "Persistent compilation cache hit for 'jit_chunk'"
+    assert hit not in run(str(cache), "a")
+    first = sorted(p.name for p in cache.iterdir())
+    assert first, "nothing was cached"
+    assert hit in run(str(cache), "b")  # the second run reuses the compiled chunk
+    assert sorted(p.name for p in cache.iterdir()) == first
+    assert hit not in run("off", "c")
+    assert not (tmp_path / "macroswarm").exists()  # the default folder was never made
+
+
+def test_default_jax_cache_folder(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.delenv("MACROSWARM_JAX_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cli.jax_cache_dir() == tmp_path / "macroswarm" / "jax"
+    monkeypatch.setenv("MACROSWARM_JAX_CACHE", "OFF")
+    assert cli.jax_cache_dir() is None
+    monkeypatch.setenv("MACROSWARM_JAX_CACHE", str(tmp_path / "x"))
+    assert cli.jax_cache_dir() == tmp_path / "x"
 
 
 class FakeTty(io.StringIO):
