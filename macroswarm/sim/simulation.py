@@ -479,8 +479,22 @@ class Simulation:
             k = plan.capacity
         disc = self._discover(static, k)
         names, sens, shapes = self._record_names(record, disc)
+        # every device fires in every tick (synchronous rounds at the tick rate, nobody removed,
+        # nobody silenced before the end): the commits need no per-device selection
+        all_fire = (
+            self.rounds.kind == "sync"
+            and not self._fail
+            and bool(np.all(self._rounds["period"] <= self.dt * (1 + 1e-9)))
+            and bool(np.all(self._rounds["until"] >= duration))
+        )
         spec = self._spec(
-            h=h, record=names, sensors_recorded=sens, metrics=metrics, every=every, plan=plan
+            h=h,
+            record=names,
+            sensors_recorded=sens,
+            metrics=metrics,
+            every=every,
+            plan=plan,
+            all_fire=all_fire,
         )
         carry = self._carry0(spec, static, disc, k, h)
         if xp is not np:

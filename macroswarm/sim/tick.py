@@ -30,7 +30,7 @@ import numpy as np
 from ..core.context import RoundEnv
 from ..core.round import evaluate
 from . import faults, inbox, kinematics, perception, rounds, topology
-from .engine import tree_where
+from .engine import check_structure, tree_where
 from .environment import Environment
 from .recording import Frame
 
@@ -52,6 +52,8 @@ class Spec:
         metrics: name → metric function.
         every: ticks per sample.
         plan: the JAX neighbour-search plan (None on numpy).
+        all_fire: every device fires in every tick (synchronous rounds at the tick rate, no
+            failures, no ``until``): commits skip the per-device selection.
     """
 
     program: Callable[[], Any]
@@ -70,6 +72,7 @@ class Spec:
     metrics: dict[str, Callable[..., Any]] = field(default_factory=dict)
     every: int = 1
     plan: topology.Plan | None = None
+    all_fire: bool = False
 
 
 def make_env(
@@ -170,20 +173,30 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     pos = carry["pos"]
     out, ex2, st2 = evaluate(spec.program, env, state)
     vel, acts, others = kinematics.split_outputs(out)
-    state = tree_where(xp, fire, st2, state)
-    outs = tree_where(xp, fire, others, carry["out"]) if others else carry["out"]
     goal = carry["goal"]
-    if vel is not None:
-        goal = xp.where(fire[..., None], kinematics.clamp(xp, vel, static["max_speed"]), goal)
-    held = {
-        k: xp.where(fire.reshape(fire.shape + (1,) * (a.ndim - 2)), acts[k].astype(a.dtype), a)
-        for k, a in carry["acts"].items()
-    }
-    last = xp.where(fire, t, carry["last"])
+    if spec.all_fire:  # fire is all true: commit everything (no (B, N) selections)
+        state = _commit(xp, st2, state)
+        outs = _commit(xp, others, carry["out"]) if others else carry["out"]
+        if vel is not None:
+            goal = _commit(xp, kinematics.clamp(xp, vel, static["max_speed"]), goal)
+        held = {k: _commit(xp, acts[k], a) for k, a in carry["acts"].items()}
+        last = xp.full(carry["last"].shape, t)
+    else:
+        state = tree_where(xp, fire, st2, state)
+        outs = tree_where(xp, fire, others, carry["out"]) if others else carry["out"]
+        if vel is not None:
+            goal = xp.where(fire[..., None], kinematics.clamp(xp, vel, static["max_speed"]), goal)
+        held = {
+            k: xp.where(fire.reshape(fire.shape + (1,) * (a.ndim - 2)), acts[k].astype(a.dtype), a)
+            for k, a in carry["acts"].items()
+        }
+        last = xp.where(fire, t, carry["last"])
 
     # 5. network
     lossless = spec.h == 1 and not spec.loss
-    ring = inbox.write_ring(xp, carry["ring"], ex2, i % spec.h, fire if lossless else None)
+    ring = inbox.write_ring(
+        xp, carry["ring"], ex2, i % spec.h, fire if lossless and not spec.all_fire else None
+    )
     edge, sent, delivered = inbox.deliver(
         xp, carry["edge"], idx, valid, fire, i, seeds, ids, static["loss"] if spec.loss else None
     )
@@ -231,6 +244,18 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     rec.update({name: sensors[name] for name in spec.sensors_recorded})
     rec["alive"] = alive
     return new, rec
+
+
+def _commit(xp: Any, new: Any, old: Any) -> Any:
+    """``new`` in place of ``old``, leaf by leaf, with ``old``'s dtypes and shapes (what
+    ``tree_where`` gives when every device fires)."""
+    if isinstance(new, dict):
+        check_structure(new, old)
+        return {k: _commit(xp, new[k], old[k]) for k in new}
+    if isinstance(new, tuple | list):
+        return type(new)(_commit(xp, a, b) for a, b in zip(new, old, strict=True))
+    a = xp.asarray(new, dtype=old.dtype)
+    return a if a.shape == old.shape else xp.broadcast_to(a, old.shape)
 
 
 def sample(spec: Spec, xp: Any, static: dict, carry: dict, rec: dict) -> dict[str, Any]:

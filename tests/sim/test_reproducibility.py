@@ -107,3 +107,47 @@ def test_jax_overflow_grows_the_capacity_and_cells_match_numpy() -> None:
     assert np.array_equal(jx.outputs["neighbours"], ref.outputs["neighbours"])
     assert np.allclose(jx.positions, ref.positions, atol=1e-9)
     assert np.allclose(jx.outputs["d"], ref.outputs["d"], rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_commit_shortcut_when_everyone_fires_changes_nothing(
+    backend: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Synchronous rounds at the tick rate without failures skip the per-device commit
+    selection (``Spec.all_fire``); the run is the same as with the selection."""
+    if backend == "jax":
+        pytest.importorskip("jax")
+
+    def sim() -> Simulation:
+        return Simulation(
+            program,
+            deployments.grid((0, 0), (60, 60), step=10, jitter=2.0),
+            replicas=2,
+            seed=7,
+            radius=15.0,
+            loss=np.array([0.0, 0.3]),
+            environment=Environment(
+                alarms=Alarms(every=3.0, box=((0, 0), (60, 60)), sense_radius=20.0)
+            ),
+            backend=backend,
+        )
+
+    original = Simulation._spec
+    seen: list[bool] = []
+
+    def spy(self: Simulation, **kw) -> object:
+        seen.append(kw.get("all_fire", False))
+        return original(self, **kw)
+
+    def no_shortcut(self: Simulation, **kw) -> object:
+        return original(self, **{**kw, "all_fire": False})
+
+    monkeypatch.setattr(Simulation, "_spec", spy)
+    a = sim().run(15.0, record=RECORD, metrics=METRICS)
+    assert True in seen  # the run took the shortcut
+    monkeypatch.setattr(Simulation, "_spec", no_shortcut)
+    b = sim().run(15.0, record=RECORD, metrics=METRICS)
+    tol = 0.0 if backend == "numpy" else 1e-9
+    np.testing.assert_allclose(a.positions, b.positions, atol=tol, rtol=0)
+    for k in RECORD:
+        np.testing.assert_allclose(a.outputs[k], b.outputs[k], atol=tol, rtol=0)
