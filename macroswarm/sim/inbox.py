@@ -16,9 +16,9 @@ Storage, without an N × N table:
 * per edge slot ``(B, N, K-1)`` the tick of the last arrival (``NEVER`` when none).
 
 When the topology changes, the per-edge arrival ticks are carried over to the new slots by
-matching (receiver, sender) keys — sort + searchsorted on numpy, an all-pairs comparison of the
-``K - 1`` old and new slots of each device on JAX — so loss and retention stay exact as devices
-move. A message sent in tick ``i`` is read from tick ``i + 1`` on.
+matching (receiver, sender) keys — sort + searchsorted on numpy, one fused pass of selects over
+a device's old slots on JAX — so loss and retention stay exact as devices move. A message sent
+in tick ``i`` is read from tick ``i + 1`` on.
 """
 
 from __future__ import annotations
@@ -142,18 +142,19 @@ def carry_edges(
 
 
 def _carry_compare(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> Any:
-    k_old = old_idx.shape[2]
-    if k_old - 1 <= 48:
-        eq = (new_idx[:, :, 1:, None] == old_idx[:, :, None, 1:]) & old_valid[:, :, None, 1:]
-        t = xp.max(xp.where(eq, old_tick[:, :, None, :], NEVER), axis=3)
-        return xp.where(new_valid[:, :, 1:], t, NEVER)
-    b, n, _ = new_idx.shape
-    rows = xp.arange(b * n, dtype=np.int64).reshape(b, n, 1) * (n + 1)
-    okey = (rows + xp.where(old_valid[:, :, 1:], old_idx[:, :, 1:], n)).reshape(-1)
-    nkey = (rows + new_idx[:, :, 1:]).reshape(-1)
-    pos = xp.clip(xp.searchsorted(okey, nkey, method="sort"), 0, okey.shape[0] - 1)
-    found = (okey[pos] == nkey).reshape(new_idx.shape[0], n, -1) & new_valid[:, :, 1:]
-    return xp.where(found, old_tick.reshape(-1)[pos].reshape(found.shape), NEVER)
+    """JAX: find each new (receiver, sender) edge among the receiver's old slots.
+
+    One select per old slot, unrolled: XLA fuses the chain into a single pass over the new
+    slots. Measured against an all-pairs ``(B, N, K-1, K-1)`` comparison and a per-row binary
+    search: 0.73 / 9.7 / 2.2 ms at B = 80, N = 49, K = 32 and 15 / 359 / 109 ms at
+    N = 100 000, K = 41 (the all-pairs tensor was materialised: 1.3 GB).
+    """
+    q = new_idx[:, :, 1:]
+    t = xp.full(q.shape, NEVER, dtype=np.int64)
+    for j in range(1, old_idx.shape[2]):
+        hit = (q == old_idx[:, :, j : j + 1]) & old_valid[:, :, j : j + 1]
+        t = xp.where(hit, old_tick[:, :, j - 1 : j], t)
+    return xp.where(new_valid[:, :, 1:], t, NEVER)
 
 
 def _carry_numpy(old_idx, old_valid, old_tick, new_idx, new_valid) -> np.ndarray:

@@ -129,3 +129,47 @@ def test_sensor_and_param_inputs() -> None:
         grid_sim(sensors={"position": np.zeros(25)})
     with pytest.raises(ValueError, match="cannot record 'nope'"):
         grid_sim().run(1.0, record=("nope",))
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_edge_ticks_follow_each_receiver_sender_pair(backend: str, seed: int) -> None:
+    """``carry_edges`` gives every new slot the arrival tick its (receiver, sender) pair had in
+    the old slots, NEVER for new pairs — checked against a dict of pairs, across moves that
+    change the topology, removed devices, and a capacity change."""
+    from macroswarm.core.backend import get as backend_get
+    from macroswarm.sim import inbox, topology
+
+    if backend == "jax":
+        pytest.importorskip("jax")
+    xp = backend_get(backend)
+    rng = np.random.default_rng(seed)
+    b, n = 3, 40
+    p0 = rng.uniform(0, 50, (b, n, 3)) * [1, 1, 0]
+    p1 = p0 + rng.normal(0, 4.0, p0.shape) * [1, 1, 0]
+    alive = rng.random((b, n)) > 0.15
+    old_idx, old_valid = topology.unit_disk_neighbours(p0, 12.0)
+    new_idx, new_valid = topology.unit_disk_neighbours(p1, 12.0, active=alive)
+    old_idx, old_valid = topology.pad_slots(np, old_idx, old_valid, old_idx.shape[2] + 2)
+    old_tick = rng.integers(0, 1000, old_idx[:, :, 1:].shape)
+    got = np.asarray(
+        inbox.carry_edges(
+            xp, *(xp.asarray(a) for a in (old_idx, old_valid, old_tick, new_idx, new_valid))
+        )
+    )
+    pairs = {
+        (r, i, int(old_idx[r, i, s])): int(old_tick[r, i, s - 1])
+        for r in range(b)
+        for i in range(n)
+        for s in range(1, old_idx.shape[2])
+        if old_valid[r, i, s]
+    }
+    want = np.full(new_idx[:, :, 1:].shape, inbox.NEVER)
+    for r in range(b):
+        for i in range(n):
+            for s in range(1, new_idx.shape[2]):
+                if new_valid[r, i, s]:
+                    want[r, i, s - 1] = pairs.get((r, i, int(new_idx[r, i, s])), inbox.NEVER)
+    kept = (want != inbox.NEVER).sum()
+    assert kept > 0 and (new_valid[:, :, 1:] & (want == inbox.NEVER)).any()  # both cases occur
+    np.testing.assert_array_equal(got, want)
