@@ -70,6 +70,18 @@ def tree_where(xp: Any, cond: Any, new: Any, old: Any) -> Any:
     return xp.where(c, new, old)
 
 
+def tree_replace(xp: Any, new: Any, old: Any) -> Any:
+    """``new`` in place of ``old``, leaf by leaf, with ``old``'s dtypes and shapes: what
+    :func:`tree_where` gives when ``cond`` is true everywhere, without the selection."""
+    if isinstance(new, dict):
+        check_structure(new, old)
+        return {k: tree_replace(xp, new[k], old[k]) for k in new}
+    if isinstance(new, tuple | list):
+        return type(new)(tree_replace(xp, a, b) for a, b in zip(new, old, strict=True))
+    a = xp.asarray(new, dtype=old.dtype)
+    return a if a.shape == old.shape else xp.broadcast_to(a, old.shape)
+
+
 @dataclass(frozen=True)
 class Schedule:
     """When devices fire. ``kind``: "sync" (all, every round), "random" (each device with

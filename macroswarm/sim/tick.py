@@ -30,7 +30,7 @@ import numpy as np
 from ..core.context import RoundEnv
 from ..core.round import evaluate
 from . import faults, inbox, kinematics, perception, rounds, topology
-from .engine import check_structure, tree_where
+from .engine import tree_replace, tree_where
 from .environment import Environment
 from .recording import Frame
 
@@ -155,7 +155,7 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     t = i * spec.dt
     ids, seeds = static["ids"], static["seeds"]
 
-    # 1.-2. failures and topology: computed at the end of the previous tick (see links)
+    # 1. failures and topology: computed at the end of the previous tick (see links)
     alive, idx, valid = carry["alive"], carry["idx"], carry["valid"]
     state = carry["state"]
     if spec.failures:
@@ -175,11 +175,11 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     vel, acts, others = kinematics.split_outputs(out)
     goal = carry["goal"]
     if spec.all_fire:  # fire is all true: commit everything (no (B, N) selections)
-        state = _commit(xp, st2, state)
-        outs = _commit(xp, others, carry["out"]) if others else carry["out"]
+        state = tree_replace(xp, st2, state)
+        outs = tree_replace(xp, others, carry["out"]) if others else carry["out"]
         if vel is not None:
-            goal = _commit(xp, kinematics.clamp(xp, vel, static["max_speed"]), goal)
-        held = {k: _commit(xp, acts[k], a) for k, a in carry["acts"].items()}
+            goal = tree_replace(xp, kinematics.clamp(xp, vel, static["max_speed"]), goal)
+        held = {k: tree_replace(xp, acts[k], a) for k, a in carry["acts"].items()}
         last = xp.full(carry["last"].shape, t)
     else:
         state = tree_where(xp, fire, st2, state)
@@ -244,18 +244,6 @@ def step(spec: Spec, xp: Any, static: dict, carry: dict) -> tuple[dict, dict]:
     rec.update({name: sensors[name] for name in spec.sensors_recorded})
     rec["alive"] = alive
     return new, rec
-
-
-def _commit(xp: Any, new: Any, old: Any) -> Any:
-    """``new`` in place of ``old``, leaf by leaf, with ``old``'s dtypes and shapes (what
-    ``tree_where`` gives when every device fires)."""
-    if isinstance(new, dict):
-        check_structure(new, old)
-        return {k: _commit(xp, new[k], old[k]) for k in new}
-    if isinstance(new, tuple | list):
-        return type(new)(_commit(xp, a, b) for a, b in zip(new, old, strict=True))
-    a = xp.asarray(new, dtype=old.dtype)
-    return a if a.shape == old.shape else xp.broadcast_to(a, old.shape)
 
 
 def sample(spec: Spec, xp: Any, static: dict, carry: dict, rec: dict) -> dict[str, Any]:
