@@ -588,7 +588,6 @@ class Simulation:
             }
         else:
             write_side_files(folder, result)
-        self.final_carry = carry
         return result
 
     # numpy: a Python loop of whole-swarm ticks -----------------------------------------------
