@@ -52,7 +52,7 @@ def identity(kind: str, dtype: Any) -> Any:
 
 def take(xp: Any, data: Any, index: Any) -> Any:
     """``data[b, n, index[b, n]]`` for ``data`` ``(B, N, K, ...)`` and ``index`` ``(B, N)``."""
-    b, n, k = data.shape[:3]
+    b, n = data.shape[:2]
     if xp is np:
         return data[np.arange(b)[:, None], np.arange(n)[None, :], index]
     # one gather along the slot axis: XLA fuses it with the producer of ``data`` (often itself

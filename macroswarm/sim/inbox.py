@@ -45,9 +45,8 @@ class RingInbox:
     """
 
     def __init__(self, ring: dict[str, Any], flat: Any, fresh: Any) -> None:
+        self.ring, self.flat, self.fresh = ring, flat, fresh
         self.xp = namespace_of(flat)
-        self.ring = ring
-        self.flat, self.fresh = flat, fresh
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
