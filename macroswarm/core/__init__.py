@@ -2,6 +2,7 @@
 
 from .constructs import (
     align,
+    as_field,
     branch,
     delta_time,
     foldhood,
@@ -50,6 +51,7 @@ __all__ = [
     "align",
     "angle",
     "apply",
+    "as_field",
     "branch",
     "cross",
     "delta_time",

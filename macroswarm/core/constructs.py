@@ -329,3 +329,20 @@ def random_direction(dim: int = 2) -> Field:
     t = 2.0 * np.pi * u[:, :, 1]
     r = xp.sqrt(xp.maximum(0.0, 1.0 - zc * zc))
     return Field(xp.stack([r * xp.cos(t), r * xp.sin(t), zc], axis=-1))
+
+
+def as_field(value: Any) -> Any:
+    """``value`` as local fields of the current round: ``(B, N, ...)`` per leaf.
+
+    A Python number or a numpy/JAX array of per-device shape (e.g. ``(3,)`` for a vector) is
+    broadcast to every device of every replica; a tuple, list or dict is a tree whose leaves
+    are lifted one by one (as ``rep``'s initial value is). Fields pass through unchanged
+    (checked to be of this round's ``(B, N)``). ints and floats widen to 64 bits.
+
+    Example:
+        >>> speed = as_field(5.0)                        # (B, N)
+        >>> goal = as_field(np.array([10.0, 0.0, 0.0]))  # (B, N, 3)
+    """
+    ctx = current()
+    leaves, struct = ctx.lift(value, "as_field")
+    return unflatten(struct, leaves)

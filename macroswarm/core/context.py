@@ -218,6 +218,7 @@ _VERB = {
     "branch": "used as conditions",
     "mux": "chosen",
     "the program's result": "returned by a program",
+    "as_field": "made into local fields",
 }
 
 _local = threading.local()

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..core import Field, NbrField, mid, mux, nbr, random_uniform, rep
-from .spreading import G, _metric
+from .spreading import G, metric_field
 
 
 def _lexmin(a: NbrField, b: NbrField) -> tuple[Field, Field]:
@@ -52,8 +52,8 @@ def S(grain: float, metric: Callable[[], NbrField] | None = None, uid: Any = Non
         # distance to my leader; +inf where no leader is reachable (G's default value), so that
         # a device whose leader is gone proposes itself (0.0 there would keep a dead leader
         # forever and S would not self-stabilise)
-        d = G(is_lead, mux(is_lead, 0.0, np.inf), lambda v: v + _metric(metric), metric)
-        nd = nbr(d) + _metric(metric)
+        d = G(is_lead, mux(is_lead, 0.0, np.inf), lambda v: v + metric_field(metric), metric)
+        nd = nbr(d) + metric_field(metric)
         cand_u = mux(nd >= 0.5 * grain, np.inf, nbr(lu))
         cand_id = mux(nd >= 0.5 * grain, nbr(my_id), nbr(lid))
         best_u, best_id = _lexmin(cand_u, cand_id)

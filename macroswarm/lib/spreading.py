@@ -14,15 +14,15 @@ import numpy as np
 
 from ..core import Field, NbrField, mux, nbr, nbr_range, rep, share
 from ..core.tree import tree_map
+from .distances import DistanceMetric
 
-Metric = Callable[[], NbrField]
 
-
-def _metric(metric: Metric | None) -> NbrField:
+def metric_field(metric: DistanceMetric | None) -> NbrField:
+    """The neighbour distances of ``metric`` (``nbr_range`` when None), ``(B, N, K)``."""
     return nbr_range() if metric is None else metric()
 
 
-def gradient(source: Any, metric: Metric | None = None) -> Field:
+def gradient(source: Any, metric: DistanceMetric | None = None) -> Field:
     """Distance to the nearest source along the network (ScaFi ``fastGradient``).
 
     ``share(+inf)``: 0 at sources, elsewhere the minimum over neighbours (self excluded) of
@@ -38,18 +38,20 @@ def gradient(source: Any, metric: Metric | None = None) -> Field:
     Example:
         >>> d = gradient(mid() == 0)
     """
-    m = _metric(metric)
+    m = metric_field(metric)
     return share(np.inf, lambda d: mux(source, 0.0, (d + m).min(include_self=False)))
 
 
-def gradient_classic(source: Any, metric: Metric | None = None) -> Field:
+def gradient_classic(source: Any, metric: DistanceMetric | None = None) -> Field:
     """The rep-based gradient (ScaFi ``classicGradient``): ``rep(+inf)`` of
     ``min(nbr(d) + metric)`` — one round slower per hop than :func:`gradient`."""
-    m = _metric(metric)
+    m = metric_field(metric)
     return rep(np.inf, lambda d: mux(source, 0.0, (nbr(d) + m).min(include_self=False)))
 
 
-def G(source: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None = None) -> Any:
+def G(
+    source: Any, value: Any, acc: Callable[[Any], Any], metric: DistanceMetric | None = None
+) -> Any:
     """Gradient-cast (ScaFi ``G``, share-based): spread ``value`` from the nearest source,
     transforming it with ``acc`` hop by hop.
 
@@ -63,7 +65,7 @@ def G(source: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None 
     Returns:
         The value received from the nearest source (same structure as ``value``).
     """
-    m = _metric(metric)
+    m = metric_field(metric)
 
     def step(dv: Any) -> Any:
         d, v = dv
@@ -79,14 +81,14 @@ def G(source: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None 
 
 
 def G_along(
-    potential: Any, value: Any, acc: Callable[[Any], Any], metric: Metric | None = None
+    potential: Any, value: Any, acc: Callable[[Any], Any], metric: DistanceMetric | None = None
 ) -> Any:
     """Gradient-cast along an existing potential (ScaFi ``G_along``).
 
     Where ``potential == 0`` keep ``value``; elsewhere take ``acc`` of the value of the
     neighbour minimising ``potential_nbr + metric`` (self excluded), defaulting to ``value``.
     """
-    m = _metric(metric)
+    m = metric_field(metric)
     pot = nbr(potential)
 
     def step(v: Any) -> Any:
@@ -98,17 +100,17 @@ def G_along(
     return share(value, step)
 
 
-def broadcast(source: Any, value: Any, metric: Metric | None = None) -> Any:
+def broadcast(source: Any, value: Any, metric: DistanceMetric | None = None) -> Any:
     """Spread the nearest source's ``value`` everywhere (ScaFi ``broadcast``; G with identity)."""
     return G(source, value, lambda v: v, metric)
 
 
-def broadcast_along(potential: Any, value: Any, metric: Metric | None = None) -> Any:
+def broadcast_along(potential: Any, value: Any, metric: DistanceMetric | None = None) -> Any:
     """Spread ``value`` down an existing potential (ScaFi ``broadcastAlong``)."""
     return G_along(potential, value, lambda v: v, metric)
 
 
-def distance_between(source: Any, target: Any, metric: Metric | None = None) -> Field:
+def distance_between(source: Any, target: Any, metric: DistanceMetric | None = None) -> Field:
     """Distance from the nearest source to the nearest target, known everywhere
     (ScaFi ``distanceBetween``: broadcast of the gradient from targets)."""
     return broadcast(source, gradient(target, metric), metric)

@@ -55,7 +55,6 @@ from ..core import (
     delta_time,
     mid,
     mux,
-    nbr_range,
     nbr_vector,
     norm,
     normalize,
@@ -63,7 +62,7 @@ from ..core import (
     timestamp,
     vec,
 )
-from ..lib import C, G_along, IdMap, broadcast_along, gradient
+from ..lib import C, G_along, IdMap, broadcast_along, gradient, hops
 
 __all__ = [
     "Circle",
@@ -286,17 +285,6 @@ Allocation = Callable[[Any, Any, Any, Any], Any]
 
 
 # -- formShape ---------------------------------------------------------------------------------
-
-
-def hops() -> NbrField:
-    """The hop metric: 1 to every neighbour (a gradient on it counts hops).
-
-    Example:
-        >>> hop_count = gradient(mid() == 0, hops)
-        >>> st = formation(mid() == 0, Line(10.0), 1.0, metric=hops)
-    """
-    d = nbr_range()
-    return d.map(lambda a: d.xp.ones_like(a))
 
 
 class FormationState(NamedTuple):
