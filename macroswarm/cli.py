@@ -31,7 +31,7 @@ import numpy as np
 
 from . import __version__
 from .experiments.progress import run_with_progress
-from .experiments.storage import OutputError, Staging, check_target, jsonable, write_json
+from .files import OutputError, Staging, check_target, jsonable, write_json
 from .scenarios import RUN_SETTINGS, Scenario, get, load_errors, scenarios
 
 DEMO = "demo-vshape"

@@ -104,25 +104,3 @@ def per_device(value: Any, b: int, n: int, name: str) -> np.ndarray:
         f"{name} must be a number, one per device (N,) = ({n},) or (B, N) = ({b}, {n}); "
         f"got shape {a.shape}"
     )
-
-
-def jsonable(x: Any) -> Any:
-    """Convert numpy scalars/arrays (and nested containers) to JSON-friendly values."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.floating | float):
-        f = float(x)
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        if math.isnan(f):
-            return "nan"
-        return f
-    return x

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from ..core.random import stable_hash, uniform
-from ._checks import jsonable, per_replica
+from ..files import jsonable
+from ._checks import per_replica
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import jsonable
+from ..files import atomic, write_json
 
 
 @dataclass
@@ -64,19 +64,12 @@ def columns_of(name: str, shape: tuple[int, ...]) -> list[str]:
     return [f"{name}[{','.join(map(str, ix))}]" for ix in np.ndindex(*shape)]
 
 
-def _atomic_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(json.dumps(jsonable(obj), indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
-
-
 def _write_table(path: Path, cols: dict[str, np.ndarray]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    tmp = path.with_name(path.name + ".partial")
-    pq.write_table(pa.table({k: np.ascontiguousarray(v) for k, v in cols.items()}), tmp)
-    os.replace(tmp, path)
+    with atomic(path) as tmp:
+        pq.write_table(pa.table({k: np.ascontiguousarray(v) for k, v in cols.items()}), tmp)
 
 
 def _sample_columns(
@@ -304,4 +297,4 @@ def write_side_files(folder: Path, result: SimulationResult) -> None:
     )
     cfg = dict(result.config)
     cfg["stats"] = result.stats
-    _atomic_json(folder / "config.json", cfg)
+    write_json(folder / "config.json", cfg)

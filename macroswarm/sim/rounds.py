@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from ..core.random import stable_hash, uniform
-from ._checks import jsonable, per_device, per_replica
+from ..files import jsonable
+from ._checks import per_device, per_replica
 
 KINDS = ("sync", "periodic", "poisson")
 _PHASE = stable_hash("rounds.phase")

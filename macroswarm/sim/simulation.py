@@ -40,9 +40,10 @@ from ..core import backend as _backend
 from ..core.context import EmptyInbox
 from ..core.round import evaluate, silence
 from ..core.tree import tree_map
+from ..files import jsonable
 from . import deployments as _deployments
 from . import faults, inbox, kinematics, rounds, tick, topology
-from ._checks import finite_float, jsonable, per_replica, positive_int, ticks_of
+from ._checks import finite_float, per_replica, positive_int, ticks_of
 from .environment import Environment
 from .faults import Failures
 from .recording import ParquetSink, SimulationResult, write_side_files

@@ -17,7 +17,7 @@ import pytest
 
 from macroswarm import cli
 from macroswarm.experiments import progress
-from macroswarm.experiments.storage import Staging
+from macroswarm.files import Staging
 from macroswarm.scenarios import Param, Scenario, load_errors, registry, scenarios
 from macroswarm.viz import trace
 

@@ -1,4 +1,8 @@
-"""Result folders that appear whole or not at all, and JSON that numpy values survive.
+"""Files that appear whole or not at all, and JSON that numpy values survive.
+
+Importable from every layer (it depends on the standard library and numpy only): the one
+JSON conversion (:func:`jsonable`), the one atomic writer (:func:`atomic`, used by
+:func:`write_json` and the Parquet writers) and the result-folder staging of every run.
 
 A run writes into a hidden staging folder next to its target and renames it into place when
 everything is written (:class:`Staging`), so an interrupted or failed run leaves nothing at the
@@ -13,6 +17,7 @@ import math
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -128,7 +133,12 @@ class Staging:
 
 
 def jsonable(x: Any) -> Any:
-    """``x`` with numpy scalars/arrays as Python values and non-finite floats as None."""
+    """``x`` as JSON values: numpy scalars/arrays as Python values, paths as strings.
+
+    Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"`` (strict JSON has
+    no such numbers; ``float()`` reads the strings back), everywhere: config.json, run.json
+    and the command's ``--json`` output. Anything else unknown becomes its ``repr``.
+    """
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
@@ -138,7 +148,7 @@ def jsonable(x: Any) -> Any:
     if isinstance(x, np.generic):
         return jsonable(x.item())
     if isinstance(x, float) and not math.isfinite(x):
-        return None
+        return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
     if isinstance(x, Path):
         return str(x)
     if x is None or isinstance(x, bool | int | float | str):
@@ -146,8 +156,26 @@ def jsonable(x: Any) -> Any:
     return repr(x)
 
 
+@contextlib.contextmanager
+def atomic(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary name beside ``path``; rename it to ``path`` if the block succeeds.
+
+    Example:
+        >>> with atomic("out/table.parquet") as tmp:   # doctest: +SKIP
+        ...     pq.write_table(table, tmp)
+    """
+    final = Path(path)
+    tmp = final.with_name(f".{final.name}.partial")
+    try:
+        yield tmp
+        os.replace(tmp, final)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def write_json(path: str | os.PathLike[str], obj: Any) -> None:
-    """Write ``obj`` (through :func:`jsonable`) as indented JSON."""
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(jsonable(obj), f, indent=2, sort_keys=False)
-        f.write("\n")
+    """Write ``obj`` (through :func:`jsonable`) as indented JSON, atomically."""
+    text = json.dumps(jsonable(obj), indent=2, sort_keys=False, allow_nan=False) + "\n"
+    with atomic(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
