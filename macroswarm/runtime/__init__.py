@@ -1,0 +1,30 @@
+"""The same aggregate program on real devices: one process per device, exports over Zenoh.
+
+A :class:`Device` runs a program on a :class:`Body` with its own round clock, exchanging
+signed exports with its neighbours through a :class:`Transport` (:class:`ZenohTransport`
+peer-to-peer, or :class:`LoopbackHub` in memory). See docs/runtime.md.
+"""
+
+from .body import Body, SimulatedBody
+from .codec import FORMAT_VERSION, CodecError, Layout
+from .device import Device
+from .security import DuplicateIdError, Guard, SwarmKey, SwarmKeyError
+from .transport import LoopbackHub, LoopbackTransport, Transport, TransportError, ZenohTransport
+
+__all__ = [
+    "FORMAT_VERSION",
+    "Body",
+    "CodecError",
+    "Device",
+    "DuplicateIdError",
+    "Guard",
+    "Layout",
+    "LoopbackHub",
+    "LoopbackTransport",
+    "SimulatedBody",
+    "SwarmKey",
+    "SwarmKeyError",
+    "Transport",
+    "TransportError",
+    "ZenohTransport",
+]

@@ -1,0 +1,226 @@
+"""A device: the aggregate program running on one body, round after round, on its own clock.
+
+Each round (:meth:`Device.step`):
+
+1. drain the transport; every message passes the :class:`~.security.Guard` (authenticated,
+   same program, newer round, fresh) and lands in the :class:`~.neighbours.NeighbourTable`;
+2. forget the senders not heard for ``retention`` seconds; the neighbourhood is the senders
+   heard whose reported position is within ``radius`` of the body's position (or every sender
+   heard, ``radius=None``: a radio-defined neighbourhood);
+3. evaluate the program with the core (:func:`macroswarm.core.round.evaluate`, B = N = 1,
+   K = neighbours + 1): the same program object that runs in the simulator;
+4. publish the export (signed) and apply the velocity goal and the actuators to the body.
+
+:meth:`Device.run` repeats rounds every ``period`` seconds of the device's own clock until
+stopped; devices are not synchronised with each other.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import os
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..core.context import ContextError, RoundEnv
+from ..core.round import evaluate, initial
+from ..sim.kinematics import split_outputs
+from .body import Body
+from .codec import Layout
+from .inbox import DeviceInbox
+from .neighbours import NeighbourTable
+from .security import Guard, Header, SwarmKey, program_hash, seal
+from .transport import Transport
+
+
+class Device:
+    """One device of a real (or locally simulated) swarm.
+
+    Args:
+        id: the device id (``mid()``), unique in the swarm.
+        body: position provider, velocity actuator, sensors, actuators (:class:`~.body.Body`).
+        program: the aggregate program (a function of no arguments).
+        transport: how exports travel (:mod:`.transport`).
+        key: the swarm key.
+        period: seconds between rounds.
+        radius: communication range, m; None = every device heard is a neighbour.
+        retention: seconds a received export stays valid (default: 5 periods).
+        seed: the replica seed of the program's random draws.
+        description: what the program is (part of the program hash; default: its module,
+            name and source).
+        clock: wall-clock seconds (timestamps are compared across devices; default
+            ``time.time``).
+        origin: the time the swarm's ``timestamp()`` counts from (default: this device's start).
+        on_round: called after each round with ``(device, outputs)``.
+    """
+
+    def __init__(
+        self,
+        id: int,
+        body: Body,
+        program: Callable[[], Any],
+        transport: Transport,
+        key: SwarmKey,
+        *,
+        period: float = 0.1,
+        radius: float | None = None,
+        retention: float | None = None,
+        seed: int = 0,
+        description: str | None = None,
+        clock: Callable[[], float] = time.time,
+        origin: float | None = None,
+        on_round: Callable[[Device, Any], None] | None = None,
+    ) -> None:
+        if not isinstance(id, int | np.integer) or id < 0:
+            raise ValueError(f"device id must be an integer >= 0, got {id!r}")
+        if not (period > 0 and np.isfinite(period)):
+            raise ValueError(f"period must be a positive number of seconds, got {period}")
+        if radius is not None and not radius > 0:
+            raise ValueError(f"radius must be a range > 0 m or None (everyone heard), got {radius}")
+        self.id = int(id)
+        self.body, self.program, self.transport, self.key = body, program, transport, key
+        self.period = float(period)
+        self.radius = None if radius is None else float(radius)
+        self.retention = 5.0 * self.period if retention is None else float(retention)
+        if not self.retention > 0:
+            raise ValueError(f"retention must be > 0 s, got {retention}")
+        self.seed = int(seed)
+        self.clock = clock
+        self.on_round = on_round
+        self.epoch = time.time_ns() ^ int.from_bytes(os.urandom(2), "little")
+        now = clock()
+        self.origin = now if origin is None else float(origin)
+        self.rounds = 0
+        self.last_time: float | None = None
+        self.neighbours = 0
+        self.outputs: Any = None
+
+        self._p = np.asarray(body.position(), float).reshape(3)
+        env0 = self._env(now, np.zeros((1, 1, 1, 3)), None, 0.0)
+        try:
+            self.state, export0, _ = initial(program, env0)
+        except Exception as e:
+            raise ValueError(
+                f"the program could not run one round ({type(e).__name__}: {e}); is it an "
+                "aggregate program (a function of no arguments written with the constructs)?"
+            ) from e
+        self.layout = Layout.of(export0)
+        self.program_hash = program_hash(
+            description or describe(program), self.layout.signature()
+        )
+        self.table = NeighbourTable(self.layout)
+        self.guard = Guard(
+            key, self.program_hash, self.id, self.epoch, self.layout.size, self.retention
+        )
+        self._stop = threading.Event()
+
+    # -- one round -----------------------------------------------------------------------------
+    def _env(self, now: float, nbr_vector: np.ndarray, inbox: Any, dt: float) -> RoundEnv:
+        k = nbr_vector.shape[2]
+        sens = {k2: np.asarray(v)[None, None] for k2, v in self.body.sensors().items()}
+        sens["position"] = np.asarray(self._p, float).reshape(1, 1, 3)
+        sens["velocity"] = np.asarray(self.body.velocity(), float).reshape(1, 1, 3)
+        return RoundEnv(
+            xp=np,
+            ids=np.full((1, 1), self.id, np.int64),
+            seed=np.full(1, self.seed, np.uint64),
+            tick=np.int64(self.rounds),
+            time=np.full((1, 1), now - self.origin),
+            dt=np.full((1, 1), dt if dt > 0 else self.period),
+            sensors=sens,
+            nbr_vector=nbr_vector,
+            nbr_valid=np.ones((1, 1, k), bool),
+            nbr_distance=np.sqrt((nbr_vector**2).sum(axis=-1)),
+            inbox=inbox,
+        )
+
+    def receive(self, now: float) -> None:
+        """Check every queued message and store the accepted ones."""
+        for msg in self.transport.drain():
+            ok = self.guard.check(msg, now)
+            if ok is not None:
+                head, payload = ok
+                self.table.put(head.sender, now, head.position, payload)
+
+    def step(self) -> Any:
+        """Run one round now; returns the program's outputs (leaves ``(1, 1, ...)``)."""
+        now = self.clock()
+        self.receive(now)
+        self.table.expire(now, self.retention)
+        self._p = np.asarray(self.body.position(), float).reshape(3)
+        rows = self.table.select(self._p, self.radius)
+        vec = np.zeros((1, 1, rows.size + 1, 3))
+        vec[0, 0, 1:] = self.table.position[rows] - self._p
+        inbox = DeviceInbox(self.layout, self.table.records[rows])
+        dt = 0.0 if self.last_time is None else now - self.last_time
+        out, export, state = evaluate(self.program, self._env(now, vec, inbox, dt), self.state)
+        if state.keys() != self.state.keys():
+            raise ContextError(
+                "the program's structure changed between rounds; a program must call the same "
+                "constructs in every round (use mux/branch to choose values)"
+            )
+        self.state = state
+        head = Header(self.id, self.epoch, self.rounds, now, self.program_hash, tuple(self._p))
+        self.transport.publish(seal(self.key, head, self.layout.encode(export)))
+        velocity, actuators, _ = split_outputs(out)
+        if velocity is not None:
+            v = np.asarray(velocity)
+            if v.shape != (1, 1, 3):
+                raise ValueError(
+                    f"the program's velocity must be a vector field (1, 1, 3) on a device, got "
+                    f"shape {v.shape}"
+                )
+            self.body.set_velocity(v[0, 0], hold=self.period)
+        for name, value in actuators.items():
+            self.body.actuate(name, np.asarray(value)[0, 0])
+        self.rounds += 1
+        self.last_time = now
+        self.neighbours = int(rows.size)
+        self.outputs = out
+        if self.on_round is not None:
+            self.on_round(self, out)
+        return out
+
+    # -- the loop --------------------------------------------------------------------------------
+    def run(
+        self, duration: float | None = None, should_stop: Callable[[], bool] | None = None
+    ) -> None:
+        """Run rounds every ``period`` seconds until :meth:`stop`, ``duration`` seconds, or
+        ``should_stop()`` returns true (checked every round)."""
+        start = self.clock()
+        nxt = start
+        while not self._stop.is_set():
+            now = self.clock()
+            if duration is not None and now - start >= duration:
+                break
+            if now >= nxt:
+                self.step()
+                if should_stop is not None and should_stop():
+                    break
+                nxt += self.period
+                if nxt <= now:  # overran: skip the missed rounds, keep the period
+                    nxt = now + self.period
+            self._stop.wait(max(0.0, min(nxt - self.clock(), 0.05)))
+
+    def stop(self) -> None:
+        """Make :meth:`run` return after the current round."""
+        self._stop.set()
+
+    def counters(self) -> dict[str, int]:
+        """Messages accepted and dropped (by reason), and rounds run."""
+        return {"rounds": self.rounds, **self.guard.counters()}
+
+
+def describe(program: Callable[[], Any]) -> str:
+    """A description of a program object: module, qualified name and source digest."""
+    name = f"{getattr(program, '__module__', '?')}:{getattr(program, '__qualname__', '?')}"
+    try:
+        src = inspect.getsource(program)
+    except (OSError, TypeError):
+        src = ""
+    return name + ":" + hashlib.sha256(src.encode()).hexdigest()
