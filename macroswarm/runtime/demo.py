@@ -8,7 +8,8 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import mid
-from ..lib import broadcast, gradient as _gradient
+from ..lib import broadcast
+from ..lib import gradient as _gradient
 
 SOURCE = 0
 """The id of the source of :func:`gradient` and :func:`gradient_broadcast`."""

@@ -110,9 +110,7 @@ class Device:
                 "aggregate program (a function of no arguments written with the constructs)?"
             ) from e
         self.layout = Layout.of(export0)
-        self.program_hash = program_hash(
-            description or describe(program), self.layout.signature()
-        )
+        self.program_hash = program_hash(description or describe(program), self.layout.signature())
         self.table = NeighbourTable(self.layout)
         self.guard = Guard(
             key, self.program_hash, self.id, self.epoch, self.layout.size, self.retention

@@ -91,7 +91,9 @@ def scenario(name: str, sets: dict[str, str], seed: int = 0) -> tuple[Any, dict,
         try:
             sc = getattr(importlib.import_module(mod_name), attr)
         except Exception as e:
-            raise ProgramError(f"scenario {name!r}: cannot load it ({type(e).__name__}: {e})")
+            raise ProgramError(
+                f"scenario {name!r}: cannot load it ({type(e).__name__}: {e})"
+            ) from None
         if not isinstance(sc, registry.Scenario):
             raise ProgramError(f"scenario {name!r} is a {type(sc).__name__}, not a Scenario")
     else:

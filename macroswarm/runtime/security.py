@@ -72,7 +72,8 @@ class SwarmKey:
             raise SwarmKeyError(
                 f"the swarm key must be at least {MIN_KEY_BYTES} bytes (got "
                 f"{len(key) if isinstance(key, bytes | bytearray) else type(key).__name__}); "
-                "make one with: python -c 'import secrets; print(secrets.token_hex(32))' > swarm.key"
+                "make one with: "
+                "python -c 'import secrets; print(secrets.token_hex(32))' > swarm.key"
             )
         self._key = bytes(key)
 
@@ -108,6 +109,10 @@ class SwarmKey:
                 f"no swarm key: give --key-file FILE or set the environment variable {KEY_ENV}"
             )
         return cls(env.encode())
+
+    def environment(self) -> dict[str, str]:
+        """``{MACROSWARM_SWARM_KEY: key}``: how a launcher hands the key to its children."""
+        return {KEY_ENV: self._key.decode("latin-1")}
 
     def tag(self, data: bytes) -> bytes:
         """HMAC-SHA256 of ``data``."""

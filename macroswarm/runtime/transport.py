@@ -180,9 +180,7 @@ class ZenohTransport:
             ) from None
         self.inbox = _Queue()
         self.key = f"macroswarm/{swarm}/export/{int(device)}"
-        self._sub = self.session.declare_subscriber(
-            f"macroswarm/{swarm}/export/*", self._on_sample
-        )
+        self._sub = self.session.declare_subscriber(f"macroswarm/{swarm}/export/*", self._on_sample)
         self._pub = self.session.declare_publisher(self.key)
         self._closed = False
 

@@ -1,0 +1,218 @@
+"""Per-device round logs and their merge into a result folder like a simulation run's.
+
+A device with ``--log DIR`` appends one JSON line per round to ``DIR/device-<id>.jsonl``
+(flushed every line, so a killed device leaves a readable log; a truncated last line is
+skipped): ``wall`` (Unix s), ``time`` (s since the swarm's origin), ``round``, ``x, y, z``
+(true position, m), ``vx, vy, vz`` (applied velocity, m/s), ``neighbours``, ``outputs`` (the
+program's named outputs, its velocity goal as ``goal`` and its actuators, per-device values as
+nested lists) and ``counters`` (messages accepted and dropped by reason). The swarm key is never
+written.
+
+:func:`merge` samples the logs of a swarm every ``record_every`` seconds (each device's last
+round at or before the sample time) into ``samples.parquet``, ``metrics.parquet``,
+``initial.parquet`` and ``config.json``: the layout of a simulation result, so
+:class:`~macroswarm.sim.recording.SimulationResult.load` and the viewers read it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from ..core.tree import flatten
+
+
+def named_outputs(out: Any) -> dict[str, np.ndarray]:
+    """The per-device values ``(...)`` of a device's outputs (leaves ``(1, 1, ...)``), by name.
+
+    A bare velocity is ``goal``; a dict's ``velocity`` is ``goal``, its actuators keep their
+    names, and a structured value ``name`` gives ``name.0``, ``name.1``, ...
+    """
+    items: dict[str, Any] = {}
+    if isinstance(out, dict):
+        for k, v in out.items():
+            if k == "velocity":
+                items["goal"] = v
+            elif k == "actuators" and isinstance(v, dict):
+                items.update(v)
+            else:
+                items[str(k)] = v
+    else:
+        items["goal"] = out
+    flat: dict[str, np.ndarray] = {}
+    for k, v in items.items():
+        leaves, _ = flatten(v)
+        for i, leaf in enumerate(leaves):
+            a = np.asarray(getattr(leaf, "data", leaf))
+            if a.ndim >= 2 and a.shape[:2] == (1, 1) and a.dtype.kind in "biuf":
+                flat[k if len(leaves) == 1 else f"{k}.{i}"] = a[0, 0]
+    return flat
+
+
+class RoundLog:
+    """Appends a device's rounds to ``folder/device-<id>.jsonl``."""
+
+    def __init__(self, folder: str | Path, device_id: int) -> None:
+        self.path = Path(folder) / f"device-{int(device_id)}.jsonl"
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.file: TextIO = open(self.path, "a", encoding="utf-8", buffering=1)  # noqa: SIM115
+
+    def __call__(self, device: Any, out: Any) -> None:
+        body = device.body
+        pos = np.asarray(getattr(body, "true_position", body.position)(), float)
+        vel = np.asarray(body.velocity(), float)
+        rec = {
+            "wall": device.last_time,
+            "time": device.last_time - device.origin,
+            "round": device.rounds - 1,
+            "x": pos[0],
+            "y": pos[1],
+            "z": pos[2],
+            "vx": vel[0],
+            "vy": vel[1],
+            "vz": vel[2],
+            "neighbours": device.neighbours,
+            "outputs": {k: v.tolist() for k, v in named_outputs(out).items()},
+            "counters": device.counters(),
+        }
+        self.file.write(json.dumps(rec, default=float) + "\n")
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def read(path: str | Path) -> list[dict[str, Any]]:
+    """The complete records of one device log (a truncated last line is skipped)."""
+    out = []
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return out
+
+
+def read_all(folder: str | Path) -> dict[int, list[dict[str, Any]]]:
+    """Every device log in ``folder``, by device id."""
+    logs = {}
+    for p in sorted(Path(folder).glob("device-*.jsonl")):
+        logs[int(p.stem.split("-", 1)[1])] = read(p)
+    return logs
+
+
+def sample(
+    logs: dict[int, list[dict[str, Any]]], n: int, times: np.ndarray, stale: float
+) -> dict[str, Any]:
+    """Samples ``(T, 1, N, ...)`` of the logs at ``times`` (s since the origin).
+
+    A device is ``alive`` at a sample if its last round before it is at most ``stale`` s old.
+    """
+    t = len(times)
+    pos = np.zeros((t, 1, n, 3))
+    vel = np.zeros((t, 1, n, 3))
+    alive = np.zeros((t, 1, n), bool)
+    outs: dict[str, np.ndarray] = {}
+    for dev, recs in logs.items():
+        if not recs or not 0 <= dev < n:
+            continue
+        rt = np.array([r["time"] for r in recs])
+        order = np.argsort(rt, kind="stable")
+        rt = rt[order]
+        recs = [recs[i] for i in order]
+        idx = np.searchsorted(rt, times, side="right") - 1
+        have = idx >= 0
+        j = np.maximum(idx, 0)
+        alive[:, 0, dev] = have & (times - rt[j] <= stale)
+        xyz = np.array([[r["x"], r["y"], r["z"]] for r in recs])
+        vxyz = np.array([[r["vx"], r["vy"], r["vz"]] for r in recs])
+        first = xyz[0]
+        pos[:, 0, dev] = np.where(have[:, None], xyz[j], first)
+        vel[:, 0, dev] = np.where(have[:, None], vxyz[j], 0.0)
+        for name in recs[-1]["outputs"]:
+            vals = [r["outputs"].get(name) for r in recs]
+            if any(v is None for v in vals):
+                continue
+            a = np.asarray(vals)
+            if name not in outs:
+                outs[name] = np.zeros((t, 1, n) + a.shape[1:], a.dtype)
+            if outs[name].shape[3:] == a.shape[1:]:
+                outs[name][:, 0, dev] = a[j]
+    return {"positions": pos, "velocity": vel, "alive": alive, "outputs": outs}
+
+
+def merge(
+    logs_dir: str | Path,
+    folder: str | Path,
+    *,
+    n: int,
+    duration: float,
+    record_every: float,
+    config: dict[str, Any],
+    initial: np.ndarray,
+    metrics: dict[str, Callable[[Any, Any], Any]] | None = None,
+    stale: float = math.inf,
+) -> Any:
+    """Write the result files of a swarm's logs into ``folder``; return the result.
+
+    Args:
+        logs_dir: the devices' ``--log`` folder.
+        folder: where to write (exists).
+        n: devices. duration: seconds sampled. record_every: seconds between samples.
+        config: the run's configuration (the recording section is added).
+        initial: ``(N, 3)`` initial positions, m.
+        metrics: name → ``fn(frame, xp) -> (B,)`` (a scenario's metrics), evaluated per sample.
+        stale: seconds after its last round a device counts as no longer alive.
+    """
+    from ..sim.recording import Frame, SimulationResult
+
+    steps = max(1, int(math.floor(duration / record_every + 1e-9)))
+    times = np.arange(1, steps + 1) * record_every
+    s = sample(read_all(logs_dir), n, times, stale)
+    mets: dict[str, np.ndarray] = {}
+    skipped: dict[str, str] = {}
+    # the T samples as the replica axis of one frame: one call per metric
+    frame = Frame(
+        positions=s["positions"][:, 0],
+        velocity=s["velocity"][:, 0],
+        alive=s["alive"][:, 0],
+        outputs={k: v[:, 0] for k, v in s["outputs"].items()},
+        env={},
+        time=times,
+    )
+    for name, fn in (metrics or {}).items():
+        try:
+            mets[name] = np.asarray(fn(frame, np), float).reshape(steps, 1)
+        except Exception as e:  # a metric that needs what devices do not log
+            skipped[name] = f"{type(e).__name__}: {e}"
+    outs = dict(s["outputs"])
+    outs["velocity"] = s["velocity"]
+    shapes = {k: (tuple(v.shape[3:]), str(v.dtype)) for k, v in outs.items()}
+    cfg = dict(config)
+    cfg.update(replicas=1, devices=n, dt=record_every, duration=duration, ticks=steps)
+    cfg["recording"] = {
+        "every": record_every,
+        "every_ticks": 1,
+        "samples": steps,
+        "outputs": {k: {"shape": list(sh), "dtype": d} for k, (sh, d) in shapes.items()},
+        "metrics": list(mets),
+    }
+    if skipped:
+        cfg["metrics_skipped"] = skipped
+    result = SimulationResult(
+        times=times,
+        metrics=mets,
+        config=cfg,
+        initial_positions=np.asarray(initial, float).reshape(1, n, 3),
+        stats={},
+        _positions=s["positions"],
+        _alive=s["alive"],
+        _outputs=outs,
+    )
+    result.save(folder)
+    return result
