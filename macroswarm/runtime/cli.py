@@ -157,7 +157,7 @@ def build_device(args: argparse.Namespace) -> Any:
                 raise UsageError("--set applies to --scenario, not to --program")
             program, desc = load(args.program)
         else:
-            sim, _, _, desc = scenario(args.scenario, _sets(args.sets), args.seed)
+            _, sim, _, _, desc = scenario(args.scenario, _sets(args.sets), args.seed)
             if args.id >= sim.n:
                 raise UsageError(
                     f"--id {args.id}: scenario {args.scenario!r} deploys {sim.n} devices "

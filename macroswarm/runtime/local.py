@@ -118,7 +118,7 @@ def swarm_local(
         LocalError: bad input (the message says what to change).
     """
     try:
-        sim, run, params, _ = scenario(name, sets, seed)
+        sc, sim, run, params, _ = scenario(name, sets, seed)
     except ProgramError as e:
         raise LocalError(str(e)) from None
     if n != sim.n:
@@ -131,10 +131,7 @@ def swarm_local(
         raise LocalError(f"scenario {name!r} needs the simulator's environment; devices do not")
     if sim.failures:
         raise LocalError(f"scenario {name!r} removes devices (failures); set them off")
-    from ..scenarios import registry
-
-    sc_duration = registry.get(name).duration if ":" not in name else 60.0
-    duration = sc_duration if duration is None else float(duration)
+    duration = sc.duration if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > 0):
         raise LocalError(f"--duration {duration}: must be a positive number of seconds")
     sim_period = float(sim.rounds.resolve(1, sim.n, sim.dt)["period"][0])

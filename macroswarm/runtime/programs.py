@@ -78,8 +78,8 @@ def check_program(obj: Any, what: str) -> None:
         )
 
 
-def scenario(name: str, sets: dict[str, str], seed: int = 0) -> tuple[Any, dict, dict, str]:
-    """``(simulation, run options, resolved parameters, description)`` of a scenario.
+def scenario(name: str, sets: dict[str, str], seed: int = 0) -> tuple[Any, Any, dict, dict, str]:
+    """``(scenario, simulation, run options, resolved parameters, description)``.
 
     ``name`` is a registered scenario or ``MODULE:ATTRIBUTE`` naming a
     :class:`~macroswarm.scenarios.registry.Scenario` object (a user scenario).
@@ -108,4 +108,4 @@ def scenario(name: str, sets: dict[str, str], seed: int = 0) -> tuple[Any, dict,
     full = dict(params, seed=seed, replicas=1, backend="numpy", duration=sc.duration)
     sim, run = sc.build(full)
     desc = "scenario:" + name + ":" + json.dumps(params, sort_keys=True, default=str)
-    return sim, run, params, desc
+    return sc, sim, run, params, desc
