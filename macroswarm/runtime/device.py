@@ -98,7 +98,8 @@ class Device:
         self.rounds = 0
         self.last_time: float | None = None
         self.neighbours = 0
-        self.outputs: Any = None
+        self.outputs: Any = None  # the last round's outputs, leaves (1, 1, ...)
+        self.export: dict[str, Any] = {}  # the last round's export, path -> (leaves, mask)
 
         self._p = np.asarray(body.position(), float).reshape(3)
         env0 = self._env(now, np.zeros((1, 1, 1, 3)), None, 0.0)
@@ -166,12 +167,12 @@ class Device:
         head = Header(self.id, self.epoch, self.rounds, now, self.program_hash, tuple(self._p))
         self.transport.publish(seal(self.key, head, self.layout.encode(export)))
         velocity, actuators, _ = split_outputs(out)
-        if velocity is not None:
+        if velocity is not None and (isinstance(out, dict) or is_velocity(velocity)):
             v = np.asarray(velocity)
-            if v.shape != (1, 1, 3):
+            if not is_velocity(v):
                 raise ValueError(
-                    f"the program's velocity must be a vector field (1, 1, 3) on a device, got "
-                    f"shape {v.shape}"
+                    f"the program's velocity must be a float vector field, (1, 1, 3) on a "
+                    f"device, got shape {v.shape} dtype {v.dtype}"
                 )
             self.body.set_velocity(v[0, 0], hold=self.period)
         for name, value in actuators.items():
@@ -179,7 +180,7 @@ class Device:
         self.rounds += 1
         self.last_time = now
         self.neighbours = int(rows.size)
-        self.outputs = out
+        self.outputs, self.export = out, export
         if self.on_round is not None:
             self.on_round(self, out)
         return out
@@ -212,6 +213,12 @@ class Device:
     def counters(self) -> dict[str, int]:
         """Messages accepted and dropped (by reason), and rounds run."""
         return {"rounds": self.rounds, **self.guard.counters()}
+
+
+def is_velocity(value: Any) -> bool:
+    """Whether a bare output is a velocity goal: a float vector ``(1, 1, 3)``."""
+    a = np.asarray(value)
+    return a.shape == (1, 1, 3) and a.dtype.kind == "f"
 
 
 def describe(program: Callable[[], Any]) -> str:

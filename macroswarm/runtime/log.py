@@ -30,7 +30,7 @@ from ..core.tree import flatten
 def named_outputs(out: Any) -> dict[str, np.ndarray]:
     """The per-device values ``(...)`` of a device's outputs (leaves ``(1, 1, ...)``), by name.
 
-    A bare velocity is ``goal``; a dict's ``velocity`` is ``goal``, its actuators keep their
+    A bare velocity is ``goal`` (another bare value ``value``); a dict's ``velocity`` is ``goal``, its actuators keep their
     names, and a structured value ``name`` gives ``name.0``, ``name.1``, ...
     """
     items: dict[str, Any] = {}
@@ -43,7 +43,9 @@ def named_outputs(out: Any) -> dict[str, np.ndarray]:
             else:
                 items[str(k)] = v
     else:
-        items["goal"] = out
+        a = np.asarray(getattr(out, "data", out)) if not isinstance(out, tuple) else None
+        vector = a is not None and a.shape == (1, 1, 3) and a.dtype.kind == "f"
+        items["goal" if vector else "value"] = out
     flat: dict[str, np.ndarray] = {}
     for k, v in items.items():
         leaves, _ = flatten(v)
