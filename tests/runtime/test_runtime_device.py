@@ -68,8 +68,14 @@ def test_a_silent_device_leaves_and_a_restarted_one_rejoins():
     assert full[8] == pytest.approx(2 * np.sqrt(2))  # through the centre
     # it restarts with fresh state (a new boot epoch, round counter from 0) and rejoins
     devs[4] = Device(
-        4, SimulatedBody(pos[4], clock=clock), demo.gradient, hub.transport(), key,
-        radius=1.5, period=0.1, clock=clock,
+        4,
+        SimulatedBody(pos[4], clock=clock),
+        demo.gradient,
+        hub.transport(),
+        key,
+        radius=1.5,
+        period=0.1,
+        clock=clock,
     )
     run_async(devs, clock, 10)
     np.testing.assert_allclose([d.outputs[0, 0] for d in devs], full, atol=1e-12)
@@ -82,8 +88,15 @@ def test_simulated_bodies_move_with_the_program():
     hub, key = LoopbackHub(), SwarmKey(b"k" * 32)
     v = vec(3.0, 4.0)  # 5 m/s, clamped to 2 m/s
     devs = [
-        Device(i, SimulatedBody((i * 2.0, 0.0), max_speed=2.0, clock=clock), lambda: v,
-               hub.transport(), key, period=0.1, clock=clock)
+        Device(
+            i,
+            SimulatedBody((i * 2.0, 0.0), max_speed=2.0, clock=clock),
+            lambda: v,
+            hub.transport(),
+            key,
+            period=0.1,
+            clock=clock,
+        )
         for i in range(3)
     ]
     for _ in range(50):  # 5 s of rounds every 0.1 s
@@ -115,9 +128,12 @@ def test_sensors_and_ids_reach_the_program():
     clock = Clock()
     hub, key = LoopbackHub(), SwarmKey(b"k" * 32)
     d = Device(
-        7, SimulatedBody((1.0, 2.0), sensors={"temp": 21.5}, clock=clock),
+        7,
+        SimulatedBody((1.0, 2.0), sensors={"temp": 21.5}, clock=clock),
         lambda: {"id": mid(), "t": sense("temp"), "p": sense("position")},
-        hub.transport(), key, clock=clock,
+        hub.transport(),
+        key,
+        clock=clock,
     )
     out = d.step()
     assert out["id"][0, 0] == 7 and out["t"][0, 0] == 21.5
