@@ -1,0 +1,252 @@
+"""Real device processes over Zenoh on loopback: convergence, rogues, kill and restart.
+
+One swarm of 9 processes (a 3 x 3 grid, unsynchronised periods) serves the tests of this module
+in order; every process is stopped at the end (SIGTERM, then SIGKILL), and each also stops by
+itself if the test process dies.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import dijkstra
+
+from macroswarm.runtime import LoopbackHub, SimulatedBody, SwarmKey
+from macroswarm.runtime.device import Device
+from macroswarm.runtime.local import device_command, endpoints, spawn, stop_all
+from macroswarm.runtime.programs import load
+from macroswarm.runtime.security import Header, seal, unsigned
+from macroswarm.sim import Network
+
+pytestmark = pytest.mark.zenoh
+
+PROGRAM = "macroswarm.runtime.demo:gradient_broadcast"
+KEY = "process-test-key-0123456789"
+POS = Network.grid(3, 3, step=1.0).positions[0]
+NEAR = [3, 5, 3, 5, 8, 5, 3, 5, 3]  # neighbours in the 3 x 3 grid, range 1.5
+TIMEOUT = 90.0
+
+
+def last(logs: Path, i: int) -> dict | None:
+    """Device ``i``'s last complete log record."""
+    f = logs / f"device-{i}.jsonl"
+    if not f.is_file():
+        return None
+    lines = f.read_text().splitlines()
+    for line in reversed(lines):
+        try:
+            return json.loads(line)
+        except json.JSONDecodeError:
+            continue
+    return None
+
+
+def wait_for(cond, what: str, timeout: float = TIMEOUT) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.25)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+class Swarm:
+    def __init__(self, tmp: Path, n: int = 9) -> None:
+        self.logs = tmp / "logs"
+        self.eps = endpoints(n)
+        self.procs: dict[int, subprocess.Popen] = {}
+        self.tmp = tmp
+        for i in range(n):
+            self.start(i)
+
+    def start(self, i: int, listen: str | None = None) -> None:
+        period = 0.08 + 0.015 * (i % 4)  # unsynchronised: every device its own period
+        args = [
+            "--program", PROGRAM, "--position", f"{POS[i, 0]},{POS[i, 1]}", "--range", "1.5",
+            "--period", str(period), "--log", str(self.logs), "--parent-pid", str(os.getpid()),
+        ]  # fmt: skip
+        eps = list(self.eps)
+        if listen is not None:
+            eps[i] = listen
+        err = open(self.tmp / f"stderr-{i}-{len(self.procs)}.txt", "wb")  # noqa: SIM115
+        self.procs[i] = spawn(device_command(i, eps, args), KEY, err)
+        err.close()
+
+    def records(self) -> list[dict | None]:
+        return [last(self.logs, i) for i in range(len(self.eps))]
+
+    def distances(self) -> np.ndarray:
+        return np.array([r["outputs"]["distance"] if r else np.nan for r in self.records()])
+
+    def close(self) -> None:
+        stop_all(list(self.procs.values()))
+
+
+@pytest.fixture(scope="module")
+def swarm(tmp_path_factory):
+    s = Swarm(tmp_path_factory.mktemp("swarm"))
+    yield s
+    s.close()
+    assert all(p.poll() is not None for p in s.procs.values())
+
+
+def test_processes_converge_to_the_simulator_and_dijkstra(swarm):
+    want = dijkstra(POS, 1.5)
+    ref = Network(POS, 1.5).run(lambda: load(PROGRAM)[0](), rounds=20).outputs
+    np.testing.assert_allclose(ref["distance"][0], want, atol=1e-12)
+    wait_for(lambda: np.allclose(swarm.distances(), want, atol=1e-9), "the gradient")
+    recs = swarm.records()
+    assert [r["outputs"]["value"] for r in recs] == ref["value"][0].tolist()
+    assert [r["neighbours"] for r in recs] == NEAR
+    assert all(r["counters"]["accepted"] > 0 for r in recs)
+
+
+def test_a_rogue_process_changes_nothing_and_is_counted(swarm):
+    import zenoh
+
+    from macroswarm.runtime.transport import zenoh_config
+
+    prog, desc = load(PROGRAM)
+    hub = LoopbackHub()
+    model = Device(8, SimulatedBody((2, 2)), prog, hub.transport(), SwarmKey(b"x" * 32),
+                   description=desc)  # fmt: skip
+    model.step()
+    fake = {p: (tuple(np.zeros_like(v) for v in vals), m) for p, (vals, m) in model.export.items()}
+    payload = model.layout.encode(fake)  # "I am a source": distance 0
+    before = {k: sum(r["counters"][k] for r in swarm.records()) for k in model.guard.dropped}
+    session = zenoh.open(zenoh_config(connect=swarm.eps))
+    captured: list[bytes] = []
+    sub = session.declare_subscriber(
+        "macroswarm/default/export/*", lambda s: captured.append(s.payload.to_bytes())
+    )
+    try:
+        time.sleep(1.0)
+        pub = session.declare_publisher("macroswarm/default/export/8")
+        rng = np.random.default_rng(0)
+        for r in range(30):
+            now = time.time()
+            h = Header(8, 1, 10**9 + r, now, model.program_hash, (2.0, 2.0, 0.0))
+            pub.put(unsigned(h, payload))
+            pub.put(seal(SwarmKey(b"wrong-key-wrong-key"), h, payload))
+            pub.put(seal(SwarmKey(KEY.encode()), Header(8, 1, r, now, b"\1" * 16, h.position),
+                         payload))  # fmt: skip
+            if captured:
+                pub.put(captured[0])  # a replay
+            pub.put(rng.bytes(int(rng.integers(0, 100))))
+            pub.put(rng.bytes(4096))
+            time.sleep(0.05)
+        time.sleep(1.0)
+    finally:
+        sub.undeclare()
+        session.close()
+    np.testing.assert_allclose(swarm.distances(), dijkstra(POS, 1.5), atol=1e-9)
+    after = {k: sum(r["counters"][k] for r in swarm.records()) for k in model.guard.dropped}
+    for kind in ("unsigned", "bad_tag", "other_program", "replayed", "malformed", "oversized"):
+        assert after[kind] > before[kind], (kind, before, after)
+
+
+def test_a_killed_device_is_dropped_and_rejoins_after_a_restart(swarm):
+    swarm.procs[4].kill()
+    swarm.procs[4].wait()
+    hole = dijkstra(POS, 1.5, removed=[4])
+    others = [i for i in range(9) if i != 4]
+    t0 = time.monotonic()
+
+    def dropped():
+        recs = swarm.records()
+        return [recs[i]["neighbours"] for i in others] == [2, 4, 2, 4, 4, 2, 4, 2] and np.allclose(
+            swarm.distances()[others], hole[others], atol=1e-9
+        )
+
+    wait_for(dropped, "the neighbours to drop device 4")
+    assert time.monotonic() - t0 > 0.3  # not before the retention (5 periods, >= 0.4 s)
+    swarm.start(4, listen=endpoints(1)[0])
+    full = dijkstra(POS, 1.5)
+
+    def rejoined():
+        recs = swarm.records()
+        return [r["neighbours"] for r in recs] == NEAR and np.allclose(
+            swarm.distances(), full, atol=1e-9
+        )
+
+    wait_for(rejoined, "device 4 to rejoin and the gradient to re-converge")
+
+
+def test_two_processes_with_one_id_stop_with_a_clear_error(tmp_path):
+    eps = endpoints(2)
+    args = ["--program", PROGRAM, "--swarm", "twins", "--period", "0.1", "--duration", "60"]
+    procs = []
+    for i in range(2):
+        err = open(tmp_path / f"err{i}", "wb")  # noqa: SIM115
+        cmd = device_command(0, eps, args)
+        cmd[cmd.index("--listen") + 1] = eps[i]
+        procs.append(spawn(cmd, KEY, err))
+        err.close()
+    try:
+        wait_for(lambda: any(p.poll() is not None for p in procs), "a twin to stop", 60)
+    finally:
+        stop_all(procs)
+    codes = [p.returncode for p in procs]
+    assert 3 in codes, codes
+    text = "".join((tmp_path / f"err{i}").read_text() for i in range(2))
+    assert "another device is running with id 0" in text and "unique --id" in text
+
+
+def _ours(marker: str) -> list[int]:
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if marker in (d / "cmdline").read_bytes().decode(errors="replace"):
+                    pids.append(int(d.name))
+            except OSError:
+                continue
+    return pids
+
+
+def test_swarm_local_forms_a_line_and_records_it(tmp_path):
+    from macroswarm.runtime.local import swarm_local
+    from macroswarm.sim.recording import SimulationResult
+
+    out = tmp_path / "line"
+    rc = swarm_local(6, "macroswarm.runtime.demo:LINE", {}, duration=7.0, period=0.2, out=out)
+    assert rc == 0
+    assert _ours(str(tmp_path)) == []  # no process left behind
+    r = SimulationResult.load(out)
+    assert r.config["devices"] == 6 and r.positions.shape[1:] == (1, 6, 3)
+    final = r.positions[-1, 0]
+    np.testing.assert_allclose(final[:, 1], final[0, 1], atol=0.15)  # one line along x
+    xs = np.sort(final[:, 0])
+    np.testing.assert_allclose(np.diff(xs), 1.5, atol=0.15)  # 1.5 m apart
+    assert np.ptp(r.initial_positions[0, :, 1]) == 2.0  # two rows of three at the start
+    assert r.metrics["line"][-1, 0] < 0.1 < r.metrics["line"].max()
+    assert np.all(r.alive[-1])
+    assert "offset" in r.outputs and r.outputs["velocity"].shape[-1] == 3
+
+
+def test_swarm_local_stops_every_device_on_ctrl_c(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "macroswarm.runtime", "swarm-local", "3", "constant-movement",
+           "--set", "rows=1", "--set", "cols=3", "--duration", "120", "--period", "0.2",
+           "--out", str(out)]  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_for(lambda: len(list(tmp_path.glob(".run.*/devices/*.jsonl"))) == 3, "3 devices", 60)
+        assert len(_ours(str(tmp_path))) == 4
+        p.send_signal(signal.SIGINT)
+        p.wait(30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, p.stderr.read().decode()
+    wait_for(lambda: _ours(str(tmp_path)) == [], "the devices to stop", 15)
+    assert not out.exists() and not list(tmp_path.glob(".run.*"))
