@@ -100,6 +100,8 @@ class Device:
         self.neighbours = 0
         self.outputs: Any = None  # the last round's outputs, leaves (1, 1, ...)
         self.export: dict[str, Any] = {}  # the last round's export, path -> (leaves, mask)
+        self.latency: list[float] = []  # ages of the exports accepted for the last round, s
+        self.message_bytes = 0  # size of the last message sent
 
         self._p = np.asarray(body.position(), float).reshape(3)
         env0 = self._env(now, np.zeros((1, 1, 1, 3)), None, 0.0)
@@ -139,12 +141,18 @@ class Device:
         )
 
     def receive(self, now: float) -> None:
-        """Check every queued message and store the accepted ones."""
+        """Check every queued message and store the accepted ones.
+
+        ``latency`` becomes the ages (s, ``now`` − the sender's timestamp) of the exports
+        accepted for this round: publish → the neighbour's next round, one hop.
+        """
+        self.latency = []
         for msg in self.transport.drain():
             ok = self.guard.check(msg, now)
             if ok is not None:
                 head, payload = ok
                 self.table.put(head.sender, now, head.position, payload)
+                self.latency.append(now - head.time)
 
     def step(self) -> Any:
         """Run one round now; returns the program's outputs (leaves ``(1, 1, ...)``)."""
@@ -165,7 +173,9 @@ class Device:
             )
         self.state = state
         head = Header(self.id, self.epoch, self.rounds, now, self.program_hash, tuple(self._p))
-        self.transport.publish(seal(self.key, head, self.layout.encode(export)))
+        message = seal(self.key, head, self.layout.encode(export))
+        self.transport.publish(message)
+        self.message_bytes = len(message)
         velocity, actuators, _ = split_outputs(out)
         if velocity is not None and (isinstance(out, dict) or is_velocity(velocity)):
             v = np.asarray(velocity)

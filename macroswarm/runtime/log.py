@@ -5,8 +5,9 @@ A device with ``--log DIR`` appends one JSON line per round to ``DIR/device-<id>
 skipped): ``wall`` (Unix s), ``time`` (s since the swarm's origin), ``round``, ``x, y, z``
 (true position, m), ``vx, vy, vz`` (applied velocity, m/s), ``neighbours``, ``outputs`` (the
 program's named outputs, its velocity goal as ``goal`` and its actuators, per-device values as
-nested lists) and ``counters`` (messages accepted and dropped by reason). The swarm key is never
-written.
+nested lists), ``counters`` (messages accepted and dropped by reason), ``latency`` (ages of the
+exports accepted for this round, s), ``bytes`` (of the message sent) and ``cpu`` (process CPU
+seconds so far). The swarm key is never written.
 
 :func:`merge` samples the logs of a swarm every ``record_every`` seconds (each device's last
 round at or before the sample time) into ``samples.parquet``, ``metrics.parquet``,
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
@@ -30,8 +32,9 @@ from ..core.tree import flatten
 def named_outputs(out: Any) -> dict[str, np.ndarray]:
     """The per-device values ``(...)`` of a device's outputs (leaves ``(1, 1, ...)``), by name.
 
-    A bare velocity is ``goal`` (another bare value ``value``); a dict's ``velocity`` is ``goal``, its actuators keep their
-    names, and a structured value ``name`` gives ``name.0``, ``name.1``, ...
+    A bare velocity is ``goal`` (another bare value ``value``); a dict's ``velocity`` is
+    ``goal``, its actuators keep their names, and a structured value ``name`` gives ``name.0``,
+    ``name.1``, ...
     """
     items: dict[str, Any] = {}
     if isinstance(out, dict):
@@ -81,6 +84,9 @@ class RoundLog:
             "neighbours": device.neighbours,
             "outputs": {k: v.tolist() for k, v in named_outputs(out).items()},
             "counters": device.counters(),
+            "latency": [round(x, 6) for x in device.latency],
+            "bytes": device.message_bytes,
+            "cpu": time.process_time(),
         }
         self.file.write(json.dumps(rec, default=float) + "\n")
 

@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 from conftest import dijkstra, loopback_swarm, run_async
 
-from macroswarm.runtime import Device, DuplicateIdError, SimulatedBody, SwarmKey, SwarmKeyError
-from macroswarm.runtime import demo
+from macroswarm.runtime import (
+    Device,
+    DuplicateIdError,
+    SimulatedBody,
+    SwarmKey,
+    SwarmKeyError,
+    demo,
+)
 from macroswarm.runtime.log import RoundLog
 from macroswarm.runtime.security import KEY_ENV, Header, seal, unsigned
 from macroswarm.sim import Network
