@@ -54,6 +54,12 @@ def add_parser(subparsers: Any) -> None:
     dev.add_argument("--scouting", action="store_true", help="find peers by multicast scouting")
     dev.add_argument("--swarm", default="default", help="swarm name (the Zenoh key space)")
     dev.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE",
+        help="a Zenoh JSON5 configuration to start from (e.g. TLS certificates)",
+    )
+    dev.add_argument(
         "--key-file",
         default=None,
         metavar="F",
@@ -183,7 +189,12 @@ def build_device(args: argparse.Namespace) -> Any:
     )
     try:
         transport = ZenohTransport(
-            args.id, args.swarm, listen=args.listen, connect=args.connect, scouting=args.scouting
+            args.id,
+            args.swarm,
+            listen=args.listen,
+            connect=args.connect,
+            scouting=args.scouting,
+            config_file=args.zenoh_config,
         )
     except TransportError as e:
         raise UsageError(str(e)) from None

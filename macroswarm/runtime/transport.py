@@ -118,9 +118,18 @@ class LoopbackTransport:
 
 
 def zenoh_config(
-    listen: Sequence[str] = (), connect: Sequence[str] = (), scouting: bool = False
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    scouting: bool = False,
+    file: str | None = None,
 ) -> object:
-    """A Zenoh peer-mode configuration."""
+    """A Zenoh peer-mode configuration.
+
+    Args:
+        listen, connect: endpoints (they replace the file's when given).
+        scouting: multicast scouting on (without a file it is off otherwise).
+        file: a Zenoh JSON5 configuration to start from (TLS certificates, ...).
+    """
     try:
         import zenoh
     except ImportError as e:  # pragma: no cover - depends on the install
@@ -133,11 +142,22 @@ def zenoh_config(
                 f"endpoint {ep!r} is not a Zenoh endpoint; write PROTOCOL/ADDRESS:PORT, e.g. "
                 "tcp/127.0.0.1:7447"
             )
-    conf = zenoh.Config()
+    if file is not None:
+        try:
+            conf = zenoh.Config.from_file(str(file))
+        except Exception as e:
+            raise TransportError(
+                f"cannot read the Zenoh configuration {str(file)!r}: {_first_line(e)}"
+            ) from None
+    else:
+        conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("scouting/multicast/enabled", "true" if scouting else "false")
+    if listen or file is None:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect or file is None:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if scouting or file is None:
+        conf.insert_json5("scouting/multicast/enabled", "true" if scouting else "false")
     return conf
 
 
@@ -149,6 +169,7 @@ class ZenohTransport:
         swarm: the swarm's name (its key space).
         listen, connect: Zenoh endpoints to bind and to reach.
         scouting: enable multicast scouting (find peers on the LAN without endpoints).
+        config_file: a Zenoh JSON5 configuration to start from (e.g. TLS, see docs/runtime.md).
     Raises:
         TransportError: Zenoh is missing or an endpoint cannot be bound (the message says
             which and what to do).
@@ -162,6 +183,7 @@ class ZenohTransport:
         listen: Sequence[str] = (),
         connect: Sequence[str] = (),
         scouting: bool = False,
+        config_file: str | None = None,
     ) -> None:
         import zenoh
 
@@ -169,7 +191,7 @@ class ZenohTransport:
             raise TransportError(
                 f"swarm name {swarm!r} must be a non-empty word without / * $ ? # or spaces"
             )
-        conf = zenoh_config(listen, connect, scouting)
+        conf = zenoh_config(listen, connect, scouting, config_file)
         try:
             self.session = zenoh.open(conf)
         except Exception as e:
