@@ -95,7 +95,7 @@ def main() -> None:
             f"| per-hop latency, publish → neighbour's next round: median | "
             f"{res['hop_latency_ms_median']:.1f} ms |",
             f"| per-hop latency p99 | {res['hop_latency_ms_p99']:.1f} ms |",
-            f"| bytes per message (header 64 + tag 32 + flags 5 + payload) | "
+            f"| bytes per message (magic+flags 5 + tag 32 + header 72 + payload) | "
             f"{res['bytes_per_message']:.0f} |",
             f"| CPU per device (one core = 100 %) | {res['cpu_per_device_percent']:.1f} % |",
             "",

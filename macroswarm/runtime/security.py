@@ -1,6 +1,6 @@
 """Authenticated exports: the envelope, the swarm key, and the receiver's checks.
 
-Every message is ``MAGIC (4) | flags (1) | tag (32, if signed) | header (64) | payload``:
+Every message is ``MAGIC (4) | flags (1) | tag (32, if signed) | header (72) | payload``:
 
 * header (little-endian, fixed size): sender id (int64), boot epoch (uint64: the sender's
   start time in ns, so a restarted device outranks its previous life), round counter
