@@ -29,6 +29,7 @@ import numpy as np
 
 from ..core.context import ContextError, RoundEnv
 from ..core.round import evaluate, initial
+from ..core.tree import flatten
 from ..sim.kinematics import split_outputs
 from .body import Body
 from .codec import Layout
@@ -106,12 +107,20 @@ class Device:
         self._p = np.asarray(body.position(), float).reshape(3)
         env0 = self._env(now, np.zeros((1, 1, 1, 3)), None, 0.0)
         try:
-            self.state, export0, _ = initial(program, env0)
+            self.state, export0, out0 = initial(program, env0)
         except Exception as e:
             raise ValueError(
                 f"the program could not run one round ({type(e).__name__}: {e}); is it an "
                 "aggregate program (a function of no arguments written with the constructs)?"
             ) from e
+        leaves, _ = flatten(out0)
+        bad = [np.asarray(v).dtype for v in leaves if np.asarray(v).dtype.kind not in "biuf"]
+        if not leaves or bad:
+            raise ValueError(
+                f"not an aggregate program: it returned {_what(out0, bad)}; a program returns "
+                "fields (numbers, booleans, vectors, or tuples / dicts of them), e.g. "
+                "def program(): return gradient(mid() == 0)"
+            )
         self.layout = Layout.of(export0)
         self.program_hash = program_hash(description or describe(program), self.layout.signature())
         self.table = NeighbourTable(self.layout)
@@ -223,6 +232,12 @@ class Device:
     def counters(self) -> dict[str, int]:
         """Messages accepted and dropped (by reason), and rounds run."""
         return {"rounds": self.rounds, **self.guard.counters()}
+
+
+def _what(out: Any, bad: list) -> str:
+    if out is None:
+        return "None"
+    return f"values of dtype {bad[0]}" if bad else f"an empty {type(out).__name__}"
 
 
 def is_velocity(value: Any) -> bool:

@@ -30,6 +30,8 @@ def run(capsys, *argv: str) -> tuple[int, str]:
         ("macroswarm.runtime.demo:missing", "has no attribute 'missing'"),
         ("macroswarm.runtime.demo:SOURCE", "not an aggregate program"),
         ("macroswarm.runtime.demo", "expected MODULE:FUNCTION"),
+        ("os:getcwd", "not an aggregate program: it returned values of dtype <U"),
+        ("builtins:print", "not an aggregate program: it returned values of dtype object"),
     ],
 )
 def test_a_program_that_is_not_one(capsys, program, message):
