@@ -214,9 +214,25 @@ def swarm_local(
             stale=max(3 * period, every),
         )
         write_json(folder / "runtime.json", cfg["runtime"])
+        _trace(result, folder / "trace.png", f"{name}: {n} device processes")
         final = staging.commit()
     print(f"swarm-local: {n} devices, {result.times[-1]:.1f} s; results: {final}", file=stream)
     return 0
+
+
+def _trace(result: Any, path: Path, title: str) -> None:
+    """``trace.png`` of the trajectories, as ``macroswarm run`` draws it (needs matplotlib)."""
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        return
+    import numpy as np
+
+    from ..viz.trace import save_trace
+
+    positions = np.concatenate([result.initial_positions[None], result.positions])
+    alive = np.concatenate([np.ones((1,) + result.alive.shape[1:], bool), result.alive])
+    save_trace(path, positions, alive=alive, times=np.r_[0.0, result.times], title=title)
 
 
 def _default_out(name: str) -> Path:

@@ -230,6 +230,8 @@ def test_swarm_local_forms_a_line_and_records_it(tmp_path):
     assert r.metrics["line"][-1, 0] < 0.1 < r.metrics["line"].max()
     assert np.all(r.alive[-1])
     assert "offset" in r.outputs and r.outputs["velocity"].shape[-1] == 3
+    assert (out / "trace.png").stat().st_size > 1000
+    assert len(list((out / "devices").glob("device-*.jsonl"))) == 6
 
 
 def test_swarm_local_stops_every_device_on_ctrl_c(tmp_path):
