@@ -19,8 +19,9 @@ A receiver (:class:`Guard`) drops and counts, by reason: ``oversized`` (more tha
 ``bad_tag``, ``other_program`` (authentic but another program hash), ``replayed`` (a round
 counter not newer than the last accepted from that sender and boot), ``stale`` (a timestamp
 older than the retention, or further in the future than the allowed clock skew). An authentic,
-fresh message that carries the receiver's own id from another boot means two devices share an
-id: :class:`DuplicateIdError`.
+fresh message that carries the receiver's own id from a later boot means two devices share an
+id: :class:`DuplicateIdError` (the older of the two stops; a message from an earlier boot — a
+previous life of the receiver, replayed — is dropped as ``replayed``).
 
 The key is read from a file or an environment variable and is never logged or recorded (its
 ``repr`` is masked).
@@ -219,6 +220,8 @@ class Guard:
         if sender == self.own_id:
             if epoch == self.own_epoch:
                 return "own"  # my own message, delivered back to me
+            if epoch < self.own_epoch:
+                return "replayed"  # a previous life of this device (or an older twin)
             if now - self.retention <= ts <= now + self.max_skew:
                 raise DuplicateIdError(
                     f"another device is running with id {sender} (a different boot, heard at "
