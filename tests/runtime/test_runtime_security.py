@@ -83,9 +83,16 @@ def test_stale_and_future_messages_are_dropped():
 
 def test_two_devices_with_the_same_id_are_detected():
     devs, hub, clock, key = loopback_swarm(demo.gradient, [(0, 0), (1, 0)])
+    twin = Device(
+        1,
+        SimulatedBody((2, 0), clock=clock),
+        demo.gradient,
+        hub.transport(),
+        key,
+        radius=1.5,
+        clock=clock,
+    )  # fmt: skip  (a later boot)
     devs[1].step()
-    twin = Device(1, SimulatedBody((2, 0), clock=clock), demo.gradient, hub.transport(), key,
-                  radius=1.5, clock=clock)  # fmt: skip
     twin.step()  # hears the older device 1: an earlier boot, dropped
     assert twin.guard.dropped["replayed"] == 1
     with pytest.raises(DuplicateIdError, match="another device is running with id 1"):
