@@ -93,7 +93,8 @@ class Device:
         self.seed = int(seed)
         self.clock = clock
         self.on_round = on_round
-        self.epoch = time.time_ns() ^ int.from_bytes(os.urandom(2), "little")
+        # boot epoch: start time in µs, then 12 random bits (two boots in one µs still differ)
+        self.epoch = (time.time_ns() // 1000) << 12 | int.from_bytes(os.urandom(2), "little") >> 4
         now = clock()
         self.origin = now if origin is None else float(origin)
         self.rounds = 0

@@ -3,9 +3,9 @@
 Every message is ``MAGIC (4) | flags (1) | tag (32, if signed) | header (72) | payload``:
 
 * header (little-endian, fixed size): sender id (int64), boot epoch (uint64: the sender's
-  start time in ns, so a restarted device outranks its previous life), round counter
-  (uint64), timestamp (float64, Unix seconds at publication), the program hash (16 bytes) and
-  the sender's position (3 × float64, m, what it perceives of itself);
+  start time in µs and 12 random bits, so a restarted device outranks its previous life),
+  round counter (uint64), timestamp (float64, Unix seconds at publication), the program hash
+  (16 bytes) and the sender's position (3 × float64, m, what it perceives of itself);
 * tag: HMAC-SHA256 with the swarm key over everything after the tag (magic and flags included).
 
 Why HMAC-SHA256 and not Ed25519 per device: it is in the standard library (no extra native
