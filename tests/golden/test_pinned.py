@@ -22,10 +22,12 @@ def _compare(got: dict[str, np.ndarray], prefix: str, atol: float) -> None:
         np.testing.assert_allclose(got[k], want[k], rtol=0, atol=atol, err_msg=k)
 
 
-def test_every_registered_scenario_is_pinned():
+def test_every_builtin_scenario_is_pinned():
     from macroswarm.scenarios import scenarios
 
-    assert sorted(scenarios()) == SCENARIOS
+    # scenarios registered by users (a docs snippet, a test) are not the package's own
+    builtin = [n for n, sc in scenarios().items() if sc.build.__module__.startswith("macroswarm.")]
+    assert sorted(builtin) == SCENARIOS
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
