@@ -168,6 +168,9 @@ class Experiment:
             params = self._sc.resolve({**self.base, **overrides})
         except (KeyError, ValueError) as e:
             raise ExperimentError(f"cell {overrides}: {e.args[0]}") from None
+        for k, v in params.items():  # an int given for a float parameter is that float
+            if self._sc.params[k].type is float and isinstance(v, int) and not isinstance(v, bool):
+                params[k] = float(v)
         shown = {k: params[k] for k in overrides}
         return Cell(self.scenario, params, shown)
 

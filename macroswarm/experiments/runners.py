@@ -1,0 +1,160 @@
+"""Where batches run: in this process (default) or on a Dask distributed cluster.
+
+A runner takes :class:`~.batching.BatchSpec` work units and yields ``(spec, result, error)``
+as each finishes; more units can be submitted while iterating (the sweep resubmits the cells of
+a failed batch one by one to find the one that raises).
+
+:class:`DaskRunner` starts a ``LocalCluster`` of ``workers`` processes (one thread each), or
+connects to an existing scheduler (``tcp://HOST:PORT``; on SLURM or Kubernetes start one with
+dask-jobqueue / dask-kubernetes, see docs/experiments.md). A worker that dies while running a
+batch is replaced and the batch redone by the scheduler (up to Dask's
+``distributed.scheduler.allowed-failures`` times); an exception raised by a batch comes back as
+its ``error``.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Iterator
+from typing import Any
+
+from .batching import BatchSpec, run_batch
+from .grid import ExperimentError
+
+CONNECT_TIMEOUT = 10.0
+"""Seconds to reach a scheduler before giving up."""
+
+
+class LocalRunner:
+    """Run the batches one after another in this process."""
+
+    name = "local"
+
+    def __init__(self) -> None:
+        self._queue: collections.deque[BatchSpec] = collections.deque()
+        self.on_start: Any = None
+        """Called as ``on_start(spec)`` before a batch starts (the progress line)."""
+
+    def submit(self, spec: BatchSpec) -> None:
+        self._queue.append(spec)
+
+    def results(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
+        while self._queue:
+            spec = self._queue.popleft()
+            if self.on_start is not None:
+                self.on_start(spec)
+            try:
+                res = run_batch(spec)
+            except Exception as e:  # reported per batch; KeyboardInterrupt goes up
+                yield spec, None, e
+            else:
+                yield spec, res, None
+
+    def close(self) -> None:
+        self._queue.clear()
+
+    def __enter__(self) -> LocalRunner:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class DaskRunner:
+    """Run the batches on Dask distributed.
+
+    Args:
+        workers: start a ``LocalCluster`` of this many worker processes (default 2 when no
+            scheduler is given).
+        scheduler: address of an existing scheduler, e.g. ``tcp://10.0.0.1:8786``.
+        processes: ``LocalCluster`` workers as processes (True) or threads of this process.
+        client: an existing ``dask.distributed.Client`` (then neither of the above).
+    """
+
+    name = "dask"
+
+    def __init__(
+        self,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        *,
+        processes: bool = True,
+        client: Any = None,
+    ) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise ExperimentError(
+                "the Dask runner needs dask.distributed: pip install 'macroswarm[experiments]'"
+            ) from None
+        if workers is not None and scheduler is not None:
+            raise ExperimentError("give either --workers N (a local cluster) or --scheduler ADDR")
+        if workers is not None and (isinstance(workers, bool) or workers < 1):
+            raise ExperimentError(f"--workers {workers}: need at least 1 worker")
+        self._cluster = None
+        self._own_client = client is None
+        if client is not None:
+            self.client = client
+        elif scheduler is not None:
+            try:
+                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError, ValueError) as e:
+                raise ExperimentError(
+                    f"cannot reach the Dask scheduler at {scheduler!r} within "
+                    f"{CONNECT_TIMEOUT:g} s ({type(e).__name__}: {e}); check the address "
+                    "(tcp://HOST:PORT) and that the scheduler is running"
+                ) from None
+        else:
+            self._cluster = LocalCluster(
+                n_workers=workers or 2,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=None,
+            )
+            self.client = Client(self._cluster)
+        self._futures: Any = None
+        self._spec: dict[str, BatchSpec] = {}
+        self.on_start: Any = None  # (batches start on the workers: not reported)
+
+    def submit(self, spec: BatchSpec) -> None:
+        from dask.distributed import as_completed
+
+        fut = self.client.submit(run_batch, spec, pure=False, key=f"batch-{spec.hash}-"
+                                 f"{len(self._spec)}")
+        self._spec[fut.key] = spec
+        if self._futures is None:
+            self._futures = as_completed([fut], with_results=False)
+        else:
+            self._futures.add(fut)
+
+    def in_flight(self) -> int:
+        return 0 if self._futures is None else self._futures.count()
+
+    def results(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
+        if self._futures is None:
+            return
+        for fut in self._futures:
+            spec = self._spec.pop(fut.key)
+            try:
+                res = fut.result()
+            except Exception as e:  # the batch raised (or its worker died too often)
+                yield spec, None, e
+            else:
+                yield spec, res, None
+            finally:
+                fut.release()
+
+    def close(self) -> None:
+        if self._own_client:
+            self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+    def __enter__(self) -> DaskRunner:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+__all__ = ["CONNECT_TIMEOUT", "DaskRunner", "LocalRunner"]
