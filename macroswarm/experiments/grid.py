@@ -237,8 +237,18 @@ class Experiment:
             return True
         if not self.keep_traces:
             return False
-        return any(all(cell.params.get(k) == v for k, v in sel.items())
+        return any(all(k in cell.params and cell.params[k] == self._value(k, v)
+                           for k, v in sel.items())
                    for sel in self.keep_traces)
+
+    def _value(self, key: str, value: Any) -> Any:
+        if key not in self._sc.params:
+            raise ExperimentError(
+                f"keep_traces: unknown parameter {key!r}; valid: {', '.join(sorted(self._sc.params))}"
+            )
+        p = self._sc.params[key]
+        v = p.parse(key, value) if isinstance(value, str) else value
+        return float(v) if p.type is float and isinstance(v, int) and not isinstance(v, bool) else v
 
     def spec(self) -> dict[str, Any]:
         """The resolved experiment (JSON-able): what its hash is computed from."""

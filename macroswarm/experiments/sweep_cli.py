@@ -1,0 +1,235 @@
+"""The ``macroswarm sweep`` and ``macroswarm plot`` commands (parsing and printing only).
+
+Usage::
+
+    macroswarm sweep SCENARIO --grid KEY=V1,V2,... [--grid ...] [--one-at-a-time]
+                     [--set KEY=VALUE ...] --seeds N [--seed S] [--duration T]
+                     [--backend numpy|jax] [--workers N | --scheduler ADDR] [--out DIR]
+                     [--keep-traces [KEY=V,...]] [--max-replicas B] [--figures] [--json]
+    macroswarm sweep FILE.toml [options above override the file]
+    macroswarm sweep --resume DIR [--workers N | --scheduler ADDR] [--json]
+    macroswarm plot DIR [--metric M ...] [--x KEY] [--hue KEY] [--out FOLDER] [--json]
+
+Exit status: 0 when every cell is done, 1 when some cell raised (the others are kept, the
+errors listed) or the run failed, 2 on bad input (nothing run), 130 when interrupted (the
+finished batches are kept; ``--resume DIR`` goes on).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from collections.abc import Sequence
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from ..files import jsonable
+from .grid import Experiment, ExperimentError
+
+
+def _kv(item: str, opt: str) -> tuple[str, str]:
+    key, sep, value = item.partition("=")
+    if not sep or not key.strip():
+        raise ExperimentError(f"{opt} {item!r}: expected KEY=VALUE, e.g. {opt} loss=0,0.1,0.4")
+    return key.strip(), value.strip()
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``sweep`` to the ``macroswarm`` command's subparsers; returns its parser."""
+    p = subparsers.add_parser(
+        "sweep", help="run a scenario over a grid of parameters x seeds (resumable)"
+    )
+    p.add_argument("target", nargs="?", metavar="SCENARIO|FILE.toml",
+                   help="a scenario from `macroswarm list`, or an experiment TOML file")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="values of one parameter (repeatable; the cells are their product)")
+    p.add_argument("--one-at-a-time", action="store_true",
+                   help="vary each --grid key alone around the base instead of the product")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="a fixed parameter value for every cell (the base)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 1)")
+    p.add_argument("--seed", type=int, default=None, help="base seed the cells' seeds derive from")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    p.add_argument("--backend", choices=("numpy", "jax"), default=None, help="array backend")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None,
+                   help="run on a local Dask cluster of N worker processes")
+    g.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="run on an existing Dask cluster (tcp://HOST:PORT)")
+    p.add_argument("--out", default=None, metavar="DIR", help="dataset folder")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the experiment stored in DIR")
+    p.add_argument("--keep-traces", action="append", nargs="?", const="all", default=None,
+                   metavar="KEY=V,...", help="keep full trajectories (all cells, or the cells "
+                   "matching KEY=V,...; repeatable)")
+    p.add_argument("--max-replicas", type=int, default=None,
+                   help="replicas per batch at most (default 512)")
+    p.add_argument("--figures", action="store_true", help="write the figures at the end")
+    p.add_argument("--json", action="store_true", help="print one JSON summary to stdout")
+    p.set_defaults(handler=main)
+    return p
+
+
+def add_plot_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``plot`` to the ``macroswarm`` command's subparsers; returns its parser."""
+    p = subparsers.add_parser("plot", help="write the figures of a sweep's dataset")
+    p.add_argument("dataset", metavar="DIR", help="a folder written by `macroswarm sweep`")
+    p.add_argument("--metric", action="append", default=None, help="only this metric (repeat)")
+    p.add_argument("--x", default=None, help="the heat map's x parameter")
+    p.add_argument("--hue", default=None, help="one line per value of this parameter")
+    p.add_argument("--out", default=None, metavar="FOLDER", help="default DIR/figures")
+    p.add_argument("--json", action="store_true", help="print the files as JSON")
+    p.set_defaults(handler=plot_main)
+    return p
+
+
+def _selectors(items: list[str] | None) -> bool | list[dict[str, str]]:
+    if not items:
+        return False
+    if "all" in items:
+        return True
+    out = []
+    for item in items:
+        out.append(dict(_kv(part, "--keep-traces") for part in item.split(",")))
+    return out
+
+
+def experiment_from_args(args: argparse.Namespace) -> Experiment:
+    """The experiment the command line describes (ExperimentError on bad input)."""
+    if args.resume is not None:
+        from .dataset import Dataset
+
+        if args.target or args.grid or args.sets or args.out:
+            raise ExperimentError(
+                "--resume DIR continues the experiment stored there; give no scenario, --grid, "
+                "--set or --out with it"
+            )
+        return Dataset(args.resume).experiment()
+    if not args.target:
+        raise ExperimentError("give a SCENARIO (see `macroswarm list`), a FILE.toml or --resume DIR")
+    over: dict[str, Any] = {}
+    for k in ("seeds", "seed", "duration", "backend"):
+        if getattr(args, k) is not None:
+            over[k] = getattr(args, k)
+    keep = _selectors(args.keep_traces)
+    if keep:
+        over["keep_traces"] = keep
+    if args.target.endswith(".toml") or Path(args.target).is_file():
+        base = Experiment.from_toml(args.target).definition()
+        if args.grid and not isinstance(base.get("grid"), dict):
+            raise ExperimentError(
+                f"{args.target} lists its cells; --grid adds to a product grid only"
+            )
+    else:
+        base = {"scenario": args.target, "grid": {}}
+    grid = dict(base.get("grid") or {}) if isinstance(base.get("grid"), dict) else base["grid"]
+    for item in args.grid:
+        k, v = _kv(item, "--grid")
+        vals = [x.strip() for x in v.split(",") if x.strip()]
+        if not vals:
+            raise ExperimentError(f"--grid {item!r}: no values; give KEY=V1,V2,...")
+        grid[k] = vals
+    base["grid"] = grid
+    if args.one_at_a_time:
+        base["mode"] = "one-at-a-time"
+    sets = dict(base.get("base") or {})
+    for item in args.sets:
+        k, v = _kv(item, "--set")
+        sets[k] = v
+    base["base"] = sets
+    base.update(over)
+    if base.get("mode") is None:
+        base.pop("mode", None)
+    if isinstance(base.get("seeds"), int) and base["seeds"] < 1:
+        raise ExperimentError(f"--seeds {base['seeds']}: need at least 1 seed per cell")
+    return Experiment.from_dict(base)
+
+
+def _default_out(exp: Experiment) -> Path:
+    return Path("runs") / f"sweep-{exp.scenario}-{datetime.now():%Y%m%d-%H%M%S}"
+
+
+def _sigterm(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``macroswarm sweep``; returns the exit status."""
+    from .batching import MAX_REPLICAS
+    from .sweep import run_sweep
+
+    out: Path | None = None
+    try:
+        exp = experiment_from_args(args)
+        out = Path(args.resume or args.out or _default_out(exp))
+        if args.max_replicas is not None and args.max_replicas < 1:
+            raise ExperimentError(f"--max-replicas {args.max_replicas}: must be >= 1")
+        old = signal.signal(signal.SIGTERM, _sigterm)
+        try:
+            summary = run_sweep(
+                exp,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                max_replicas=args.max_replicas or MAX_REPLICAS,
+                progress=None if args.json and not sys.stderr.isatty() else sys.stderr,
+            )
+        finally:
+            signal.signal(signal.SIGTERM, old)
+        if args.figures and summary["done"]:
+            from .figures import write_figures
+
+            summary["figures"] = write_figures(out)
+    except ExperimentError as e:
+        print(f"macroswarm: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("macroswarm: interrupted; the finished batches are kept: resume with "
+              f"`macroswarm sweep --resume {out}`", file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+    else:
+        print(f"{exp.name}: {summary['done']}/{summary['cells']} cells x {exp.seeds} seeds done "
+              f"({summary['skipped']} before), {summary['batches']} batch(es), "
+              f"{summary['wall_s']:.1f} s; dataset: {summary['out']}")
+        for k, err in summary["failed"].items():
+            print(f"  cell {k} failed: {err}")
+    return 1 if summary["failed"] else 0
+
+
+def plot_main(args: argparse.Namespace) -> int:
+    """Run ``macroswarm plot``; returns the exit status."""
+    from .figures import write_figures
+
+    try:
+        files = write_figures(args.dataset, args.out, metrics=args.metric, x=args.x, hue=args.hue)
+    except ExperimentError as e:
+        print(f"macroswarm: error: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps({"files": files}))
+    else:
+        for f in files:
+            print(f)
+    return 0
+
+
+def run(argv: Sequence[str]) -> int:
+    """``macroswarm sweep|plot ...`` without the main command (tests, ``python -m``)."""
+    parser = argparse.ArgumentParser(prog="macroswarm")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    add_plot_parser(sub)
+    try:
+        args = parser.parse_args(list(argv))
+    except SystemExit as e:
+        return int(e.code) if isinstance(e.code, int) else 2
+    return int(args.handler(args))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(run(sys.argv[1:]))
