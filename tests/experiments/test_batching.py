@@ -1,0 +1,93 @@
+"""Batching: cells that share a program run as one Simulation, and a cell's numbers do not
+depend on the batch it ran in (bit for bit on numpy)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from macroswarm.experiments.batching import plan, run_batch
+from macroswarm.experiments.fingerprint import TrackedParams, fingerprint
+from macroswarm.experiments.grid import Experiment
+
+BASE = {"record_every": 5.0, "failure_at": 15.0}
+
+
+def _run_all(batches):
+    out = {}
+    for b in batches:
+        out.update(run_batch(b)["cells"])
+    return out
+
+
+def test_per_replica_parameters_share_one_batch_and_give_the_same_numbers_as_alone():
+    exp = Experiment(
+        "v-shape",
+        grid={"loss": [0.0, 0.3], "noise": [0.0, 3.0], "failure_fraction": [0.0, 0.2],
+              "radius": [200.0, 250.0]},
+        seeds=1,
+        duration=20.0,
+        base=BASE,
+    )
+    batches, errors = plan(exp)
+    assert errors == {}
+    assert len(batches) == 1 and len(batches[0].cells) == 16 and batches[0].replicas == 16
+    together = _run_all(batches)
+    alone = _run_all(plan(exp, share=False)[0])
+    for c in exp.cells():
+        for m, v in together[c.key]["metrics"].items():
+            assert v.shape == (4, 1)
+            np.testing.assert_array_equal(v, alone[c.key]["metrics"][m], err_msg=c.label())
+    # and the cells really differ (the parameters reached their replicas)
+    slot = {c.label(): together[c.key]["metrics"]["slot_error"][-1, 0] for c in exp.cells()}
+    assert len({round(float(v), 9) for v in slot.values()}) == 16
+
+
+def test_the_same_cell_in_another_sweep_gives_the_same_numbers():
+    a = Experiment("v-shape", grid={"loss": [0.0, 0.2, 0.4]}, seeds=2, duration=20.0, base=BASE)
+    b = Experiment("v-shape", grid=[{"loss": 0.2, "noise": 0.0}, {"noise": 4.0}], seeds=2,
+                   duration=20.0, base=BASE)
+    ra, rb = _run_all(plan(a)[0]), _run_all(plan(b)[0])
+    key = next(c.key for c in a.cells() if c.params["loss"] == 0.2)
+    assert key == b.cells()[0].key
+    for m in ra[key]["metrics"]:
+        np.testing.assert_array_equal(ra[key]["metrics"][m], rb[key]["metrics"][m])
+
+
+def test_a_parameter_the_program_captures_separates_batches():
+    # the V's opening is a value inside the program (its shape): one batch per opening
+    exp = Experiment("v-shape", grid={"opening": [60.0, 120.0], "loss": [0.0, 0.1]},
+                     duration=10.0, base=BASE)
+    batches, _ = plan(exp)
+    assert sorted(len(b.cells) for b in batches) == [2, 2]
+    for b in batches:
+        assert len({c.params["opening"] for c in b.cells}) == 1
+
+
+def test_max_replicas_splits_a_group_between_cells():
+    exp = Experiment("v-shape", grid={"loss": [0.0, 0.1, 0.2]}, seeds=2, duration=10.0,
+                     base=BASE)
+    batches, _ = plan(exp, max_replicas=4)
+    assert [b.replicas for b in batches] == [4, 2]
+
+
+def test_fingerprint_sees_captured_values_and_only_the_params_a_program_reads():
+    def make(k):
+        return lambda: k * 2
+
+    assert fingerprint(make(1.0)) == fingerprint(make(1.0))
+    assert fingerprint(make(1.0)) != fingerprint(make(2.0))
+    p1 = TrackedParams({"a": 1.0, "loss": 0.1})
+    p2 = TrackedParams({"a": 1.0, "loss": 0.4})
+
+    def prog(p):
+        return lambda: p["a"]
+
+    f1, f2 = prog(p1), prog(p2)
+    for p, f in ((p1, f1), (p2, f2)):
+        p.tracking = True
+        f()
+        p.tracking = False
+    assert p1.read == {"a"}
+    assert fingerprint(f1) == fingerprint(f2)  # loss is not read by the program
+    p2.read.add("loss")
+    assert fingerprint(f1) != fingerprint(f2)
