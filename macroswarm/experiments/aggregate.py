@@ -16,9 +16,38 @@ import numpy as np
 from .dataset import Dataset, DatasetError
 
 # t quantiles 0.975 for 1..30 degrees of freedom (beyond: the normal 1.96)
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+_T975 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
 
 
 def t975(dof: int) -> float:
@@ -53,10 +82,12 @@ def summarise(
             f"unknown column(s) {', '.join(missing)}; metrics: {', '.join(metrics)}; grid keys: "
             f"{', '.join(meta['spec']['keys']) or '(none)'}"
         )
-    cols = {c: table.column(c).to_numpy(zero_copy_only=False) for c in ["seed", "time", metric,
-                                                                         *by]}
-    keys = list(zip(*[cols[c].tolist() for c in by], strict=True)) if by else [()] * len(
-        cols["time"])
+    cols = {
+        c: table.column(c).to_numpy(zero_copy_only=False) for c in ["seed", "time", metric, *by]
+    }
+    keys = (
+        list(zip(*[cols[c].tolist() for c in by], strict=True)) if by else [()] * len(cols["time"])
+    )
     groups: dict[tuple, list[int]] = {}
     for i, k in enumerate(keys):
         groups.setdefault(k, []).append(i)
@@ -73,18 +104,34 @@ def summarise(
         mean = np.nanmean(grid, axis=0)
         std = np.nanstd(grid, axis=0, ddof=1) if len(seeds) > 1 else np.zeros(len(times))
         half = np.array([t975(int(m) - 1) for m in n]) * std / np.sqrt(np.maximum(n, 1))
-        out.append({**dict(zip(by, k, strict=True)), "times": times, "mean": mean, "std": std,
-                    "lo": mean - half, "hi": mean + half, "n": int(len(seeds))})
+        out.append(
+            {
+                **dict(zip(by, k, strict=True)),
+                "times": times,
+                "mean": mean,
+                "std": std,
+                "lo": mean - half,
+                "hi": mean + half,
+                "n": int(len(seeds)),
+            }
+        )
     return out
 
 
 def final(ds: Dataset | Any, metric: str, by: Sequence[str] | None = None) -> list[dict]:
     """Per group: the metric at the last sampled time (mean, std, lo, hi, n over seeds)."""
     rows = summarise(ds, metric, by)
-    return [{**{k: v for k, v in r.items() if k not in ("times", "mean", "std", "lo", "hi")},
-             "time": float(r["times"][-1]), "mean": float(r["mean"][-1]),
-             "std": float(r["std"][-1]), "lo": float(r["lo"][-1]), "hi": float(r["hi"][-1])}
-            for r in rows]
+    return [
+        {
+            **{k: v for k, v in r.items() if k not in ("times", "mean", "std", "lo", "hi")},
+            "time": float(r["times"][-1]),
+            "mean": float(r["mean"][-1]),
+            "std": float(r["std"][-1]),
+            "lo": float(r["lo"][-1]),
+            "hi": float(r["hi"][-1]),
+        }
+        for r in rows
+    ]
 
 
 __all__ = ["final", "summarise", "t975"]

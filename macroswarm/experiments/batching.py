@@ -92,8 +92,13 @@ def build_cell(
     """``scenario.build`` for one cell: its Simulation (one replica per seed) and run kwargs."""
     sc = get(scenario)
     p = TrackedParams(
-        {**params, "seed": [int(s) for s in seeds], "replicas": len(seeds), "backend": backend,
-         "duration": duration}
+        {
+            **params,
+            "seed": [int(s) for s in seeds],
+            "replicas": len(seeds),
+            "backend": backend,
+            "duration": duration,
+        }
     )
     sim, run_kwargs = sc.build(p)
     run_kwargs = {k: v for k, v in dict(run_kwargs).items() if k not in (*RUN_SETTINGS, "out")}
@@ -255,8 +260,10 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
         from ..core import backend as _backend
 
         _backend.get("jax")
-    built = [build_cell(spec.scenario, c.params, c.seeds, spec.backend, spec.duration)
-             for c in spec.cells]
+    built = [
+        build_cell(spec.scenario, c.params, c.seeds, spec.backend, spec.duration)
+        for c in spec.cells
+    ]
     sim = merge([b[0] for b in built])
     run_kwargs = built[0][1]
     result = sim.run(duration=spec.duration, **run_kwargs)

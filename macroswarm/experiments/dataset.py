@@ -42,8 +42,9 @@ class DatasetError(ExperimentError):
 def _table(cols: dict[str, Any]) -> Any:
     import pyarrow as pa
 
-    return pa.table({k: (v if isinstance(v, list) else np.ascontiguousarray(v))
-                     for k, v in cols.items()})
+    return pa.table(
+        {k: (v if isinstance(v, list) else np.ascontiguousarray(v)) for k, v in cols.items()}
+    )
 
 
 def _write(path: Path, cols: dict[str, Any], meta: dict[str, Any] | None = None) -> None:
@@ -79,7 +80,9 @@ class Dataset:
         try:
             meta = json.loads(p.read_text(encoding="utf-8"))
         except (OSError, ValueError) as e:
-            raise DatasetError(f"{str(p)!r} is corrupt ({e}); remove the folder or fix it") from None
+            raise DatasetError(
+                f"{str(p)!r} is corrupt ({e}); remove the folder or fix it"
+            ) from None
         if not isinstance(meta, dict) or "hash" not in meta or "definition" not in meta:
             raise DatasetError(f"{str(p)!r} is not an experiment description (corrupt)")
         if meta.get("format") != FORMAT:
@@ -118,8 +121,13 @@ class Dataset:
             raise DatasetError(f"cannot create {str(f)!r}: {e.strerror}") from None
         write_json(
             self.meta_path,
-            {"format": FORMAT, "hash": exp.hash, "macroswarm": __version__,
-             "definition": exp.definition(), "spec": exp.spec()},
+            {
+                "format": FORMAT,
+                "hash": exp.hash,
+                "macroswarm": __version__,
+                "definition": exp.definition(),
+                "spec": exp.spec(),
+            },
         )
 
     # -- parts ---------------------------------------------------------------------------------
@@ -177,8 +185,9 @@ class Dataset:
         _write(path, cols, {"batch": result["hash"], "cells": list(result["cells"])})
         return path
 
-    def _write_trace(self, cell: Cell, seeds: list[int], times: np.ndarray, pos: Any,
-                     alive: Any) -> None:
+    def _write_trace(
+        self, cell: Cell, seeds: list[int], times: np.ndarray, pos: Any, alive: Any
+    ) -> None:
         pos, alive = np.asarray(pos), np.asarray(alive)
         t, s, n = alive.shape
         folder = self.folder / "traces"
@@ -250,8 +259,7 @@ class Dataset:
             except Exception as e:
                 raise DatasetError(f"{str(p)!r} is corrupt ({e}); delete it and resume") from None
         table = pa.concat_tables(tables, promote_options="default")
-        return table.sort_by([("cell", "ascending"), ("seed", "ascending"),
-                              ("time", "ascending")])
+        return table.sort_by([("cell", "ascending"), ("seed", "ascending"), ("time", "ascending")])
 
     def cells(self) -> Any:
         """``cells.parquet`` as a ``pyarrow.Table``."""
@@ -269,9 +277,7 @@ class Dataset:
 
         p = self.folder / "traces" / f"{cell_key}.parquet"
         if not p.is_file():
-            raise DatasetError(
-                f"no trajectories kept for cell {cell_key} (run with --keep-traces)"
-            )
+            raise DatasetError(f"no trajectories kept for cell {cell_key} (run with --keep-traces)")
         return pq.read_table(p)
 
 

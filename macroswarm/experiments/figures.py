@@ -27,16 +27,40 @@ from .aggregate import final, summarise
 from .dataset import Dataset, DatasetError
 
 UNITS = {
-    "in_slot": "fraction", "slot_error": "m", "lost": "drones", "arm_angle": "°",
-    "error": "drones", "alpha": "°", "delta": "m", "v": "m", "rho": "m", "order": "0..1",
-    "spread": "m", "nearest": "m", "min_distance": "m", "speed": "m/s", "choices": "choices",
-    "leader_won": "0/1", "intra_team": "m", "in_danger": "devices", "healed": "alarms",
-    "radius": "m", "line_error": "m",
+    "in_slot": "fraction",
+    "slot_error": "m",
+    "lost": "drones",
+    "arm_angle": "°",
+    "error": "drones",
+    "alpha": "°",
+    "delta": "m",
+    "v": "m",
+    "rho": "m",
+    "order": "0..1",
+    "spread": "m",
+    "nearest": "m",
+    "min_distance": "m",
+    "speed": "m/s",
+    "choices": "choices",
+    "leader_won": "0/1",
+    "intra_team": "m",
+    "in_danger": "devices",
+    "healed": "alarms",
+    "radius": "m",
+    "line_error": "m",
 }
 """Units of the metrics the scenarios and :mod:`macroswarm.metrics.paper` record."""
 
-PARAM_UNITS = {"loss": "D", "noise": "P, m", "failure_fraction": "K", "radius": "m",
-               "max_speed": "m/s", "spacing": "m", "opening": "°", "failure_at": "s"}
+PARAM_UNITS = {
+    "loss": "D",
+    "noise": "P, m",
+    "failure_fraction": "K",
+    "radius": "m",
+    "max_speed": "m/s",
+    "spacing": "m",
+    "opening": "°",
+    "failure_at": "s",
+}
 
 
 def _plt() -> Any:
@@ -103,29 +127,35 @@ def plot_timeseries(
         if k != hue and k not in fixed:
             fixed[k] = rows[0][k]
     rows = [r for r in rows if all(r[k] == v for k, v in fixed.items())]
-    rows.sort(key=lambda r: (r[hue] if hue else 0))
+    rows.sort(key=lambda r: r[hue] if hue else 0)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     cmap = plt.get_cmap("viridis")
     for i, r in enumerate(rows):
         colour = cmap(i / max(1, len(rows) - 1))
         label = f"{hue} = {_fmt(r[hue])}" if hue else "all cells"
         ax.plot(r["times"], r["mean"], color=colour, label=label, lw=1.5)
-        ax.fill_between(r["times"], r["mean"] - r["std"], r["mean"] + r["std"], color=colour,
-                        alpha=0.2, lw=0)
+        ax.fill_between(
+            r["times"], r["mean"] - r["std"], r["mean"] + r["std"], color=colour, alpha=0.2, lw=0
+        )
     ax.set_xlabel("time (s)")
     ax.set_ylabel(metric_label(metric))
     where = ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items())
     n = rows[0]["n"] if rows else 0
-    ax.set_title(f"{_name(ds)}: {metric}" + (f" ({where})" if where else "")
-                 + f", mean ± std over {n} seeds", fontsize=9)
+    ax.set_title(
+        f"{_name(ds)}: {metric}"
+        + (f" ({where})" if where else "")
+        + f", mean ± std over {n} seeds",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
 
 
-def plot_heatmap(ds: Dataset | str | Path, metric: str, x: str, y: str,
-                 fixed: dict[str, Any] | None = None) -> Any:
+def plot_heatmap(
+    ds: Dataset | str | Path, metric: str, x: str, y: str, fixed: dict[str, Any] | None = None
+) -> Any:
     """The final value of ``metric`` (mean over seeds) over the grid keys ``x`` × ``y``."""
     plt = _plt()
     ds = _ds(ds)
@@ -157,14 +187,17 @@ def plot_heatmap(ds: Dataset | str | Path, metric: str, x: str, y: str,
     bar.set_label(f"final {metric_label(metric)}")
     where = ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items())
     t = rows[0]["time"] if rows else 0
-    ax.set_title(f"{_name(ds)}: {metric} at t = {t:g} s over {x} × {y}"
-                 + (f" ({where})" if where else ""), fontsize=9)
+    ax.set_title(
+        f"{_name(ds)}: {metric} at t = {t:g} s over {x} × {y}" + (f" ({where})" if where else ""),
+        fontsize=9,
+    )
     fig.tight_layout()
     return fig
 
 
-def plot_trajectories(ds: Dataset | str | Path, cell: str | None = None,
-                      seed: int | None = None) -> Any:
+def plot_trajectories(
+    ds: Dataset | str | Path, cell: str | None = None, seed: int | None = None
+) -> Any:
     """The kept trajectories of a cell (default: the first kept) and seed (default: first):
     one colour per device id, alpha growing with time."""
     plt = _plt()
@@ -196,13 +229,23 @@ def plot_trajectories(ds: Dataset | str | Path, cell: str | None = None,
     colours[:, 3] = alpha
     ax.scatter(c["x"][m], c["y"][m], s=3, c=colours, lw=0)
     last = m & (c["time"] == times[-1])
-    ax.scatter(c["x"][last], c["y"][last], s=18, c=cmap(c["device"][last] / max(1, n - 1)),
-               edgecolors="k", linewidths=0.3, label=f"positions at t = {times[-1]:g} s")
+    ax.scatter(
+        c["x"][last],
+        c["y"][last],
+        s=18,
+        c=cmap(c["device"][last] / max(1, n - 1)),
+        edgecolors="k",
+        linewidths=0.3,
+        label=f"positions at t = {times[-1]:g} s",
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{_name(ds)}: {label or cell}, seed {seed}, 0–{times[-1]:g} s\n"
-                 "(colour: device id, fainter = earlier)", fontsize=9)
+    ax.set_title(
+        f"{_name(ds)}: {label or cell}, seed {seed}, 0–{times[-1]:g} s\n"
+        "(colour: device id, fainter = earlier)",
+        fontsize=9,
+    )
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     return fig
@@ -224,8 +267,14 @@ def plot_choices(ds: Dataset | str | Path, metric: str = "choices", cell: str | 
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     for i, s in enumerate(np.unique(seeds)):
         k = seeds == s
-        ax.step(times[k], vals[k], where="post", lw=1, alpha=0.7,
-                label="one line per seed" if i == 0 else None)
+        ax.step(
+            times[k],
+            vals[k],
+            where="post",
+            lw=1,
+            alpha=0.7,
+            label="one line per seed" if i == 0 else None,
+        )
     ax.set_xlabel("time (s)")
     ax.set_ylabel(metric_label(metric))
     label = _cell_label(ds, cell)
@@ -271,6 +320,7 @@ def write_figures(
     series (one line per ``hue`` value) and, with two grid keys or more, a heat map over ``x``
     and the next key; the trajectories kept; returns the files written."""
     ds = _ds(ds)
+    ds.read_meta()  # a folder that is not a dataset: say so first
     folder = Path(out) if out is not None else ds.folder / "figures"
     folder.mkdir(parents=True, exist_ok=True)
     table = ds.timeseries()

@@ -147,6 +147,4 @@ def _walk(obj: Any, h: Any, seen: dict[int, int], depth: int) -> None:
     _put(h, "opaque", type(obj).__qualname__, id(obj))
 
 
-
-
 __all__ = ["TrackedParams", "fingerprint"]

@@ -74,8 +74,13 @@ class Cell:
 
     def label(self) -> str:
         """``key=value, ...`` of the grid's keys (the base cell: ``defaults``)."""
-        return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                         for k, v in self.overrides.items()) or "defaults"
+        return (
+            ", ".join(
+                f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                for k, v in self.overrides.items()
+            )
+            or "defaults"
+        )
 
 
 def cell_seeds(base_seed: int, cell: Cell, count: int) -> list[int]:
@@ -142,7 +147,11 @@ class Experiment:
         if self.duration is None:
             self.duration = float(self._sc.duration)
         d = self.duration
-        if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d > 0):
+        if (
+            isinstance(d, bool)
+            or not isinstance(d, int | float)
+            or not (math.isfinite(d) and d > 0)
+        ):
             raise ExperimentError(f"duration = {d!r}: must be a positive number of seconds")
         self.duration = float(d)
         self.name = self.name or self.scenario
@@ -177,9 +186,7 @@ class Experiment:
     def _expand(self) -> list[Cell]:
         self._check_keys(list(self.base), "base")
         if self.mode == "list":
-            if isinstance(self.grid, Mapping) or not all(
-                isinstance(c, Mapping) for c in self.grid
-            ):
+            if isinstance(self.grid, Mapping) or not all(isinstance(c, Mapping) for c in self.grid):
                 raise ExperimentError("a 'list' grid is a list of {key: value} cells")
             raw = [dict(c) for c in self.grid]
             for c in raw:
@@ -198,8 +205,14 @@ class Experiment:
                 values[k] = vals
             if self.mode == "product":
                 keys = list(values)
-                raw = [dict(zip(keys, combo, strict=True))
-                       for combo in itertools.product(*values.values())] if keys else [{}]
+                raw = (
+                    [
+                        dict(zip(keys, combo, strict=True))
+                        for combo in itertools.product(*values.values())
+                    ]
+                    if keys
+                    else [{}]
+                )
             else:
                 raw = [{}]
                 for k, vals in values.items():
@@ -237,9 +250,10 @@ class Experiment:
             return True
         if not self.keep_traces:
             return False
-        return any(all(k in cell.params and cell.params[k] == self._value(k, v)
-                           for k, v in sel.items())
-                   for sel in self.keep_traces)
+        return any(
+            all(k in cell.params and cell.params[k] == self._value(k, v) for k, v in sel.items())
+            for sel in self.keep_traces
+        )
 
     def _value(self, key: str, value: Any) -> Any:
         if key not in self._sc.params:
@@ -277,7 +291,8 @@ class Experiment:
                 "seed": self.seed,
                 "duration": self.duration,
                 "backend": self.backend,
-                "keep_traces": self.keep_traces if isinstance(self.keep_traces, bool)
+                "keep_traces": self.keep_traces
+                if isinstance(self.keep_traces, bool)
                 else list(self.keep_traces),
                 "name": self.name,
             }
@@ -291,15 +306,26 @@ class Experiment:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Experiment:
         """An experiment from a dict (a TOML file's or :meth:`definition`'s)."""
-        known = {"scenario", "grid", "cells", "mode", "base", "seeds", "seed", "duration",
-                 "backend", "keep_traces", "name"}
+        known = {
+            "scenario",
+            "grid",
+            "cells",
+            "mode",
+            "base",
+            "seeds",
+            "seed",
+            "duration",
+            "backend",
+            "keep_traces",
+            "name",
+        }
         bad = sorted(set(d) - known)
         if bad:
             raise ExperimentError(
                 f"unknown experiment field(s) {', '.join(bad)}; valid: {', '.join(sorted(known))}"
             )
         if "scenario" not in d:
-            raise ExperimentError("the experiment needs a scenario = \"NAME\"")
+            raise ExperimentError('the experiment needs a scenario = "NAME"')
         kw = {k: v for k, v in d.items() if k != "cells"}
         if "cells" in d:
             if "grid" in d:
@@ -311,12 +337,12 @@ class Experiment:
     def from_toml(cls, path: str | Path) -> Experiment:
         """An experiment from a TOML file (see docs/experiments.md)::
 
-            scenario = "v-shape"
-            seeds = 8
-            duration = 600
-            [grid]
-            loss = [0.0, 0.1, 0.4]
-            noise = [0.0, 5.0]
+        scenario = "v-shape"
+        seeds = 8
+        duration = 600
+        [grid]
+        loss = [0.0, 0.1, 0.4]
+        noise = [0.0, 5.0]
         """
         p = Path(path)
         try:

@@ -119,8 +119,9 @@ class DaskRunner:
     def submit(self, spec: BatchSpec) -> None:
         from dask.distributed import as_completed
 
-        fut = self.client.submit(run_batch, spec, pure=False, key=f"batch-{spec.hash}-"
-                                 f"{len(self._spec)}")
+        fut = self.client.submit(
+            run_batch, spec, pure=False, key=f"batch-{spec.hash}-{len(self._spec)}"
+        )
         self._spec[fut.key] = spec
         if self._futures is None:
             self._futures = as_completed([fut], with_results=False)

@@ -33,8 +33,9 @@ class SweepProgress:
     batch being run; redrawn in place on a terminal, a plain line every few seconds otherwise.
     """
 
-    def __init__(self, stream: TextIO | None, exp: Experiment, total_cells: int,
-                 already: int) -> None:
+    def __init__(
+        self, stream: TextIO | None, exp: Experiment, total_cells: int, already: int
+    ) -> None:
         self.stream = stream
         self.exp = exp
         self.total = total_cells

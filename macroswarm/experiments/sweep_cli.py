@@ -42,31 +42,65 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "sweep", help="run a scenario over a grid of parameters x seeds (resumable)"
     )
-    p.add_argument("target", nargs="?", metavar="SCENARIO|FILE.toml",
-                   help="a scenario from `macroswarm list`, or an experiment TOML file")
-    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="values of one parameter (repeatable; the cells are their product)")
-    p.add_argument("--one-at-a-time", action="store_true",
-                   help="vary each --grid key alone around the base instead of the product")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="a fixed parameter value for every cell (the base)")
+    p.add_argument(
+        "target",
+        nargs="?",
+        metavar="SCENARIO|FILE.toml",
+        help="a scenario from `macroswarm list`, or an experiment TOML file",
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="values of one parameter (repeatable; the cells are their product)",
+    )
+    p.add_argument(
+        "--one-at-a-time",
+        action="store_true",
+        help="vary each --grid key alone around the base instead of the product",
+    )
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a fixed parameter value for every cell (the base)",
+    )
     p.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 1)")
     p.add_argument("--seed", type=int, default=None, help="base seed the cells' seeds derive from")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
     p.add_argument("--backend", choices=("numpy", "jax"), default=None, help="array backend")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, default=None,
-                   help="run on a local Dask cluster of N worker processes")
-    g.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="run on an existing Dask cluster (tcp://HOST:PORT)")
+    g.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="run on a local Dask cluster of N worker processes",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="run on an existing Dask cluster (tcp://HOST:PORT)",
+    )
     p.add_argument("--out", default=None, metavar="DIR", help="dataset folder")
-    p.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the experiment stored in DIR")
-    p.add_argument("--keep-traces", action="append", nargs="?", const="all", default=None,
-                   metavar="KEY=V,...", help="keep full trajectories (all cells, or the cells "
-                   "matching KEY=V,...; repeatable)")
-    p.add_argument("--max-replicas", type=int, default=None,
-                   help="replicas per batch at most (default 512)")
+    p.add_argument(
+        "--resume", default=None, metavar="DIR", help="continue the experiment stored in DIR"
+    )
+    p.add_argument(
+        "--keep-traces",
+        action="append",
+        nargs="?",
+        const="all",
+        default=None,
+        metavar="KEY=V,...",
+        help="keep full trajectories (all cells, or the cells matching KEY=V,...; repeatable)",
+    )
+    p.add_argument(
+        "--max-replicas", type=int, default=None, help="replicas per batch at most (default 512)"
+    )
     p.add_argument("--figures", action="store_true", help="write the figures at the end")
     p.add_argument("--json", action="store_true", help="print one JSON summary to stdout")
     p.set_defaults(handler=main)
@@ -109,7 +143,9 @@ def experiment_from_args(args: argparse.Namespace) -> Experiment:
             )
         return Dataset(args.resume).experiment()
     if not args.target:
-        raise ExperimentError("give a SCENARIO (see `macroswarm list`), a FILE.toml or --resume DIR")
+        raise ExperimentError(
+            "give a SCENARIO (see `macroswarm list`), a FILE.toml or --resume DIR"
+        )
     over: dict[str, Any] = {}
     for k in ("seeds", "seed", "duration", "backend"):
         if getattr(args, k) is not None:
@@ -187,15 +223,20 @@ def main(args: argparse.Namespace) -> int:
         print(f"macroswarm: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("macroswarm: interrupted; the finished batches are kept: resume with "
-              f"`macroswarm sweep --resume {out}`", file=sys.stderr)
+        print(
+            "macroswarm: interrupted; the finished batches are kept: resume with "
+            f"`macroswarm sweep --resume {out}`",
+            file=sys.stderr,
+        )
         return 130
     if args.json:
         print(json.dumps(jsonable(summary)))
     else:
-        print(f"{exp.name}: {summary['done']}/{summary['cells']} cells x {exp.seeds} seeds done "
-              f"({summary['skipped']} before), {summary['batches']} batch(es), "
-              f"{summary['wall_s']:.1f} s; dataset: {summary['out']}")
+        print(
+            f"{exp.name}: {summary['done']}/{summary['cells']} cells x {exp.seeds} seeds done "
+            f"({summary['skipped']} before), {summary['batches']} batch(es), "
+            f"{summary['wall_s']:.1f} s; dataset: {summary['out']}"
+        )
         for k, err in summary["failed"].items():
             print(f"  cell {k} failed: {err}")
     return 1 if summary["failed"] else 0

@@ -54,9 +54,7 @@ def leader_heading(frame: Any, leader: int, xp: Any, default: Any = NORTH) -> An
     return xp.where(s > 1e-12, v / xp.where(s > 1e-12, s, 1.0), d)
 
 
-def desired_positions(
-    frame: Any, shape: Any, leader: int, xp: Any, heading: Any = None
-) -> Any:
+def desired_positions(frame: Any, shape: Any, leader: int, xp: Any, heading: Any = None) -> Any:
     """``(B, N, 3)`` p*ᵢ with perfect information, m: the leader's true position + the slot of
     follower i's rank among the **alive** followers in id order (id-based allocation), the
     slots oriented by the leader's true heading (or the fixed ``heading``)."""
@@ -134,8 +132,9 @@ def make_v_angle(leader: int, *, heading: Any = None, artifact: bool = False) ->
         h = (
             leader_heading(frame, leader, xp)
             if heading is None
-            else xp.broadcast_to(xp.asarray(np.asarray(heading, float)),
-                                 (frame.positions.shape[0], 3))
+            else xp.broadcast_to(
+                xp.asarray(np.asarray(heading, float)), (frame.positions.shape[0], 3)
+            )
         )[:, None, :]
         fwd = (r * h).sum(axis=-1)
         side = r[..., 0] * h[..., 1] - r[..., 1] * h[..., 0]
@@ -215,8 +214,9 @@ def make_distinct_choices(output: str = "choice") -> Metric:
         v = frame.outputs[output].astype(np.int64)
         big = np.iinfo(np.int64).max
         s = xp.sort(xp.where(frame.alive, v, big), axis=-1)
-        first = xp.concatenate([s[:, :1] != big, (s[:, 1:] != s[:, :-1]) & (s[:, 1:] != big)],
-                               axis=-1)
+        first = xp.concatenate(
+            [s[:, :1] != big, (s[:, 1:] != s[:, :-1]) & (s[:, 1:] != big)], axis=-1
+        )
         return first.sum(axis=-1) * 1.0
 
     return distinct

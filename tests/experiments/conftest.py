@@ -29,8 +29,15 @@ def _flaky_build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     def spread(frame: Any, xp: Any) -> Any:
         return frame.positions[..., 0].std(axis=-1) + p["x"] * 0
 
-    sim = Simulation(program, pos, replicas=p["replicas"], seed=p["seed"], radius=2.0,
-                     loss=p["loss"], backend=p["backend"])
+    sim = Simulation(
+        program,
+        pos,
+        replicas=p["replicas"],
+        seed=p["seed"],
+        radius=2.0,
+        loss=p["loss"],
+        backend=p["backend"],
+    )
     return sim, {"metrics": {"spread": spread}}
 
 

@@ -22,8 +22,12 @@ def _run_all(batches):
 def test_per_replica_parameters_share_one_batch_and_give_the_same_numbers_as_alone():
     exp = Experiment(
         "v-shape",
-        grid={"loss": [0.0, 0.3], "noise": [0.0, 3.0], "failure_fraction": [0.0, 0.2],
-              "radius": [200.0, 250.0]},
+        grid={
+            "loss": [0.0, 0.3],
+            "noise": [0.0, 3.0],
+            "failure_fraction": [0.0, 0.2],
+            "radius": [200.0, 250.0],
+        },
         seeds=1,
         duration=20.0,
         base=BASE,
@@ -44,8 +48,13 @@ def test_per_replica_parameters_share_one_batch_and_give_the_same_numbers_as_alo
 
 def test_the_same_cell_in_another_sweep_gives_the_same_numbers():
     a = Experiment("v-shape", grid={"loss": [0.0, 0.2, 0.4]}, seeds=2, duration=20.0, base=BASE)
-    b = Experiment("v-shape", grid=[{"loss": 0.2, "noise": 0.0}, {"noise": 4.0}], seeds=2,
-                   duration=20.0, base=BASE)
+    b = Experiment(
+        "v-shape",
+        grid=[{"loss": 0.2, "noise": 0.0}, {"noise": 4.0}],
+        seeds=2,
+        duration=20.0,
+        base=BASE,
+    )
     ra, rb = _run_all(plan(a)[0]), _run_all(plan(b)[0])
     key = next(c.key for c in a.cells() if c.params["loss"] == 0.2)
     assert key == b.cells()[0].key
@@ -55,8 +64,9 @@ def test_the_same_cell_in_another_sweep_gives_the_same_numbers():
 
 def test_a_parameter_the_program_captures_separates_batches():
     # the V's opening is a value inside the program (its shape): one batch per opening
-    exp = Experiment("v-shape", grid={"opening": [60.0, 120.0], "loss": [0.0, 0.1]},
-                     duration=10.0, base=BASE)
+    exp = Experiment(
+        "v-shape", grid={"opening": [60.0, 120.0], "loss": [0.0, 0.1]}, duration=10.0, base=BASE
+    )
     batches, _ = plan(exp)
     assert sorted(len(b.cells) for b in batches) == [2, 2]
     for b in batches:
@@ -64,8 +74,7 @@ def test_a_parameter_the_program_captures_separates_batches():
 
 
 def test_max_replicas_splits_a_group_between_cells():
-    exp = Experiment("v-shape", grid={"loss": [0.0, 0.1, 0.2]}, seeds=2, duration=10.0,
-                     base=BASE)
+    exp = Experiment("v-shape", grid={"loss": [0.0, 0.1, 0.2]}, seeds=2, duration=10.0, base=BASE)
     batches, _ = plan(exp, max_replicas=4)
     assert [b.replicas for b in batches] == [4, 2]
 

@@ -46,8 +46,13 @@ class _Keep:
 
 
 def test_local_cluster_of_two_processes_gives_the_in_process_dataset(tmp_path, cluster_runner):
-    exp = Experiment("v-shape", grid={"loss": [0.0, 0.3], "opening": [60.0, 120.0]}, seeds=2,
-                     duration=20.0, base={"record_every": 5.0})
+    exp = Experiment(
+        "v-shape",
+        grid={"loss": [0.0, 0.3], "opening": [60.0, 120.0]},
+        seeds=2,
+        duration=20.0,
+        base={"record_every": 5.0},
+    )
     s = run_sweep(exp, tmp_path / "dask", runner=_Keep(cluster_runner))
     assert s["done"] == 4 and s["batches"] == 2
     workers = cluster_runner.client.scheduler_info()["workers"]
@@ -58,8 +63,9 @@ def test_local_cluster_of_two_processes_gives_the_in_process_dataset(tmp_path, c
 
 
 def test_a_killed_workers_batch_is_redone(cluster_runner):
-    exp = Experiment("v-shape", grid={"loss": [0.1]}, seeds=2, duration=100.0,
-                     base={"record_every": 5.0})
+    exp = Experiment(
+        "v-shape", grid={"loss": [0.1]}, seeds=2, duration=100.0, base={"record_every": 5.0}
+    )
     (spec,), _ = plan(exp)
     client = cluster_runner.client
     pids = client.run(os.getpid)  # worker address -> its process id
@@ -78,7 +84,7 @@ def test_a_killed_workers_batch_is_redone(cluster_runner):
     th = threading.Thread(target=kill_when_running)
     th.start()
     cluster_runner.submit(spec)
-    (got_spec, result, error), = list(cluster_runner.results())
+    ((got_spec, result, error),) = list(cluster_runner.results())
     th.join()
     assert killed, "the batch never started on a worker"
     assert error is None and got_spec == spec

@@ -16,8 +16,13 @@ BASE = {"record_every": 5.0}
 
 
 def _exp(**kw):
-    args = {"scenario": "v-shape", "grid": {"loss": [0.0, 0.2], "opening": [60.0, 120.0]},
-            "seeds": 2, "duration": 20.0, "base": BASE}
+    args = {
+        "scenario": "v-shape",
+        "grid": {"loss": [0.0, 0.2], "opening": [60.0, 120.0]},
+        "seeds": 2,
+        "duration": 20.0,
+        "base": BASE,
+    }
     args.update(kw)
     return Experiment(**args)
 
@@ -33,10 +38,12 @@ def test_tidy_tables(tmp_path):
     cells = ds.cells()
     assert cells.num_rows == 8 and set(cells.column("status").to_pylist()) == {"done"}
     assert "spacing" in cells.column_names  # every parameter, not only the grid's
-    pairs = set(zip(cells.column("cell").to_pylist(), cells.column("seed").to_pylist(),
-                    strict=True))
-    assert pairs == set(zip(ts.column("cell").to_pylist(), ts.column("seed").to_pylist(),
-                            strict=True))
+    pairs = set(
+        zip(cells.column("cell").to_pylist(), cells.column("seed").to_pylist(), strict=True)
+    )
+    assert pairs == set(
+        zip(ts.column("cell").to_pylist(), ts.column("seed").to_pylist(), strict=True)
+    )
     tr = ds.trace(exp.cells()[0].key)
     assert tr.num_rows == 2 * 4 * 49 and list(ds.folder.glob("traces/*.parquet")) != []
     # the whole folder of parts reads as one table (pyarrow dataset, as pandas does)
@@ -107,7 +114,10 @@ def test_a_cell_that_raises_is_reported_and_the_others_are_kept(tmp_path, flaky_
     assert ds.read_errors() == s["failed"]
     ts = ds.timeseries()
     assert set(ts.column("x").to_pylist()) == {1.0, 2.0}
-    st = dict(zip(ds.cells().column("x").to_pylist(), ds.cells().column("status").to_pylist(),
-                  strict=True))
+    st = dict(
+        zip(
+            ds.cells().column("x").to_pylist(), ds.cells().column("status").to_pylist(), strict=True
+        )
+    )
     assert st == {1.0: "done", 2.0: "done", 3.0: "failed", 4.0: "failed"}
     np.testing.assert_allclose(ts.column("spread").to_numpy(), 0.5)  # the kept cells are right

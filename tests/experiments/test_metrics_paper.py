@@ -29,7 +29,8 @@ def test_formation_error_counts_followers_beyond_eps_of_their_perfect_slot():
     assert err(f, np).tolist() == [1.0]  # |(-10.5) - (-10)| = 0.5 <= 1; |13 - 10| = 3 > 1
     assert paper.make_formation_error(Line(10.0), 0, eps=5.0)(f, np).tolist() == [0.0]
     assert paper.make_formation_error(Line(10.0), 0, eps=0.1, artifact=True)(f, np).tolist() == [
-        0.0]  # the artifact's eps is 5 m whatever is asked
+        0.0
+    ]  # the artifact's eps is 5 m whatever is asked
     np.testing.assert_allclose(paper.make_slot_distance(Line(10.0), 0)(f, np), [1.75])
 
 
@@ -66,8 +67,7 @@ def test_nearest_distance_with_and_without_the_artifacts_self_count():
     per = [(1 + 3) / 2, (1 + 2) / 2, (2 + 3) / 2, (3 + 5) / 2]
     np.testing.assert_allclose(paper.make_nearest_distance(2)(f, np), [np.mean(per)])
     art = [(0 + 1) / 2, (0 + 1) / 2, (0 + 2) / 2, (0 + 3) / 2]  # self counted among the 2
-    np.testing.assert_allclose(paper.make_nearest_distance(2, artifact=True)(f, np),
-                               [np.mean(art)])
+    np.testing.assert_allclose(paper.make_nearest_distance(2, artifact=True)(f, np), [np.mean(art)])
     dead = frame([[0, 0], [1, 0], [3, 0], [6, 0]], alive=[True, True, False, True])
     np.testing.assert_allclose(paper.make_nearest_distance(1)(dead, np), [(1 + 1 + 5) / 3])
 
@@ -90,8 +90,11 @@ def test_consensus_distinct_choices_and_leader_won():
     f = frame(np.zeros((5, 2)), outputs=ch, alive=[True, True, True, True, False])
     assert paper.make_distinct_choices()(f, np).tolist() == [2.0]  # 2 and 7 (9 is dead)
     assert paper.make_leader_choice_won(0)(f, np).tolist() == [0.0]
-    agree = frame(np.zeros((5, 2)), outputs={"choice": np.array([[2, 2, 7, 2, 2]])},
-                  alive=[True, True, False, True, True])
+    agree = frame(
+        np.zeros((5, 2)),
+        outputs={"choice": np.array([[2, 2, 7, 2, 2]])},
+        alive=[True, True, False, True, True],
+    )
     assert paper.make_leader_choice_won(1)(agree, np).tolist() == [1.0]
     assert paper.make_distinct_choices()(agree, np).tolist() == [1.0]
 
@@ -112,8 +115,9 @@ def test_rescue_metrics():
     assert paper.make_nodes_in_danger(6.0)(f, np).tolist() == [2.0]  # devices 0, 1
     assert paper.alarms_healed(f, np).tolist() == [1.0]
     assert paper.alarms_active(f, np).tolist() == [1.0]
-    np.testing.assert_array_equal(paper.time_to_heal([[3.0, 5.0]], [[np.inf, 12.0]]),
-                                  [[np.nan, 7.0]])
+    np.testing.assert_array_equal(
+        paper.time_to_heal([[3.0, 5.0]], [[np.inf, 12.0]]), [[np.nan, 7.0]]
+    )
 
 
 @pytest.mark.parametrize("artifact", [False, True])
@@ -124,8 +128,16 @@ def test_metrics_are_traceable_on_jax(artifact):
     jax.config.update("jax_enable_x64", True)
     f = frame([[0, 0], [-10.5, 0], [13, 0]])
     jf = Frame(*(jnp.asarray(x) for x in (f.positions, f.velocity, f.alive)), {}, {}, 0.0)
-    for fn in (paper.make_formation_error(Line(10.0), 0, 1.0, artifact=artifact),
-               paper.make_v_angle(0, artifact=artifact),
-               paper.make_nearest_distance(2, artifact=artifact)):
-        np.testing.assert_allclose(np.asarray(jax.jit(lambda p, fn=fn: fn(
-            Frame(p, jf.velocity, jf.alive, {}, {}, 0.0), jnp))(jf.positions)), fn(f, np))
+    for fn in (
+        paper.make_formation_error(Line(10.0), 0, 1.0, artifact=artifact),
+        paper.make_v_angle(0, artifact=artifact),
+        paper.make_nearest_distance(2, artifact=artifact),
+    ):
+        np.testing.assert_allclose(
+            np.asarray(
+                jax.jit(lambda p, fn=fn: fn(Frame(p, jf.velocity, jf.alive, {}, {}, 0.0), jnp))(
+                    jf.positions
+                )
+            ),
+            fn(f, np),
+        )

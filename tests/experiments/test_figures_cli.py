@@ -1,0 +1,163 @@
+"""Figures (checked on the matplotlib objects) and the sweep / plot commands."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from macroswarm.experiments import figures
+from macroswarm.experiments.aggregate import final, summarise, t975
+from macroswarm.experiments.dataset import Dataset
+from macroswarm.experiments.grid import Experiment
+from macroswarm.experiments.sweep import run_sweep
+from macroswarm.experiments.sweep_cli import run
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig") / "d"
+    exp = Experiment(
+        "v-shape",
+        grid={"loss": [0.0, 0.3], "noise": [0.0, 5.0, 10.0]},
+        seeds=3,
+        duration=20.0,
+        base={"record_every": 5.0},
+        keep_traces=[{"loss": 0.0, "noise": 0.0}],
+        name="vdp",
+    )
+    run_sweep(exp, out)
+    return Dataset(out)
+
+
+def test_summary_is_mean_std_and_student_ci_over_seeds(dataset):
+    rows = summarise(dataset, "slot_error")
+    assert len(rows) == 6 and all(r["n"] == 3 for r in rows)
+    ts = dataset.timeseries()
+    r = next(r for r in rows if r["loss"] == 0.3 and r["noise"] == 5.0)
+    m = (np.asarray(ts.column("loss")) == 0.3) & (np.asarray(ts.column("noise")) == 5.0)
+    last = m & (np.asarray(ts.column("time")) == 20.0)
+    vals = np.asarray(ts.column("slot_error"))[last]
+    assert len(vals) == 3
+    np.testing.assert_allclose(r["mean"][-1], vals.mean())
+    np.testing.assert_allclose(r["std"][-1], vals.std(ddof=1))
+    np.testing.assert_allclose(r["hi"][-1] - r["mean"][-1], t975(2) * vals.std(ddof=1) / 3**0.5)
+    f = final(dataset, "slot_error", ["loss"])
+    assert [x["loss"] for x in f] == [0.0, 0.3] and f[0]["time"] == 20.0
+
+
+def test_timeseries_figure_has_one_line_per_hue_value_with_units(dataset):
+    fig = figures.plot_timeseries(dataset, "slot_error", hue="noise")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "time (s)" and ax.get_ylabel() == "slot_error (m)"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["noise = 0", "noise = 5", "noise = 10"]
+    assert "loss = 0" in ax.get_title() and "3 seeds" in ax.get_title()
+    assert len(ax.lines) == 3 and len(ax.lines[0].get_xdata()) == 4
+    ref = next(r for r in summarise(dataset, "slot_error") if r["loss"] == 0 and r["noise"] == 5)
+    np.testing.assert_allclose(ax.lines[1].get_ydata(), ref["mean"])
+
+
+def test_heatmap_holds_the_final_means_over_two_parameters(dataset):
+    fig = figures.plot_heatmap(dataset, "in_slot", "loss", "noise")
+    ax = fig.axes[0]
+    z = ax.images[0].get_array()
+    assert z.shape == (3, 2)  # noise rows x loss columns
+    assert ax.get_xlabel() == "loss (D)" and ax.get_ylabel() == "noise (P, m)"
+    want = {(r["loss"], r["noise"]): r["mean"] for r in final(dataset, "in_slot")}
+    assert z[2, 1] == pytest.approx(want[(0.3, 10.0)])
+    assert "final in_slot (fraction)" in fig.axes[1].get_ylabel()
+
+
+def test_trajectories_figure_colours_devices_and_fades_the_past(dataset):
+    fig = figures.plot_trajectories(dataset)
+    ax = fig.axes[0]
+    pts = ax.collections[0]
+    assert len(pts.get_offsets()) == 4 * 49
+    alpha = pts.get_facecolors()[:, 3]
+    assert alpha.min() < 0.2 and alpha.max() == pytest.approx(1.0)
+    assert ax.get_xlabel() == "x (m)" and "loss=0, noise=0" in ax.get_title()
+
+
+def test_write_figures_writes_png_and_svg(dataset, tmp_path):
+    files = figures.write_figures(dataset, tmp_path / "f", metrics=["in_slot"], x="noise")
+    names = sorted(p.split("/")[-1] for p in files)
+    assert "timeseries-in_slot.png" in names and "timeseries-in_slot.svg" in names
+    assert "heatmap-in_slot-noise-loss.svg" in names
+    assert any(n.startswith("trajectories-") for n in names)
+    assert all((tmp_path / "f" / n).stat().st_size > 1000 for n in names)
+
+
+def test_sweep_command_end_to_end_resume_and_plot(tmp_path, capsys):
+    out = tmp_path / "s"
+    argv = [
+        "sweep",
+        "v-shape",
+        "--grid",
+        "loss=0,0.2",
+        "--set",
+        "record_every=5",
+        "--seeds",
+        "2",
+        "--duration",
+        "10",
+        "--out",
+        str(out),
+        "--json",
+    ]
+    assert run(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["done"] == 2 and s["batches"] == 1
+    assert run(["sweep", "--resume", str(out), "--json"]) == 0
+    s2 = json.loads(capsys.readouterr().out)
+    assert s2["skipped"] == 2 and s2["batches"] == 0
+    assert run(["plot", str(out), "--metric", "in_slot", "--json"]) == 0
+    assert any(
+        f.endswith("timeseries-in_slot.png") for f in json.loads(capsys.readouterr().out)["files"]
+    )
+
+
+def test_sweep_command_reads_toml(tmp_path, capsys):
+    p = tmp_path / "e.toml"
+    p.write_text(
+        'scenario = "v-shape"\nseeds = 1\nduration = 10\n[grid]\nloss = [0.0, 0.1]\n'
+        "[base]\nrecord_every = 5.0\n"
+    )
+    assert (
+        run(["sweep", str(p), "--grid", "noise=0,1", "--out", str(tmp_path / "o"), "--json"]) == 0
+    )
+    assert json.loads(capsys.readouterr().out)["cells"] == 4
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["sweep", "nope", "--grid", "loss=0"], ["unknown scenario 'nope'"]),
+        (["sweep", "v-shape", "--grid", "lss=0"], ["unknown parameter(s) lss", "valid:"]),
+        (["sweep", "v-shape", "--grid", "loss="], ["no values"]),
+        (["sweep", "v-shape", "--grid", "loss"], ["expected KEY=VALUE"]),
+        (["sweep", "v-shape", "--grid", "loss=0,x"], ["expected a value of type float"]),
+        (["sweep", "v-shape", "--grid", "loss=0,1.5"], ["must be <= 1"]),
+        (["sweep", "v-shape", "--seeds", "0"], ["--seeds 0"]),
+        (["sweep", "v-shape", "--workers", "0"], ["--workers 0"]),
+        (["sweep"], ["give a SCENARIO"]),
+        (["plot", "/nonexistent/x"], ["not an experiment dataset"]),
+    ],
+)
+def test_bad_command_lines_exit_2_with_a_message(argv, words, capsys, tmp_path):
+    code = run(
+        argv + (["--out", str(tmp_path / "o")] if argv[0] == "sweep" and len(argv) > 1 else [])
+    )
+    err = capsys.readouterr().err
+    assert code == 2
+    for w in words:
+        assert w in err
+    assert not (tmp_path / "o").exists()  # nothing written
+
+
+def test_plot_with_an_unknown_metric_or_key(dataset, capsys):
+    assert run(["plot", str(dataset.folder), "--metric", "nope"]) == 2
+    assert "metrics: " in capsys.readouterr().err
+    assert run(["plot", str(dataset.folder), "--hue", "radius"]) == 2
+    assert "not a grid key" in capsys.readouterr().err
