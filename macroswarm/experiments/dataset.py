@@ -15,8 +15,9 @@ Every file is written under a temporary name (a hidden ``.NAME.partial``, which 
 skip) and renamed when complete, so an interrupted run leaves only whole parts. A part is named
 by the content hash of its batch's resolved configuration; re-running the same experiment
 skips the cells that a part already holds. ``timeseries/`` reads as one table with pandas
-(``pd.read_parquet(out / "timeseries")``), polars (``pl.read_parquet(out / "timeseries/*.parquet")``)
-or DuckDB (``SELECT * FROM 'out/timeseries/*.parquet'``).
+(``pd.read_parquet(out / "timeseries")``), polars
+(``pl.read_parquet(out / "timeseries/*.parquet")``) or DuckDB
+(``SELECT * FROM 'out/timeseries/*.parquet'``).
 """
 
 from __future__ import annotations

@@ -258,7 +258,8 @@ class Experiment:
     def _value(self, key: str, value: Any) -> Any:
         if key not in self._sc.params:
             raise ExperimentError(
-                f"keep_traces: unknown parameter {key!r}; valid: {', '.join(sorted(self._sc.params))}"
+                f"keep_traces: unknown parameter {key!r}; valid: "
+                f"{', '.join(sorted(self._sc.params))}"
             )
         p = self._sc.params[key]
         v = p.parse(key, value) if isinstance(value, str) else value

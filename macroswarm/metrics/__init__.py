@@ -1,1 +1,4 @@
-"""Metrics of a recorded frame (formula and unit in each docstring); the paper's in :mod:`.paper`."""
+"""Metrics of a recorded frame (formula and unit in each docstring).
+
+The paper's (Sect. 6.1) are in :mod:`.paper`.
+"""
