@@ -43,6 +43,35 @@ class TrackedParams(dict):
             self.read.add(key)
         return super().get(key, default)
 
+    def __contains__(self, key: object) -> bool:
+        if self.tracking and isinstance(key, str):
+            self.read.add(key)
+        return super().__contains__(key)
+
+    def _all(self) -> None:
+        if self.tracking:  # a program that walks the whole dict depends on all of it
+            self.read.update(dict.keys(self))
+
+    def __iter__(self) -> Any:
+        self._all()
+        return super().__iter__()
+
+    def keys(self) -> Any:
+        self._all()
+        return super().keys()
+
+    def values(self) -> Any:
+        self._all()
+        return super().values()
+
+    def items(self) -> Any:
+        self._all()
+        return super().items()
+
+    def copy(self) -> dict:
+        self._all()
+        return dict(super().items())
+
 
 def fingerprint(obj: Any) -> str:
     """A hex hash of ``obj``'s structure and captured values (see the module docstring)."""

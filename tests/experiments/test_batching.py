@@ -100,3 +100,7 @@ def test_fingerprint_sees_captured_values_and_only_the_params_a_program_reads():
     assert fingerprint(f1) == fingerprint(f2)  # loss is not read by the program
     p2.read.add("loss")
     assert fingerprint(f1) != fingerprint(f2)
+    p3 = TrackedParams({"a": 1.0, "loss": 0.1})
+    p3.tracking = True
+    dict(p3.items())  # walking the whole dict reads every key
+    assert p3.read == {"a", "loss"}

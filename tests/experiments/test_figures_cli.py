@@ -80,6 +80,13 @@ def test_trajectories_figure_colours_devices_and_fades_the_past(dataset):
     assert ax.get_xlabel() == "x (m)" and "loss=0, noise=0" in ax.get_title()
 
 
+def test_choices_figure_has_one_step_line_per_seed(dataset):
+    fig = figures.plot_choices(dataset, "lost")
+    ax = fig.axes[0]
+    assert len(ax.lines) == 3 and ax.get_xlabel() == "time (s)"
+    assert ax.get_ylabel() == "lost (drones)" and "loss = 0, noise = 0" in ax.get_title()
+
+
 def test_write_figures_writes_png_and_svg(dataset, tmp_path):
     files = figures.write_figures(dataset, tmp_path / "f", metrics=["in_slot"], x="noise")
     names = sorted(p.split("/")[-1] for p in files)
