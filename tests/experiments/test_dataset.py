@@ -121,3 +121,50 @@ def test_a_cell_that_raises_is_reported_and_the_others_are_kept(tmp_path, flaky_
     )
     assert st == {1.0: "done", 2.0: "done", 3.0: "failed", 4.0: "failed"}
     np.testing.assert_allclose(ts.column("spread").to_numpy(), 0.5)  # the kept cells are right
+
+
+def test_sigterm_leaves_whole_parts_and_resume_finishes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "t"
+    argv = [
+        sys.executable,
+        "-m",
+        "macroswarm.experiments.sweep_cli",
+        "sweep",
+        "v-shape",
+        "--grid",
+        "loss=0,0.1,0.2,0.3",
+        "--set",
+        "record_every=5",
+        "--seeds",
+        "2",
+        "--duration",
+        "100",
+        "--max-replicas",
+        "2",
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ}
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "timeseries").glob("[!.]*.parquet")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert b"--resume" in err
+    ds = Dataset(out)
+    done_before = len(ds.parts())
+    assert 1 <= done_before < 4
+    assert not list(out.rglob("*.partial"))
+    for p in ds.parts():
+        pq.read_table(p)  # every part left is whole
+    s = run_sweep(Experiment.from_dict(ds.read_meta()["definition"]), out)
+    assert s["skipped"] == done_before and s["done"] == 4
