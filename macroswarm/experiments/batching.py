@@ -289,4 +289,54 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
     }
 
 
-__all__ = ["BatchSpec", "CellRun", "MAX_REPLICAS", "build_cell", "merge", "plan", "run_batch"]
+def _other_value(p: Any, v: Any) -> Any:
+    """A second valid value of a parameter (None when there is none)."""
+    if p.choices:
+        rest = [c for c in p.choices if c != v]
+        return rest[0] if rest else None
+    if p.type is bool:
+        return not v
+    if p.type in (int, float):
+        mid = (p.min + p.max) / 2 if p.min is not None and p.max is not None else v
+        for cand in (v * 1.5 + 1, v + 1, mid, v * 0.5, v - 1):
+            cand = p.type(cand)
+            if cand != v and (p.min is None or cand >= p.min) and (p.max is None or cand <= p.max):
+                return cand
+    return None
+
+
+def shareable_params(scenario: str, base: dict[str, Any] | None = None) -> dict[str, bool | None]:
+    """Which parameters of ``scenario`` can vary inside one batch (one compiled program).
+
+    Each parameter is moved alone to a second valid value and the two cells' structural keys
+    are compared. True: per-replica (shares a batch); False: changes the program or its
+    structure (separate batches); None: no second value to try or the build failed.
+    """
+    exp0 = Experiment(scenario, grid=[{}], base=base or {}, duration=None)
+    ref = exp0.cells()[0]
+    key0 = probe(exp0, ref)
+    sc = get(scenario)
+    out: dict[str, bool | None] = {}
+    for name, p in sc.params.items():
+        v = _other_value(p, ref.params[name])
+        if v is None:
+            out[name] = None
+            continue
+        try:
+            exp = Experiment(scenario, grid=[{name: v}], base=base or {})
+            out[name] = probe(exp, exp.cells()[0])[0] == key0[0]
+        except Exception:
+            out[name] = None
+    return out
+
+
+__all__ = [
+    "BatchSpec",
+    "CellRun",
+    "MAX_REPLICAS",
+    "build_cell",
+    "merge",
+    "plan",
+    "run_batch",
+    "shareable_params",
+]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from macroswarm.experiments.batching import plan, run_batch
+from macroswarm.experiments.batching import plan, run_batch, shareable_params
 from macroswarm.experiments.fingerprint import TrackedParams, fingerprint
 from macroswarm.experiments.grid import Experiment
 
@@ -104,3 +104,11 @@ def test_fingerprint_sees_captured_values_and_only_the_params_a_program_reads():
     p3.tracking = True
     dict(p3.items())  # walking the whole dict reads every key
     assert p3.read == {"a", "loss"}
+
+
+def test_shareable_params_tells_per_replica_parameters_from_program_ones():
+    r = shareable_params("v-shape")
+    for k in ("loss", "noise", "radius", "failure_fraction", "failure_at", "jitter"):
+        assert r[k] is True, k
+    for k in ("opening", "spacing", "max_speed", "orient", "record_every"):
+        assert r[k] is False, k  # captured by the program (or the run settings)
