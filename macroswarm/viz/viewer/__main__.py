@@ -1,0 +1,10 @@
+"""``python -m macroswarm.viz.viewer RUN_DIR ...``: the ``view`` command on its own."""
+
+import argparse
+import sys
+
+from .cli import configure, main
+
+parser = argparse.ArgumentParser(prog="macroswarm view", description=__doc__)
+configure(parser)
+sys.exit(main(parser.parse_args()))

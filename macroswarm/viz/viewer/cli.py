@@ -1,0 +1,99 @@
+"""``macroswarm view RUN_DIR [--port P] [--no-open] [--html FILE] [--max-mb M]``.
+
+:func:`add_parser` adds the ``view`` sub-command to the ``macroswarm`` parser; :func:`main`
+runs it (returns the exit status: 0, 2 for bad input with a message on stderr, 130 when
+interrupted). ``python -m macroswarm.viz.viewer`` runs the same command on its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+import time
+import webbrowser
+from typing import Any
+
+from .bundle import DEFAULT_MAX_BYTES, run_bundle
+from .page import write_html
+from .run import ViewerError, describe_run
+from .server import ViewerServer
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``view`` to ``subparsers`` (what ``ArgumentParser.add_subparsers`` returned)."""
+    p = subparsers.add_parser(
+        "view",
+        help="watch a finished run in the browser (or write it as one HTML file)",
+        description="Serve a viewer for a finished run, or write one self-contained HTML file.",
+    )
+    configure(p)
+    return p
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``view`` arguments, on any parser."""
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (`macroswarm run --out`)")
+    p.add_argument(
+        "--port", type=int, default=None, help="port to serve on (default 8765, else a free one)"
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
+    p.add_argument("--no-open", action="store_true", help="do not open a browser")
+    p.add_argument(
+        "--html", default=None, metavar="FILE", help="write one offline HTML file instead"
+    )
+    p.add_argument(
+        "--max-mb",
+        type=float,
+        default=DEFAULT_MAX_BYTES / 2**20,
+        help="data budget in MB; a larger run is shown at fewer time samples (default %(default)g)",
+    )
+
+
+def _check_extras(serving: bool) -> None:
+    need = ["pyarrow"] + (["aiohttp"] if serving else [])
+    missing = [m for m in need if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ViewerError(
+            f"the viewer needs {' and '.join(missing)}: pip install 'macroswarm[view]'"
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    """The command's work; raises :class:`ViewerError` on bad input."""
+    _check_extras(serving=args.html is None)
+    if not args.max_mb > 0:
+        raise ViewerError(f"--max-mb {args.max_mb:g}: must be a positive number of megabytes")
+    info = describe_run(args.run_dir)
+    bundle = run_bundle(info, int(args.max_mb * 2**20))
+    if args.html is not None:
+        try:
+            path = write_html(args.html, bundle, info.title)
+        except (ValueError, OSError) as e:
+            raise ViewerError(str(e)) from None
+        print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MB): open it in a browser")
+        return 0
+    server = ViewerServer(bundle=bundle, title=info.title, host=args.host, port=args.port)
+    url = server.start()
+    if server.note:
+        print(f"note: {server.note}", file=sys.stderr)
+    print(f"serving {info.folder} at {url} (Ctrl-C to stop)", flush=True)
+    if not args.no_open:
+        webbrowser.open(url)
+    try:
+        while True:
+            time.sleep(3600)
+    finally:
+        server.stop()
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``view`` with parsed arguments; return the exit status."""
+    try:
+        return run(args)
+    except ViewerError as e:
+        print(f"macroswarm view: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("macroswarm view: stopped", file=sys.stderr)
+        return 130
