@@ -102,6 +102,16 @@ def test_offline_page_loads_from_file_and_draws_the_recorded_positions(offline_p
     assert page.evaluate(f"msv.pixel({sx}, {sy})")[:3] == [255, 255, 255]
 
 
+def test_links_are_the_pairs_within_the_radius(offline_page, vshape_run):
+    page, _, (header, arrays) = offline_page
+    pos = arrays["positions"].astype(np.float64)  # the float32 positions the page holds
+    for frame, b in ((0, 0), (12, 1), (20, 0)):
+        d = np.linalg.norm(pos[frame, b, :, None] - pos[frame, b, None], axis=-1)
+        want = int(np.triu(d <= header["radius"][b], 1).sum())
+        assert want > 0
+        assert page.evaluate(f"msv.linkCount({frame}, {b})") == want
+
+
 def test_keyboard_and_timeline_scrub(offline_page):
     page, _, _ = offline_page
     page.evaluate("msv.setFrame(5)")

@@ -10,7 +10,7 @@
   };
   const MISSING_INT = -2147483648;
   const MISSING_BOOL = 255;
-  const MAX_TRAIL_VERTICES = 250000;
+  const MAX_TRAIL_VERTICES = 60000; // lines up to this many points, pixels beyond
   const MAX_LINKS = 40000;
   const MAX_CHARTS = 10;
   const GREY = 'rgb(170,170,170)';
@@ -180,6 +180,7 @@
     speed: 10, acc: 0, last: 0, zoom: 1, panX: 0, panY: 0, bounds: null, dirty: true,
     hover: -1, pinned: -1, live: null, notices: [], draws: 0, drawMs: 0, lastDrawMs: 0,
     fpsFrames: 0, fpsStart: 0, fps: 0, follow: true, transform: null,
+    timings: { script: performance.now() },
   };
   const view = $('view');
   const ctx = view.getContext('2d');
@@ -526,18 +527,23 @@
 
   function drawTrails(fr, b, bucket, pal, sx, sy) {
     const s = state.store;
-    const { B, N } = s;
+    const { N } = s;
     const len = Math.max(0, parseFloat($('trail-length').value) || 0);
     const t = s.times[fr];
     let f0 = fr;
     while (f0 > 0 && s.times[f0 - 1] >= t - len) f0--;
     const frames = fr - f0 + 1;
     if (frames < 2) return;
-    const devStep = Math.max(1, Math.ceil((N * frames) / MAX_TRAIL_VERTICES));
-    const frStep = Math.max(1, Math.ceil(frames / 400));
-    if (devStep > 1) notice(`trails: every ${devStep}th device drawn (too many to draw them all smoothly)`);
+    if (N * frames <= MAX_TRAIL_VERTICES) trailLines(f0, fr, b, bucket, pal, sx, sy);
+    else trailDots(f0, fr, b, bucket, pal, sx, sy);
+  }
+
+  // few devices: paths as lines, one path per colour
+  function trailLines(f0, fr, b, bucket, pal, sx, sy) {
+    const s = state.store;
+    const { B, N } = s;
     const byColour = new Map();
-    for (let i = 0; i < N; i += devStep) {
+    for (let i = 0; i < N; i++) {
       const k = bucket[i];
       if (!byColour.has(k)) byColour.set(k, []);
       byColour.get(k).push(i);
@@ -548,55 +554,118 @@
       ctx.strokeStyle = pal[k] || GREY;
       ctx.beginPath();
       for (const i of ids) {
-        let first = true;
-        for (let f = f0; f <= fr; f += frStep) {
+        for (let f = f0; f <= fr; f++) {
           const o = 2 * ((f * B + b) * N + i);
           const x = sx(s.pos[o]), y = sy(s.pos[o + 1]);
-          if (first) { ctx.moveTo(x, y); first = false; } else ctx.lineTo(x, y);
+          if (f === f0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
         }
-        const o = 2 * ((fr * B + b) * N + i);
-        ctx.lineTo(sx(s.pos[o]), sy(s.pos[o + 1]));
       }
       ctx.stroke();
     }
     ctx.globalAlpha = 1;
   }
 
+  // many devices: every past position as one pixel, older ones fainter (written straight into
+  // an image, then composited), so the cost is one pass over the positions
+  function trailDots(f0, fr, b, bucket, pal, sx, sy) {
+    const s = state.store;
+    const { B, N } = s;
+    const W = view.width, H = view.height;
+    const dpr = window.devicePixelRatio || 1;
+    if (!state.trailCanvas || state.trailCanvas.width !== W || state.trailCanvas.height !== H) {
+      state.trailCanvas = document.createElement('canvas');
+      state.trailCanvas.width = W;
+      state.trailCanvas.height = H;
+      state.trailImage = new ImageData(W, H);
+    }
+    const img = state.trailImage;
+    const px = new Uint32Array(img.data.buffer);
+    px.fill(0);
+    const rgbs = paletteRgb(pal);
+    const span = Math.max(1, fr - f0);
+    const step = Math.max(1, Math.ceil((N * (fr - f0 + 1)) / (8 * MAX_TRAIL_VERTICES)));
+    for (let f = f0; f <= fr; f += step) {
+      const alpha = Math.round(60 + (150 * (f - f0)) / span);
+      const off = (f * B + b) * N;
+      for (let i = 0; i < N; i++) {
+        const x = Math.round(sx(s.pos[2 * (off + i)]) * dpr);
+        const y = Math.round(sy(s.pos[2 * (off + i) + 1]) * dpr);
+        if (x < 0 || y < 0 || x >= W || y >= H) continue;
+        const c = rgbs[bucket[i]] || 0xaaaaaa;
+        px[y * W + x] = (alpha << 24) | c; // little-endian RGBA: 0xAABBGGRR
+      }
+    }
+    if (step > 1) notice(`trails: every ${step}th sample drawn`);
+    state.trailCanvas.getContext('2d').putImageData(img, 0, 0);
+    ctx.save();
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.drawImage(state.trailCanvas, 0, 0);
+    ctx.restore();
+  }
+
+  // 0x00BBGGRR of each palette colour (cached per palette)
+  function paletteRgb(pal) {
+    if (state.rgbCache && state.rgbCache.pal === pal) return state.rgbCache.rgb;
+    const rgb = new Uint32Array(pal.length);
+    pal.forEach((c, k) => {
+      const m = /rgba?\((\d+),\s*(\d+),\s*(\d+)/.exec(c);
+      rgb[k] = m ? (+m[3] << 16) | (+m[2] << 8) | +m[1] : 0xaaaaaa;
+    });
+    state.rgbCache = { pal, rgb };
+    return rgb;
+  }
+
   // pairs of alive devices within the radius, found through a grid of radius-sized cells
+  // (devices sorted by cell, so each device scans the 3 x 3 cells around its own)
   function linkPairs(fr, b, radius, max) {
     const s = state.store;
     const { B, N } = s;
     const off = (fr * B + b) * N;
     const pos = s.pos;
-    const cells = new Map();
-    const next = new Int32Array(N).fill(-1);
-    const key = (cx, cy) => cx * 1048576 + cy;
+    let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
     for (let i = 0; i < N; i++) {
-      if (!s.alive[off + i]) continue;
-      const k = key(Math.floor(pos[2 * (off + i)] / radius), Math.floor(pos[2 * (off + i) + 1] / radius));
-      const head = cells.get(k);
-      next[i] = head === undefined ? -1 : head;
-      cells.set(k, i);
+      const x = pos[2 * (off + i)], y = pos[2 * (off + i) + 1];
+      if (x < x0) x0 = x; if (x > x1) x1 = x; if (y < y0) y0 = y; if (y > y1) y1 = y;
     }
+    if (!(x1 >= x0) || !(radius > 0)) return { pairs: [], total: 0 };
+    let cell = radius;
+    let W = Math.floor((x1 - x0) / cell) + 1, H = Math.floor((y1 - y0) / cell) + 1;
+    if (!(W * H <= 4 * N + 16)) { // sparse: coarser cells keep the grid small (still exact)
+      cell = Math.max(radius, Math.sqrt(((x1 - x0 + 1e-9) * (y1 - y0 + 1e-9)) / (4 * N + 16)));
+      W = Math.floor((x1 - x0) / cell) + 1;
+      H = Math.floor((y1 - y0) / cell) + 1;
+    }
+    const reach = Math.ceil(radius / cell);
+    const cid = new Int32Array(N);
+    const start = new Int32Array(W * H + 1);
+    for (let i = 0; i < N; i++) {
+      if (!s.alive[off + i]) { cid[i] = -1; continue; }
+      const c = Math.floor((pos[2 * (off + i)] - x0) / cell) + W * Math.floor((pos[2 * (off + i) + 1] - y0) / cell);
+      cid[i] = c;
+      start[c + 1]++;
+    }
+    for (let c = 0; c < W * H; c++) start[c + 1] += start[c];
+    const sorted = new Int32Array(start[W * H]);
+    const fill = start.slice(0, W * H);
+    for (let i = 0; i < N; i++) if (cid[i] >= 0) sorted[fill[cid[i]]++] = i;
     const r2 = radius * radius;
     const pairs = [];
     let total = 0;
     for (let i = 0; i < N; i++) {
-      if (!s.alive[off + i]) continue;
+      if (cid[i] < 0) continue;
       const x = pos[2 * (off + i)], y = pos[2 * (off + i) + 1];
-      const cx = Math.floor(x / radius), cy = Math.floor(y / radius);
-      for (let dx = -1; dx <= 1; dx++) {
-        for (let dy = -1; dy <= 1; dy++) {
-          let j = cells.get(key(cx + dx, cy + dy));
-          while (j !== undefined && j >= 0) {
-            if (j > i) {
-              const ex = pos[2 * (off + j)] - x, ey = pos[2 * (off + j) + 1] - y;
-              if (ex * ex + ey * ey <= r2) {
-                total++;
-                if (pairs.length < 2 * max) pairs.push(i, j);
-              }
+      const cx = cid[i] % W, cy = Math.floor(cid[i] / W);
+      for (let gy = Math.max(0, cy - reach); gy <= Math.min(H - 1, cy + reach); gy++) {
+        for (let gx = Math.max(0, cx - reach); gx <= Math.min(W - 1, cx + reach); gx++) {
+          const c = gx + W * gy;
+          for (let k = start[c]; k < start[c + 1]; k++) {
+            const j = sorted[k];
+            if (j <= i) continue;
+            const ex = pos[2 * (off + j)] - x, ey = pos[2 * (off + j) + 1] - y;
+            if (ex * ex + ey * ey <= r2) {
+              total++;
+              if (pairs.length < 2 * max) pairs.push(i, j);
             }
-            j = next[j];
           }
         }
       }
@@ -908,6 +977,7 @@
     const go = (buf) => {
       const { header, arrays } = parseBundle(buf);
       start(header, Store.fromRun(header, arrays));
+      state.timings.ready = performance.now();
     };
     if (cfg.source === 'fetch') {
       fetch('data.bin')
@@ -916,7 +986,15 @@
         .catch(fail);
       return;
     }
-    try { go(fromBase64($('msv-data').textContent)); } catch (e) { fail(e); }
+    // the browser's own base64 decoder (a data: URL, not a network request) is much faster
+    // than decoding in script; the script decoder is the fallback
+    const text = $('msv-data').textContent.trim();
+    state.timings.text = performance.now();
+    fetch('data:application/octet-stream;base64,' + text)
+      .then((r) => r.arrayBuffer())
+      .catch(() => fromBase64(text))
+      .then((buf) => { state.timings.decoded = performance.now(); go(buf); })
+      .catch(fail);
   }
 
   // -- the test hook --------------------------------------------------------------------------
@@ -951,6 +1029,7 @@
     info: () => $('info').textContent,
     legend: () => $('legend').textContent,
     notices: () => state.notices.slice(),
+    timings: () => ({ ...state.timings }),
     live: () => state.live && { frames: state.live.frames, done: state.live.done, paused: state.live.paused },
   };
   load();
