@@ -90,7 +90,10 @@ def synthetic_run(folder: Path, n: int, t: int, seed: int = 0) -> Path:
 
 RAF_RATE = """() => new Promise((done) => {
   let k = 0; const t0 = performance.now();
-  const f = (now) => { k++; if (now - t0 < 1000) requestAnimationFrame(f); else done(k / ((now - t0) / 1000)); };
+  const f = (now) => {
+    k++;
+    if (now - t0 < 1000) requestAnimationFrame(f); else done(k / ((now - t0) / 1000));
+  };
   requestAnimationFrame(f);
 })"""
 """The page's animation-frame rate with nothing to draw: the ceiling of any frame rate."""
@@ -105,7 +108,7 @@ def _wait(page, expr: str, timeout: float = 120.0) -> None:
 
 
 def _play(page, seconds: float, setup: str = "") -> dict:
-    page.evaluate(f"msv.setFrame(0); {setup} msv.setSpeed(60); msv.play()")
+    page.evaluate(f"msv.setFrame(0); {setup} msv.setSpeed(240); msv.play()")
     d0 = page.evaluate("msv.stats().draws")
     t0 = time.perf_counter()
     time.sleep(seconds)

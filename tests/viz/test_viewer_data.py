@@ -242,3 +242,18 @@ def test_live_feed_sends_chunks_and_holds_the_producer_while_paused():
     assert feed.done and feed.frames == 5
     with pytest.raises(ValueError, match=r"\(S, B, N, 3\)"):
         feed.push({"times": [0.0], "positions": np.zeros((1, 1, 4, 3))})
+
+
+def test_the_static_files_ship_in_the_wheel():
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    conf = tomllib.loads((root / "pyproject.toml").read_text())
+    patterns = conf["tool"]["setuptools"]["package-data"]["macroswarm.viz.viewer"]
+    static = root / "macroswarm" / "viz" / "viewer" / "static"
+    files = [p.relative_to(static.parent).as_posix() for p in static.iterdir()]
+    assert files
+    for f in files:
+        assert any(fnmatch.fnmatch(f, pat) for pat in patterns), f
