@@ -172,7 +172,7 @@ def test_play_advances_the_time(offline_page):
 def test_served_mode_on_a_free_port(browser, vshape_run):
     proc = subprocess.Popen(
         [sys.executable, "-m", "macroswarm.viz.viewer", str(vshape_run), "--no-open"]
-        + ["--port", "0"],
+        + ["--port", "0", "--colour-by", "lost"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -183,6 +183,7 @@ def test_served_mode_on_a_free_port(browser, vshape_run):
         assert url, (line, proc.stderr.read() if proc.poll() is not None else "")
         page = _open(browser, url.group(1))
         assert page.evaluate("[msv.devices(), msv.frames()]") == [49, 21]
+        assert page.evaluate("msv.legend()").startswith("lost")  # --colour-by
         page.select_option("#replica", "1")
         assert page.evaluate("msv.replica()") == 1
         page.close()

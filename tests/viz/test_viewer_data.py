@@ -156,6 +156,8 @@ def test_bad_run_folders_say_what_is_wrong(vshape_run, tmp_path, capsys):
     assert "macroswarm view: error:" in err and "not a run folder" in err
     assert not (tmp_path / "x.html").exists()
     assert main(_args(str(vshape_run), "--max-mb", "0", "--html", "x.html")) == 2
+    assert main(_args(str(vshape_run), "--colour-by", "speed", "--html", "x.html")) == 2
+    assert "'speed': not recorded in this run; recorded: id, offset_x" in capsys.readouterr().err
 
 
 def test_html_is_one_self_contained_file(vshape_run, tmp_path, capsys):

@@ -1,4 +1,7 @@
-"""``macroswarm view RUN_DIR [--port P] [--no-open] [--html FILE] [--max-mb M]``.
+"""The ``view`` command::
+
+    macroswarm view RUN_DIR [--port P] [--host H] [--no-open] [--html FILE]
+                    [--colour-by OUTPUT] [--max-mb M]
 
 :func:`add_parser` adds the ``view`` sub-command to the ``macroswarm`` parser; :func:`main`
 runs it (returns the exit status: 0, 2 for bad input with a message on stderr, 130 when
@@ -43,6 +46,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--html", default=None, metavar="FILE", help="write one offline HTML file instead"
     )
     p.add_argument(
+        "--colour-by", default=None, metavar="OUTPUT", help="colour at first by this output"
+    )
+    p.add_argument(
         "--max-mb",
         type=float,
         default=DEFAULT_MAX_BYTES / 2**20,
@@ -65,15 +71,24 @@ def run(args: argparse.Namespace) -> int:
     if not args.max_mb > 0:
         raise ViewerError(f"--max-mb {args.max_mb:g}: must be a positive number of megabytes")
     info = describe_run(args.run_dir)
+    colour = args.colour_by
+    names = ["id", *(f.name for f in info.fields)]
+    if colour is not None and colour not in names:
+        raise ViewerError(
+            f"--colour-by {colour!r}: not recorded in this run; recorded: {', '.join(names)}"
+        )
+    colour = None if colour == "id" else colour
     bundle = run_bundle(info, int(args.max_mb * 2**20))
     if args.html is not None:
         try:
-            path = write_html(args.html, bundle, info.title)
+            path = write_html(args.html, bundle, info.title, colour)
         except (ValueError, OSError) as e:
             raise ViewerError(str(e)) from None
         print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MB): open it in a browser")
         return 0
-    server = ViewerServer(bundle=bundle, title=info.title, host=args.host, port=args.port)
+    server = ViewerServer(
+        bundle=bundle, title=info.title, host=args.host, port=args.port, colour=colour
+    )
     url = server.start()
     if server.note:
         print(f"note: {server.note}", file=sys.stderr)

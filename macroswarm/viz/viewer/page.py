@@ -22,13 +22,16 @@ def _static(name: str) -> str:
     return resources.files(__package__).joinpath("static", name).read_text(encoding="utf-8")
 
 
-def render_page(source: str, title: str, bundle: bytes | None = None) -> str:
+def render_page(
+    source: str, title: str, bundle: bytes | None = None, colour: str | None = None
+) -> str:
     """The page as a string.
 
     Args:
         source: ``embedded``, ``fetch`` or ``live``.
         title: the document's title.
         bundle: the data (see :mod:`.bundle`), required for ``embedded``.
+        colour: what the devices are coloured by at first (a field's name; default ``id``).
     """
     if source not in ("embedded", "fetch", "live"):
         raise ValueError(f"source must be 'embedded', 'fetch' or 'live', got {source!r}")
@@ -38,7 +41,7 @@ def render_page(source: str, title: str, bundle: bytes | None = None) -> str:
     if "</script" in js.lower() or "</style" in css.lower():
         raise ValueError("the viewer's static files must not close their own tags")
     data = base64.b64encode(bundle).decode("ascii") if source == "embedded" else ""
-    config = json.dumps({"source": source}).replace("</", "<\\/")
+    config = json.dumps({"source": source, "colour": colour}).replace("</", "<\\/")
     page = _static("viewer.html")
     for key, value in (
         ("{{TITLE}}", html.escape(title)),
@@ -51,7 +54,9 @@ def render_page(source: str, title: str, bundle: bytes | None = None) -> str:
     return page.replace("{{DATA}}", data)
 
 
-def write_html(path: str | os.PathLike[str], bundle: bytes, title: str) -> Path:
+def write_html(
+    path: str | os.PathLike[str], bundle: bytes, title: str, colour: str | None = None
+) -> Path:
     """Write the self-contained page of ``bundle`` to ``path`` (atomically); return it."""
     path = Path(path).expanduser()
     if path.is_dir():
@@ -59,5 +64,5 @@ def write_html(path: str | os.PathLike[str], bundle: bytes, title: str) -> Path:
     if not path.parent.is_dir():
         raise ValueError(f"--html {str(path)!r}: folder {str(path.parent)!r} does not exist")
     with atomic(path) as tmp:
-        Path(tmp).write_text(render_page("embedded", title, bundle), encoding="utf-8")
+        Path(tmp).write_text(render_page("embedded", title, bundle, colour), encoding="utf-8")
     return path

@@ -47,6 +47,7 @@ class ViewerServer:
         host: the address to listen on (``127.0.0.1``: this machine only).
         port: the port; None tries :data:`DEFAULT_PORT` then any free one; 0 any free one.
             A port given and taken is an error.
+        colour: what the devices are coloured by at first (default ``id``).
     """
 
     def __init__(
@@ -57,6 +58,7 @@ class ViewerServer:
         title: str = "macroswarm viewer",
         host: str = "127.0.0.1",
         port: int | None = None,
+        colour: str | None = None,
     ) -> None:
         if (bundle is None) == (feed is None):
             raise ValueError("give exactly one of bundle= (replay) or feed= (live)")
@@ -68,7 +70,7 @@ class ViewerServer:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._stop: asyncio.Event | None = None
-        self._page = render_page("live" if feed is not None else "fetch", title)
+        self._page = render_page("live" if feed is not None else "fetch", title, colour=colour)
 
     @property
     def url(self) -> str:

@@ -180,7 +180,7 @@
     speed: 10, acc: 0, last: 0, zoom: 1, panX: 0, panY: 0, bounds: null, dirty: true,
     hover: -1, pinned: -1, live: null, notices: [], draws: 0, drawMs: 0, lastDrawMs: 0,
     fpsFrames: 0, fpsStart: 0, fps: 0, follow: true, transform: null,
-    timings: { script: performance.now() },
+    timings: { script: performance.now() }, config: {},
   };
   const view = $('view');
   const ctx = view.getContext('2d');
@@ -216,6 +216,10 @@
     col.innerHTML = '';
     col.add(new Option('id', 'id'));
     for (const f of store.fields) col.add(new Option(`${f.name} (${f.kind})`, f.name));
+    if (state.config.colour && store.fields.some((f) => f.name === state.config.colour)) {
+      state.colour = state.config.colour;
+      col.value = state.colour;
+    }
     const sp = $('speed');
     for (const v of [1, 2, 5, 10, 20, 30, 60, 120]) sp.add(new Option(v + ' /s', String(v)));
     state.speed = store.F > 400 ? 30 : store.F > 100 ? 10 : 5;
@@ -973,6 +977,7 @@
   function load() {
     let cfg = { source: 'embedded' };
     try { cfg = JSON.parse($('msv-config').textContent); } catch (e) { /* the default */ }
+    state.config = cfg;
     if (cfg.source === 'live') { startLive(); return; }
     const go = (buf) => {
       const { header, arrays } = parseBundle(buf);
