@@ -194,10 +194,9 @@ def test_served_mode_on_a_free_port(browser, vshape_run):
 
 def test_live_page_receives_frames_and_pauses_the_producer(browser):
     n, b = 30, 1
-    feed = LiveFeed(
-        replicas=b, devices=n, outputs={"phase": {"shape": [], "dtype": "float64"}},
-        metrics=["spread"], radius=3.0, title="fake live run",
-    )  # fmt: skip
+    feed = LiveFeed(  # the outputs are taken from the first chunk
+        replicas=b, devices=n, metrics=["spread"], radius=3.0, title="fake live run"
+    )
     pushed = []
     stop = threading.Event()
 
@@ -224,6 +223,7 @@ def test_live_page_receives_frames_and_pauses_the_producer(browser):
             page = _open(browser, server.url)
             assert page.evaluate("msv.devices()") == n
             _wait(page, "msv.frames() >= 10")
+            assert page.evaluate("msv.fields()") == [{"name": "phase", "kind": "numeric"}]
             page.click("#live-pause")
             _wait(page, "document.body.dataset.live === 'paused'")
             assert feed.paused

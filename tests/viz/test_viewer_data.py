@@ -259,3 +259,22 @@ def test_the_static_files_ship_in_the_wheel():
     assert files
     for f in files:
         assert any(fnmatch.fnmatch(f, pat) for pat in patterns), f
+
+
+def test_live_feed_takes_the_outputs_from_the_first_chunk():
+    feed = LiveFeed(replicas=1, devices=5)
+    got: list = []
+    feed.subscribe(got.append)
+    assert unpack(feed.header())[0]["fields"] == []
+    feed.push(_chunk(0, 2))
+    assert len(got) == 2  # a new header, then the frames
+    head, _ = unpack(got[0])
+    assert head["kind"] == "live"
+    assert [(f["name"], f["kind"]) for f in head["fields"]] == [
+        ("speed", "numeric"),
+        ("team", "categorical"),
+    ]
+    _, arr = unpack(got[1])
+    np.testing.assert_allclose(arr["field:speed"][:, 0, 0], [0, 1])
+    feed.push(_chunk(2, 1))
+    assert len(got) == 3  # no header again

@@ -31,7 +31,8 @@ class LiveFeed:
     Args:
         replicas: B.
         devices: N.
-        outputs: the recorded outputs, name → ``{"shape": [...], "dtype": "..."}``.
+        outputs: the recorded outputs, name → ``{"shape": [...], "dtype": "..."}``; None:
+            taken from the first chunk pushed (its ``outputs``' per-device shapes and types).
         metrics: the metric names.
         radius: the communication radius, m (one number or ``(B,)``), for the links.
         title: the page's title.
@@ -52,6 +53,7 @@ class LiveFeed:
         history_bytes: int = DEFAULT_HISTORY_BYTES,
     ) -> None:
         self.replicas, self.devices = int(replicas), int(devices)
+        self._infer = outputs is None
         self.outputs = dict(outputs or {})
         self.fields = fields_of_outputs(self.outputs)
         self.metrics = list(metrics)
@@ -154,6 +156,15 @@ class LiveFeed:
             "alive": alive.reshape(s, b, n),
         }
         outputs = chunk.get("outputs") or {}
+        header = None
+        if self._infer:  # the first chunk says what is recorded; pages get a new header
+            self._infer = False
+            self.outputs = {
+                k: {"shape": list(np.shape(v)[3:]), "dtype": np.asarray(v).dtype.name}
+                for k, v in outputs.items()
+            }
+            self.fields = fields_of_outputs(self.outputs)
+            header = self.header()
         columns: dict[str, np.ndarray] = {}
         for name, spec in self.outputs.items():
             if name not in outputs:
@@ -181,6 +192,8 @@ class LiveFeed:
             self.frames += s
             subs = list(self._subscribers)
         for send in subs:
+            if header is not None:
+                send(header)
             send(msg)
 
     def finish(self) -> None:

@@ -942,6 +942,7 @@
       if (header.kind === 'live') {
         state.live.paused = !!header.paused;
         state.live.done = !!header.done;
+        if (state.store && state.store.F > 0) { show(); return; } // already showing frames
         const store = new Store(header);
         header.frames = 0;
         state.header = header;
