@@ -8,7 +8,7 @@ screenshots of docs/viewer.md when given ``--screenshots DIR`` (from a small v-s
 
 Usage::
 
-    nice python bench/bench_viewer.py [--devices 10000] [--samples 1000] [--seconds 4]
+    nice python bench/bench_viewer.py [--devices 10000] [--samples 1000] [--seconds 3]
         [--screenshots docs/img]
 
 Prints one table; ``--json FILE`` also writes the numbers.
@@ -108,14 +108,17 @@ def _wait(page, expr: str, timeout: float = 120.0) -> None:
 
 
 def _play(page, seconds: float, setup: str = "") -> dict:
-    page.evaluate(f"msv.setFrame(0); {setup} msv.setSpeed(240); msv.play()")
-    d0 = page.evaluate("msv.stats().draws")
+    # fast enough that every animation frame shows a new sample, slow enough not to reach the end
+    speed = min(240.0, 0.9 * (page.evaluate("msv.frames()") - 1) / seconds)
+    page.evaluate(f"msv.setFrame(0); {setup} msv.setSpeed({speed}); msv.play()")
+    s0 = page.evaluate("msv.stats()")
     t0 = time.perf_counter()
     time.sleep(seconds)
     st = page.evaluate("msv.stats()")
     el = time.perf_counter() - t0
     page.evaluate("msv.pause()")
-    return {"fps": (st["draws"] - d0) / el, "last_draw_ms": st["lastDrawMs"]}
+    draws = st["draws"] - s0["draws"]
+    return {"fps": draws / el, "draw_ms": (st["drawMs"] - s0["drawMs"]) / max(draws, 1)}
 
 
 def measure(folder: Path, seconds: float) -> dict:
@@ -208,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--devices", type=int, default=10_000)
     ap.add_argument("--samples", type=int, default=1_000)
-    ap.add_argument("--seconds", type=float, default=4.0, help="play time per measurement")
+    ap.add_argument("--seconds", type=float, default=3.0, help="play time per measurement")
     ap.add_argument("--json", default=None, help="also write the numbers here")
     ap.add_argument("--screenshots", default=None, metavar="DIR", help="write docs pictures")
     a = ap.parse_args(argv)
@@ -233,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
         ("play_trails", "play, trails on"),
         ("play_links", f"play, links on ({r['links']} links)"),
     ):
-        print(f"  {what:<40} {r[key]['fps']:5.1f} fps (last draw {r[key]['last_draw_ms']:.1f} ms)")
+        fps, ms = r[key]["fps"], r[key]["draw_ms"]
+        print(f"  {what:<40} {fps:5.1f} fps (a frame drawn in {ms:.1f} ms)")
     if a.json:
         Path(a.json).write_text(json.dumps(r, indent=2) + "\n")
     return 0

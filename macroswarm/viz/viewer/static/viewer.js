@@ -1027,7 +1027,8 @@
       return Array.from(ctx.getImageData(Math.round(x * d), Math.round(y * d), 1, 1).data);
     },
     stats: () => ({
-      draws: state.draws, avgDrawMs: state.draws ? state.drawMs / state.draws : 0,
+      draws: state.draws, drawMs: state.drawMs,
+      avgDrawMs: state.draws ? state.drawMs / state.draws : 0,
       lastDrawMs: state.lastDrawMs, fps: state.fps, links: state.links || 0,
     }),
     linkCount: (f, b) => linkPairs(f, b, state.header.radius[b], 0).total,
