@@ -170,6 +170,7 @@ def test_play_advances_the_time(offline_page):
 
 
 def test_served_mode_on_a_free_port(browser, vshape_run):
+    pytest.importorskip("aiohttp", reason="serving needs aiohttp")
     proc = subprocess.Popen(
         [sys.executable, "-m", "macroswarm.viz.viewer", str(vshape_run), "--no-open"]
         + ["--port", "0", "--colour-by", "lost"],
@@ -193,6 +194,7 @@ def test_served_mode_on_a_free_port(browser, vshape_run):
 
 
 def test_live_page_receives_frames_and_pauses_the_producer(browser):
+    pytest.importorskip("aiohttp", reason="serving needs aiohttp")
     n, b = 30, 1
     feed = LiveFeed(  # the outputs are taken from the first chunk
         replicas=b, devices=n, metrics=["spread"], radius=3.0, title="fake live run"

@@ -5,6 +5,9 @@ import sys
 
 from .cli import configure, main
 
-parser = argparse.ArgumentParser(prog="macroswarm view", description=__doc__)
+parser = argparse.ArgumentParser(
+    prog="macroswarm view",
+    description="Serve a viewer for a finished run, or write one self-contained HTML file.",
+)
 configure(parser)
 sys.exit(main(parser.parse_args()))
