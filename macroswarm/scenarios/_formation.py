@@ -13,10 +13,14 @@ program's ``offset``; the paper's error metric with ``p* = leader position + off
 - ``slot_error``: mean distance of the alive followers from their slot, metres;
 - ``lost``: number of followers cut off from the leader (dead-reckoning);
 - one shape metric per scenario (arm angle, line deviation, radius).
+
+Recorded columns: ``offset`` (each device's slot offset from the leader, m; zero at the leader),
+``lost`` (bool, dead-reckoning) and ``leader`` (bool, true at the leader device).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import Any
@@ -31,13 +35,14 @@ LEADER = ROWS * COLS // 2
 """The leader: the centre of the lattice, id 24."""
 
 
-def common_params(max_speed: float = 5.5, radius: float = 200.0) -> dict[str, Param]:
-    """The parameters every formation scenario takes."""
-    return {
+def common_params(**defaults: Any) -> dict[str, Param]:
+    """The parameters every formation scenario takes; ``defaults`` replaces some defaults
+    (e.g. ``max_speed=3.0``)."""
+    params = {
         "step": Param(150.0, "lattice step, m", float, min=1.0),
         "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
-        "radius": Param(radius, "communication range, m", float, min=1.0),
-        "max_speed": Param(max_speed, "drones' top speed, m/s", float, min=0.0),
+        "radius": Param(200.0, "communication range, m", float, min=1.0),
+        "max_speed": Param(5.5, "drones' top speed, m/s", float, min=0.0),
         "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
         "eps": Param(2.0, "in_slot counts followers within eps of their slot, m", float, min=0),
         "approach": Param(
@@ -60,6 +65,12 @@ def common_params(max_speed: float = 5.5, radius: float = 200.0) -> dict[str, Pa
         "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
         "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
     }
+    unknown = sorted(set(defaults) - set(params))
+    if unknown:
+        raise KeyError(f"common_params: no parameter(s) {unknown}; known: {sorted(params)}")
+    for k, v in defaults.items():
+        params[k] = dataclasses.replace(params[k], default=v)
+    return params
 
 
 def leader_velocity(p: dict[str, Any]) -> np.ndarray:
@@ -71,8 +82,8 @@ def leader_velocity(p: dict[str, Any]) -> np.ndarray:
 def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) -> Callable:
     """The aggregate program: ``formation`` of ``shape`` around device :data:`LEADER`.
 
-    Returns ``{"velocity", "offset", "lost"}``. With ``own_heading`` every device orients the
-    slots by its own previous velocity (the reference's ``vShape`` listing).
+    Returns ``{"velocity", "offset", "lost", "leader"}``. With ``own_heading`` every device
+    orients the slots by its own previous velocity (the reference's ``vShape`` listing).
     """
     from ..swarm.pattern import distance_based, formation, id_based
 
@@ -99,7 +110,7 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
         else:
             st = formation(leader, shape, p["confidence"], v_lead, **options)
             velocity, offset, lost = st.velocity, st.offset, st.lost
-        return {"velocity": velocity, "offset": offset, "lost": lost}
+        return {"velocity": velocity, "offset": offset, "lost": lost, "leader": leader}
 
     return program
 
@@ -173,7 +184,7 @@ def build_formation(
     )
     run = {
         "record_every": p["record_every"],
-        "record": ("offset", "lost"),
+        "record": ("offset", "lost", "leader"),
         "metrics": metrics(p["eps"], shape_metric),
     }
     return sim, run

@@ -1,8 +1,9 @@
 """``moving-gradient``: a gradient computed by a swarm that keeps moving.
 
-``n`` devices start uniformly at random in a square and wander (a correlated random walk: each
-round a device keeps its heading, perturbed by a random direction, at ``speed``; one farther
-than ``box / 2`` from the square's centre heads back toward it). Device 0 is the source of a
+``n`` devices start uniformly at random in a square and wander in it (a correlated random walk:
+each round a device keeps its heading, perturbed by a random direction, at ``speed``; at a wall of
+the square it bounces: the component of its heading that points out is reversed). They stay in
+the square and keep filling it evenly, corners included. Device 0 is the source of a
 :func:`~macroswarm.lib.gradient` (ScaFi ``fastGradient``); as the devices move, the topology
 changes under it and the gradient keeps re-stabilising.
 
@@ -12,7 +13,11 @@ Metrics (from the true positions, each sample):
 - ``error``: mean absolute difference, in metres, between the gradient and the true shortest-path
   distance from the source on the unit-disk graph of that instant (devices the source can
   reach), computed by Bellman–Ford inside the metric;
-- ``rel_error``: ``error`` divided by the mean true distance.
+- ``rel_error``: ``error`` divided by the mean true distance;
+- ``in_square``: fraction of the devices inside the square (1 up to a step's overshoot: a
+  device that leaves it turns back the next round);
+- ``corners``: fraction of the devices in the square's corners, outside its inscribed disc
+  (``1 − π/4 ≈ 0.21`` for devices spread uniformly over the square, 0 for a disc).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import mid, mux, norm, normalize, random_direction, sense
+from ..core import apply, mid, normalize, random_direction, sense
 from ..lib import gradient
 from .registry import Param, Scenario, register
 
@@ -42,9 +47,12 @@ def wander_program(speed: float, box: float, turn: float):
         d = gradient(mid() == 0)
         pos = sense("position")
         heading = normalize(normalize(sense("velocity")) + turn * random_direction())
-        home = normalize(centre - pos)
-        outside = norm(pos - centre) > box / 2
-        return {"velocity": speed * mux(outside, home, heading), "gradient": d}
+        # at a wall, the component of the heading that points further out is reversed (a
+        # bounce), so the walk fills the square evenly, corners included
+        out = (pos - centre).map(lambda a: abs(a) > box / 2)
+        away = apply(lambda o, h, r: o & (h * r > 0), out, heading, pos - centre)
+        bounced = apply(lambda a, h: h * (1.0 - 2.0 * a), away, heading)
+        return {"velocity": speed * bounced, "gradient": d}
 
     return program
 
@@ -95,6 +103,18 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         diff = xp.where(ok, xp.abs(g - xp.where(ok, true, 0.0)), 0.0).sum(axis=-1)
         return diff / xp.maximum(xp.where(ok, true, 0.0).sum(axis=-1), 1e-9)
 
+    centre = np.array([box / 2, box / 2])
+
+    def in_square(frame: Any, xp: Any) -> Any:
+        d = xp.abs(frame.positions[..., :2] - xp.asarray(centre))
+        inside = (d <= box / 2 + p["speed"]).all(axis=-1) & frame.alive
+        return inside.sum(axis=-1) / xp.maximum(frame.alive.sum(axis=-1), 1)
+
+    def corners(frame: Any, xp: Any) -> Any:
+        d = frame.positions[..., :2] - xp.asarray(centre)
+        out = ((d * d).sum(axis=-1) > (box / 2) ** 2) & frame.alive
+        return out.sum(axis=-1) / xp.maximum(frame.alive.sum(axis=-1), 1)
+
     sim = Simulation(
         wander_program(p["speed"], box, p["turn"]),
         deployments.uniform_box(n, (0.0, 0.0), (box, box)),
@@ -110,7 +130,13 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     run = {
         "record_every": p["record_every"],
         "record": ("gradient",),
-        "metrics": {"reached": reached, "error": error, "rel_error": rel_error},
+        "metrics": {
+            "reached": reached,
+            "error": error,
+            "rel_error": rel_error,
+            "in_square": in_square,
+            "corners": corners,
+        },
     }
     return sim, run
 
@@ -118,7 +144,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 SCENARIO = register(
     Scenario(
         name="moving-gradient",
-        summary="a gradient from device 0 over a swarm doing a random walk",
+        summary="a gradient from device 0 over a swarm doing a random walk in a square",
         params={
             "n": Param(100, "devices", int, min=2, max=2000),
             "box": Param(400.0, "side of the square the devices wander in, m", float, min=1.0),

@@ -4,9 +4,15 @@
 with the vision ``OneHopNeighbourhoodWithinRange(vision)`` and the separation query
 ``OneHopNeighbourhoodWithinRange(separation)``.
 
-Metrics: ``min_distance`` (the closest pair, m: stays near or above the separation range once
-the flock has packed), ``nearest`` (m: settles just under the separation range),
-``order``, ``spread`` (m: bounded, cohesion holds the flock together).
+Every rule contributes a unit vector, so the weights say which rule wins. The defaults (alignment
+2, separation 1, cohesion 0.1) make a flock: the 36 random headings align (``order`` from ~0.1
+to above 0.9 within 50 s) while no two boids come much closer than the separation range. With
+separation dominant (the earlier defaults 3 / 1 / 0.3) the boids jitter in a lattice and
+never align (``order`` ≈ 0.55 after 600 s).
+
+Metrics: ``order`` (``|mean heading|``: above 0.9 once flocking), ``min_distance`` (the closest
+pair, m: stays near the separation range), ``nearest`` (m: settles about the separation range),
+``spread`` (m: bounded, cohesion holds the flock together).
 """
 
 from __future__ import annotations
@@ -45,9 +51,9 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 params = lattice_params(step=15.0, radius=60.0)
 params["vision"] = Param(40.0, "range of alignment and cohesion, m", float, min=0.0)
 params["separation"] = Param(10.0, "range of separation, m", float, min=0.0)
-params["separation_weight"] = Param(3.0, "weight of separation", float)
-params["alignment_weight"] = Param(1.0, "weight of alignment", float)
-params["cohesion_weight"] = Param(0.3, "weight of cohesion", float)
+params["separation_weight"] = Param(1.0, "weight of separation", float)
+params["alignment_weight"] = Param(2.0, "weight of alignment", float)
+params["cohesion_weight"] = Param(0.1, "weight of cohesion", float)
 params["weighting"] = Param(
     "reference",
     "separation weighting: 'reference' or 'inverse_distance'",
@@ -58,7 +64,7 @@ params["weighting"] = Param(
 SCENARIO = register(
     Scenario(
         name="reynolds",
-        summary="boids: separation, alignment and cohesion (reynolds)",
+        summary="boids flock: separation, alignment and cohesion (reynolds)",
         params=params,
         build=build,
         duration=150.0,

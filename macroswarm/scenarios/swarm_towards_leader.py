@@ -2,7 +2,8 @@
 
 The paper's separation experiment (Sect. 6): ``normalize(w · sink_at(leader) +
 separation(v, OneHopNeighbourhoodWithinRange(distance)))`` with ``w = 0.05``, on the 7 × 7
-jittered lattice with the leader in the centre. ``weighting="inverse_distance"`` (the default
+jittered lattice (40 m step, twice the separation ``distance``, so the followers visibly gather)
+with the leader in the centre. ``weighting="inverse_distance"`` (the default
 here) pushes hardest from the nearest neighbour so the spacing settles at ``distance``;
 ``"reference"`` is the reference's plain mean, with which devices in a crowd can end up on top
 of each other.
@@ -10,7 +11,7 @@ of each other.
 Metrics: ``nearest`` (mean distance to the nearest neighbour, m: settles near ``distance``),
 ``rho`` (the paper's metric, mean distance to the 3 nearest, m), ``min_distance`` (m: stays
 well above 0 with ``inverse_distance``), ``leader_distance`` (mean follower–leader distance, m:
-shrinks, then holds).
+halves, from ~105 m to ~55 m within 100 s, then holds).
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     return sim, {"record_every": p["record_every"], "metrics": metrics}
 
 
-params = lattice_params(rows=7, cols=7, step=15.0, jitter=2.0, radius=60.0, record_every=5.0)
+params = lattice_params(rows=7, cols=7, step=40.0, jitter=2.0, radius=60.0, record_every=5.0)
 params["distance"] = Param(20.0, "separation distance, m", float, min=0.0)
 params["sink_weight"] = Param(0.05, "weight of sink_at against separation", float, min=0.0)
 params["weighting"] = Param(

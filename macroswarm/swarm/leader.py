@@ -7,20 +7,25 @@ than to any other leader, along the network — spread with gradient-cast
 
 Paper / ScaFi name → Python: ``alignWithLeader`` → :func:`align_with_leader`, ``sinkAt`` →
 :func:`sink_at`, ``spinAround`` → :func:`spin_around`; the plumbing they share:
-:func:`vector_to_leader` (the hop-by-hop vector to the leader) and :func:`leader_heading`
-(the leader's direction of motion, the same at every follower).
+:func:`vector_to_leader` (the hop-by-hop vector to the leader), :func:`last_heading` (a
+device's last direction of motion) and :func:`leader_heading` (the leader's, the same at every
+follower) — the pattern formations use them too.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from ..core import Field, cross, mux, nbr_vector, norm, normalize, vec
+from ..core import Field, cross, mux, nbr_vector, norm, normalize, rep, vec
 from ..core.vector import ZERO
-from ..lib import G, broadcast
+from ..lib import G, G_along, broadcast
+from ..lib.distances import DistanceMetric
 
 UP = vec(0.0, 0.0, 1.0)
 """The z axis: ``spin_around`` turns around it."""
+
+NORTH = vec(0.0, 1.0, 0.0)
+"""The heading of a leader that has not moved yet (ScaFi's ``Point3D(0, 1, 0)``)."""
 
 
 def align_with_leader(source: Any, velocity: Any) -> Any:
@@ -43,7 +48,9 @@ def align_with_leader(source: Any, velocity: Any) -> Any:
     return broadcast(source, velocity)
 
 
-def vector_to_leader(source: Any) -> Field:
+def vector_to_leader(
+    source: Any, metric: DistanceMetric | None = None, *, potential: Any = None
+) -> Field:
     """The vector from the device to its nearest leader, accumulated hop by hop.
 
     ``G(source, zero, v → v + nbr_vector)``: the sum of the hop vectors along the gradient,
@@ -52,14 +59,22 @@ def vector_to_leader(source: Any) -> Field:
 
     Args:
         source: boolean field ``(B, N)``, true at leaders.
+        metric: the neighbour distance the gradient is built on (default ``nbr_range``; e.g.
+            :func:`~macroswarm.lib.hops`).
+        potential: an already computed gradient from ``source`` on ``metric`` (``(B, N)``):
+            the hop vectors are then summed along it (``G_along``) instead of a gradient-cast of
+            its own — how :func:`~macroswarm.swarm.pattern.formation` shares one potential.
     Returns:
         Vector field ``(B, N, 3)``, metres.
 
     Example:
         >>> to_leader = vector_to_leader(mid() == 0)
         >>> far = norm(to_leader) > 100.0
+        >>> along = vector_to_leader(lead, hops, potential=gradient(lead, hops))
     """
-    return G(source, ZERO, lambda v: v + nbr_vector())
+    if potential is None:
+        return G(source, ZERO, lambda v: v + nbr_vector(), metric)
+    return G_along(potential, ZERO, lambda v: v + nbr_vector(), metric)
 
 
 def sink_at(source: Any) -> Field:
@@ -105,17 +120,36 @@ def spin_around(center: Any) -> Field:
     return cross(sink_at(center), UP)
 
 
+def last_heading(velocity: Any, default: Any = None) -> Field:
+    """The direction of a device's last non-zero velocity (a ``rep``), ``default`` before.
+
+    Args:
+        velocity: velocity field ``(B, N, 3)``, m/s.
+        default: unit vector used until the velocity is first non-zero (default
+            :data:`NORTH`, ``(0, 1, 0)``).
+    Returns:
+        Unit vector field ``(B, N, 3)``.
+
+    Example:
+        >>> h = last_heading(leader_velocity)    # keeps pointing ahead while the leader pauses
+    """
+    d = NORTH if default is None else default
+    return rep(d, lambda h: mux(norm(velocity) > 1e-9, normalize(velocity), h))
+
+
 def leader_heading(source: Any, velocity: Any, default: Any = None) -> Field:
     """The leader's direction of motion, the same at every device of its area.
 
-    ``normalize(broadcast(source, velocity))``, or ``default`` where the leader stands still.
-    Used to orient shapes by one common heading (orienting by each follower's own velocity
-    lets the slots turn with the follower, and the shape never forms).
+    ``broadcast(source, last_heading(velocity, default))``: the leader's last non-zero heading
+    (``default`` until it first moves), spread to every follower. Used to orient shapes by one
+    common heading (orienting by each follower's own velocity lets the slots turn with the
+    follower, and the shape never forms). A device no leader reaches keeps its own.
 
     Args:
         source: boolean field ``(B, N)``, true at leaders.
         velocity: the leaders' velocity field ``(B, N, 3)``, m/s.
-        default: unit vector used while the leader is still (default ``(0, 1, 0)``, north).
+        default: unit vector used while the leader has not moved (default ``(0, 1, 0)``,
+            north).
     Returns:
         Unit vector field ``(B, N, 3)``.
 
@@ -123,14 +157,14 @@ def leader_heading(source: Any, velocity: Any, default: Any = None) -> Field:
         >>> heading = leader_heading(lead, leader_velocity)
         >>> ahead = heading * 10.0     # 10 m ahead of me, in the leader's frame
     """
-    d = vec(0.0, 1.0, 0.0) if default is None else default
-    h = normalize(broadcast(source, velocity))
-    return mux(norm(h) > 0.0, h, d)
+    return broadcast(source, last_heading(velocity, default))
 
 
 __all__ = [
+    "NORTH",
     "UP",
     "align_with_leader",
+    "last_heading",
     "leader_heading",
     "sink_at",
     "spin_around",

@@ -22,6 +22,7 @@ import pytest
 from macroswarm.core import ZERO, mid, mux, rep, sense, timestamp, vec
 from macroswarm.sim import Failures, Network, Simulation, deployments
 from macroswarm.swarm.pattern import (
+    DEFAULT_ARMS,
     Circle,
     Line,
     VShape,
@@ -53,7 +54,13 @@ def ranks_by_id(alive_followers: np.ndarray) -> np.ndarray:
     return np.where(alive_followers, r, -1)
 
 
-def expected_offsets(kind: str, alive_followers: np.ndarray, heading=(0.0, 1.0)) -> np.ndarray:
+def expected_offsets(
+    kind: str,
+    alive_followers: np.ndarray,
+    heading=(0.0, 1.0),
+    opening: float = OPENING,
+    arms: str = DEFAULT_ARMS,
+) -> np.ndarray:
     """``(N, 3)`` slot offsets from the leader for the followers by id (zero elsewhere)."""
     rank = ranks_by_id(alive_followers)
     n = int(alive_followers.sum())
@@ -69,9 +76,13 @@ def expected_offsets(kind: str, alive_followers: np.ndarray, heading=(0.0, 1.0))
         elif kind == "line":
             k = r + 1 if r < half else r - half + 1
             out[i] = [(-k if r < half else k) * SPACING, 0.0, 0.0]
-        else:  # V: first half on the arm at `back` turned by +opening/2 (counter-clockwise)
-            k = (r + 1 if r < half else r - half + 1) * SPACING
-            a = OPENING / 2 if r < half else -OPENING / 2
+        else:  # V: first arm at `back` turned by +opening/2 (counter-clockwise)
+            if arms == "halves":  # first half of the ranks on the first arm
+                first, depth = r < half, (r if r < half else r - half)
+            else:  # even ranks on the first arm
+                first, depth = r % 2 == 0, r // 2
+            k = (depth + 1) * SPACING
+            a = opening / 2 if first else -opening / 2
             c, s = math.cos(a), math.sin(a)
             arm = np.array([c * back[0] - s * back[1], s * back[0] + c * back[1], 0.0])
             out[i] = k * arm
@@ -369,3 +380,95 @@ def test_named_blocks_are_formation_velocities():
     out = net.run(program, rounds=20).outputs
     for k, d in out.items():
         assert np.abs(d).max() == 0.0, k
+
+
+# -- the V's angle: opening is the angle between the arms, measured on the formed V ------------
+
+
+def measured_opening(res, heading=(0.0, 1.0)) -> np.ndarray:
+    """``(T, B)`` degrees between the two arms of the V the followers really form.
+
+    Each follower is on the side of the leader's backward axis its position says (the sign of
+    ``back × r``); an arm's direction is the sum of its followers' vectors from the leader.
+    """
+    r = res.positions - res.positions[:, :, LEADER : LEADER + 1]
+    r = r[:, :, FOLLOWERS, :2]
+    back = -np.array(heading)
+    side = (back[0] * r[..., 1] - back[1] * r[..., 0]) > 0  # (T, B, 48)
+    a = np.where(side[..., None], r, 0.0).sum(-2)
+    b = np.where(side[..., None], 0.0, r).sum(-2)
+    cos = (a * b).sum(-1) / np.maximum(
+        np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-9
+    )
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+@pytest.mark.parametrize(
+    ("opening_deg", "sweep_deg"), [(30, None), (60, None), (90, None), (120, None), (None, 120)]
+)
+def test_opening_is_the_measured_angle_between_the_arms(opening_deg, sweep_deg, record_property):
+    # sweep is the reference's parameter (the paper's "120 degree V"): arms 180 - 120 apart
+    want = opening_deg if sweep_deg is None else 180 - sweep_deg
+    o = None if opening_deg is None else math.radians(opening_deg)
+    s = None if sweep_deg is None else math.radians(sweep_deg)
+
+    def program():
+        v = v_shape(mid() == LEADER, SPACING, o, CONF, sweep=s, max_speed=5.5)
+        return {"velocity": v}
+
+    res = simulate(program, 260.0, seeds=[0], speeds=[5.5], record=())
+    late = res.times >= 240.0
+    got = measured_opening(res)[late]
+    record_property("measured_opening_deg", float(got.mean()))
+    assert np.abs(got - want).max() < 1.5, (want, got.min(), got.max())
+    # and the followers stand on the slots of that V (not only on two rays)
+    err = slot_errors(res, expected_offsets("v", FOLLOWERS, opening=math.radians(want)))
+    assert (err[late][:, :, FOLLOWERS] <= EPS).mean() >= 0.95
+
+
+def test_both_arm_allocations_give_their_slots_on_a_fixed_network():
+    net = Network(lattice(), RADIUS)
+    for arms in ("halves", "alternating"):
+
+        def program():
+            return formation(mid() == LEADER, VShape(SPACING, OPENING, arms), CONF).offset
+
+        out = net.run(program, rounds=25).outputs
+        want = expected_offsets("v", FOLLOWERS, arms=arms)
+        np.testing.assert_allclose(out[0], want, atol=1e-9)
+
+
+def test_vshape_angle_arguments_are_checked():
+    with pytest.raises(ValueError, match="angle between the arms"):
+        VShape(SPACING, 200.0)  # degrees passed as radians
+    with pytest.raises(ValueError, match="arms"):
+        VShape(SPACING, OPENING, "left-right")
+    assert VShape.from_sweep(SPACING, math.radians(30)).opening == pytest.approx(math.radians(150))
+    net = Network(lattice(), RADIUS)
+    with pytest.raises(ValueError, match="exactly one of opening"):
+        net.run(lambda: v_shape(mid() == LEADER, SPACING, OPENING, CONF, sweep=0.5), rounds=1)
+
+
+def test_allocation_is_an_object_with_needs_positions():
+    from macroswarm.swarm.pattern import Allocation
+
+    class ReverseIds:
+        """Ranks in reverse id order (a user allocation)."""
+
+        needs_positions = False
+
+        def __call__(self, present, positions, slots, xp):
+            n = present.sum(axis=-1, keepdims=True)
+            r = xp.cumsum(present.astype(np.int64), axis=-1) - 1
+            return xp.where(present, n - 1 - r, -1)
+
+    assert isinstance(ReverseIds(), Allocation) and isinstance(id_based, Allocation)
+    assert not id_based.needs_positions and distance_based.needs_positions
+    net = Network(lattice(), RADIUS)
+    out = net.run(
+        lambda: formation(mid() == LEADER, Line(SPACING), CONF, allocation=ReverseIds()).rank,
+        rounds=25,
+    ).outputs
+    np.testing.assert_array_equal(out[0][FOLLOWERS], 47 - ranks_by_id(FOLLOWERS)[FOLLOWERS])
+    with pytest.raises(TypeError, match="Allocation"):
+        net.run(lambda: formation(mid() == LEADER, Line(SPACING), CONF, allocation=len), rounds=1)
