@@ -15,6 +15,9 @@ holds (``FormationState.offset``, recorded every second):
 - ``moved``: the mean distance between a survivor's slot before and after (m), i.e. how far
   the re-ranking sends it.
 
+Variants: arms ``halves`` and ``alternating`` with the default id-based allocation, and
+``distance_based`` (for which the arms do not matter: it picks from the same slot positions).
+
 Usage (numpy, a few minutes on one core; ``nice`` it)::
 
     nice python bench/bench_vshape_reform.py                 # 7x7 and 9x9, seeds 0-2

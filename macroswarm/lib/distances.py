@@ -2,7 +2,8 @@
 
 A metric is a zero-argument function returning the neighbour field of distances from me to
 each neighbour, ``(B, N, K)`` (ScaFi's ``metric``, Collektive's ``metric`` lambda):
-``nbr_range`` (the sensed Euclidean range, m; the default everywhere) or :func:`hops`.
+``nbr_range`` (the sensed Euclidean range, m; the default everywhere), :func:`hops` or
+:func:`floored_range`.
 """
 
 from __future__ import annotations
@@ -23,3 +24,21 @@ def hops() -> NbrField:
     """
     d = nbr_range()
     return d.map(lambda a: d.xp.ones_like(a))
+
+
+RANGE_FLOOR = 1e-6
+"""Metres: the smallest neighbour distance :func:`floored_range` reports (a micrometre)."""
+
+
+def floored_range() -> NbrField:
+    """``nbr_range`` floored at :data:`RANGE_FLOOR` (a micrometre), metres ``(B, N, K)``.
+
+    On ``nbr_range`` a device exactly on top of a source (distance 0) gets potential 0 and is
+    taken for a second root by ``broadcast_along`` and ``C``; with the floor only the sources
+    have potential 0, and distances above a micrometre are unchanged.
+
+    Example:
+        >>> team_leader = broadcast_along(gradient(leader, floored_range), mid(), floored_range)
+    """
+    d = nbr_range()
+    return d.map(lambda a: d.xp.maximum(a, RANGE_FLOOR))

@@ -1,10 +1,12 @@
-"""``flocking-toy``: a Vicsek flock written directly with the language.
+"""``flocking-toy``: Vicsek's noise-driven transition, in free space, on the library block.
 
-``n`` devices start uniformly at random in a square with random headings. Each round a device
-turns toward the mean heading of its neighbours (self included, ``nbr(heading).mean()``), with
-a random perturbation, and flies at constant ``speed``:
-``heading ← norm((1 − alpha)·heading + alpha·mean_nbr(heading) + noise·random_direction)``
-(the paper's ``vicsek`` block, Sect. 4.4, with unit headings).
+Where ``vicsek`` runs the paper's lattice setup (and its choice of neighbourhoods), this is the
+model's own classic experiment: ``n`` devices dropped uniformly at random in a square with
+random headings fly at constant ``speed``, each turning toward its neighbours' mean heading
+with the library block :func:`~macroswarm.swarm.flocking.vicsek` (``heading ←
+normalize(vicsek(heading, alpha, noise))``, the whole one-hop neighbourhood, itself included).
+Low ``noise`` (the default, 0.1) gives one aligned flock; raise it (``--set noise=2``) and the
+order melts — Vicsek et al.'s order–disorder transition.
 
 Metrics:
 
@@ -18,7 +20,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..core import nbr, normalize, random_direction, rep
+from ..core import normalize, random_direction, rep
+from ..swarm.flocking import vicsek
 from .registry import Param, Scenario, register
 
 
@@ -27,17 +30,13 @@ def vicsek_program(speed: float, alpha: float, noise: float):
 
     Args:
         speed: m/s. alpha: weight of the neighbours' mean heading (0..1).
-        noise: weight of the random perturbation each round.
+        noise: length of the random xy vector added to the heading each round.
     Returns:
         A zero-argument program returning ``{"velocity", "heading"}``.
     """
 
-    def step(h: Any) -> Any:
-        mean = nbr(h).mean()
-        return normalize((1.0 - alpha) * h + alpha * mean + noise * random_direction())
-
     def program() -> dict[str, Any]:
-        heading = rep(random_direction(), step)
+        heading = rep(random_direction(), lambda h: normalize(vicsek(h, None, alpha, noise)))
         return {"velocity": speed * heading, "heading": heading}
 
     return program
@@ -87,14 +86,16 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 SCENARIO = register(
     Scenario(
         name="flocking-toy",
-        summary="a Vicsek flock from nbr + mean: random headings align into one",
+        summary="Vicsek's transition in free space: low noise aligns a flock, high noise melts it",
         params={
             "n": Param(50, "devices", int, min=1, max=5000),
             "box": Param(50.0, "side of the starting square, m", float, min=1.0),
             "radius": Param(30.0, "communication range, m", float, min=0.1),
             "speed": Param(1.0, "devices' speed, m/s", float, min=0.0),
             "alpha": Param(1.0, "weight of the neighbours' mean heading", float, min=0, max=1),
-            "noise": Param(0.1, "random perturbation of the heading per round", float, min=0),
+            "noise": Param(
+                0.1, "random perturbation of the heading per round (2: disorder)", float, min=0
+            ),
             "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
             "record_every": Param(2.0, "seconds between recorded samples", float, min=0.01),
         },

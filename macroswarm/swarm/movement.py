@@ -23,7 +23,7 @@ import numpy as np
 from ..core import (
     Field,
     apply,
-    mid,
+    as_field,
     mux,
     norm,
     normalize,
@@ -63,8 +63,7 @@ def as_point(p: Any) -> Any:
 
 def _zero_field() -> Field:
     """The zero vector at every device, ``(B, N, 3)``."""
-    ids = mid()
-    return Field(ids.xp.zeros(ids.data.shape + (3,)))
+    return as_field(ZERO)
 
 
 def stand_still() -> Field:

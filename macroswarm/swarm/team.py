@@ -28,8 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core import ZERO, Field, NbrField, align, branch, mid, mux, nbr_range, normalize, rep
+from ..core import ZERO, Field, align, as_field, branch, mid, mux, nbr_range, normalize, rep
 from ..lib import C, S, broadcast_along, count_in, gradient
+from ..lib.distances import floored_range
 from .flocking import separation
 from .leader import sink_at
 from .neighbourhood import OneHopNeighbourhoodWithinRange
@@ -43,14 +44,6 @@ __all__ = [
 ]
 
 Condition = Callable[[Field], Any]
-
-
-def _range() -> NbrField:
-    """``nbr_range`` floored at a micrometre: a device on top of a leader (distance 0) would
-    otherwise get potential 0 and be taken for a second root by ``broadcast_along`` and
-    ``C``."""
-    d = nbr_range()
-    return d.map(lambda a: d.xp.maximum(a, 1e-6))
 
 
 @dataclass
@@ -120,7 +113,7 @@ def is_team_formed(source: Any, target_distance: float, necessary: int = 1) -> F
     k = int(necessary)
     if k < 1:
         raise ValueError(f"is_team_formed: necessary must be >= 1, got {necessary}")
-    potential = gradient(source, _range)
+    potential = gradient(source, floored_range)
     d = nbr_range()
     xp = d.xp
     ranged = xp.where(d.mask[:, :, 1:], d.data[:, :, 1:], np.inf)  # self excluded
@@ -129,7 +122,7 @@ def is_team_formed(source: Any, target_distance: float, necessary: int = 1) -> F
     total = xp.where(finite, nearest, 0.0).sum(axis=2)
     average = Field(xp.where(finite.any(axis=2), total / k, np.inf))
     ok = C(potential, "and", average <= target_distance)
-    return broadcast_along(potential, ok, _range)
+    return broadcast_along(potential, ok, floored_range)
 
 
 def _forming(
@@ -137,7 +130,7 @@ def _forming(
 ) -> Team:
     def step(state: tuple[Field, Field, Field]) -> tuple[Field, Field, Field]:
         leader_id, formed, velocity = state
-        local_leader = broadcast_along(gradient(leader, _range), mid(), _range)
+        local_leader = broadcast_along(gradient(leader, floored_range), mid(), floored_range)
         now_formed = condition(leader)
         near = OneHopNeighbourhoodWithinRange(target_intra)
         update = normalize(sink_at(leader) + separation(velocity, near) * separation_weight)
@@ -203,10 +196,4 @@ def team_formation_with_leader(
         >>> team = team_formation_with_leader(sense("healer"), 20.0, 2.0,
         ...     lambda l: is_team_formed(l, 25.0) & (count_in(l) > 3))
     """
-    me = mid()
-    lead = (
-        leader
-        if isinstance(leader, Field)
-        else Field(me.xp.broadcast_to(me.xp.asarray(leader), me.data.shape))
-    )
-    return _forming(lead, target_intra, separation_weight, condition)
+    return _forming(as_field(leader), target_intra, separation_weight, condition)

@@ -80,3 +80,10 @@ def test_vshape_opening_is_the_angle_between_the_arms(key, value, half_angle):
     late = t >= 350.0
     assert (m["in_slot"][late] >= 0.95).all(), m["in_slot"][late].min()
     assert (np.abs(m["arm_angle"][late] - half_angle) < 1.5).all(), m["arm_angle"][late]
+
+
+def test_flocking_toy_aligns_at_defaults_and_melts_at_high_noise():
+    t, m, _ = run_defaults("flocking-toy")
+    assert (m["order"][t >= 100.0] > 0.95).all()
+    t, m, _ = run_defaults("flocking-toy", duration=100.0, noise=2.0)
+    assert m["order"][t >= 50.0].mean() < 0.35
