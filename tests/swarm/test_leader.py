@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 from swarmsim import integrate, jittered_grid, pair_distances, run_example, run_scenario
 
-from macroswarm.core import ZERO, mid, norm, normalize, rep, sense
+from macroswarm.core import ZERO, mid, mux, norm, normalize, rep, sense, timestamp, vec
+from macroswarm.lib import gradient, hops
 from macroswarm.sim import Network
 from macroswarm.swarm.flocking import OneHopNeighbourhoodWithinRange, separation
 from macroswarm.swarm.leader import (
     align_with_leader,
+    last_heading,
     leader_heading,
     sink_at,
     spin_around,
@@ -31,6 +33,7 @@ def test_vector_to_leader_is_exact_on_a_fixed_network(backend: str) -> None:
         lead = mid() == L
         return {
             "vec": vector_to_leader(lead),
+            "along": vector_to_leader(lead, hops, potential=gradient(lead, hops)),
             "sink": sink_at(lead),
             "spin": spin_around(lead),
         }
@@ -38,6 +41,7 @@ def test_vector_to_leader_is_exact_on_a_fixed_network(backend: str) -> None:
     out = net.run(program, rounds=8, backend=backend).outputs
     want = START[:, L : L + 1] - START
     np.testing.assert_allclose(out["vec"], want, atol=1e-9)
+    np.testing.assert_allclose(out["along"], want, atol=1e-9)  # along a shared hop potential
     unit = want / np.maximum(np.linalg.norm(want, axis=-1, keepdims=True), 1e-300)
     np.testing.assert_allclose(out["sink"], unit, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(out["sink"][:, L], axis=-1), 0.0)
@@ -177,3 +181,17 @@ def test_leader_scenarios_report_their_behaviour() -> None:
 def test_two_groups_example() -> None:
     m = run_example("two_groups")
     assert m["velocity_error"] < 1e-9 and m["group_distance"] > 20.0
+
+
+def test_last_heading_keeps_the_last_direction_of_motion() -> None:
+    net = Network(START, 40.0)
+
+    def program():
+        t = timestamp()
+        v = mux(t < 3.0, ZERO, mux(t < 6.0, vec(3.0, 4.0), ZERO))  # still, moves, stops
+        return last_heading(v)
+
+    out = net.run(program, rounds=8).outputs  # at t = 7: stopped since t = 6
+    np.testing.assert_allclose(out, np.broadcast_to([0.6, 0.8, 0.0], out.shape), atol=1e-12)
+    first = net.run(program, rounds=2).outputs  # not moved yet: north
+    np.testing.assert_allclose(first, np.broadcast_to([0.0, 1.0, 0.0], first.shape))
