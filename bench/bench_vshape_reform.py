@@ -114,12 +114,9 @@ def main() -> None:
     args = ap.parse_args()
     if hasattr(os, "nice"):
         os.nice(10)
-    variants = [
-        ("halves", "id"),
-        ("alternating", "id"),
-        ("halves", "distance"),
-        ("alternating", "distance"),
-    ]
+    # with distance_based the arms do not matter (the nearest-first greedy picks from the same
+    # set of slot positions, whichever rank labels them; measured: identical runs): one row
+    variants = [("halves", "id"), ("alternating", "id"), ("halves", "distance")]
     rows = []
     for n in args.sizes:
         fail_at = 500.0 if n <= 7 else 700.0

@@ -4,7 +4,8 @@ The paper's block-verification setup (see :mod:`._formation`): follower ``i`` of
 angle ``2π·i/n`` on a circle of ``circle_radius`` metres centred on the leader.
 
 Metrics: ``in_slot``, ``slot_error``, ``lost`` (see :mod:`._formation`) and ``distance``, the
-paper's mean distance of the followers from the leader (metres; the radius once formed).
+paper's mean distance of the followers from the leader (metres; the radius once formed). Recorded:
+``offset`` (slot offset, m), ``lost`` and ``leader`` (true at the leader device).
 """
 
 from __future__ import annotations

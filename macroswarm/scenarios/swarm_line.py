@@ -4,7 +4,8 @@ The paper's block-verification setup (see :mod:`._formation`): followers in id o
 left half and the right half of a line along x, ``spacing`` metres apart.
 
 Metrics: ``in_slot``, ``slot_error``, ``lost`` (see :mod:`._formation`) and
-``line_deviation``, the paper's mean ``|y − y_leader|`` (metres; 0 once formed).
+``line_deviation``, the paper's mean ``|y − y_leader|`` (metres; 0 once formed). Recorded:
+``offset`` (slot offset, m), ``lost`` and ``leader`` (true at the leader device).
 """
 
 from __future__ import annotations
