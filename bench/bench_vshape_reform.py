@@ -106,6 +106,46 @@ def run_one(n: int, seed: int, arms: str, allocation: str, fail_at: float, after
     }
 
 
+VARIANTS = [("halves", "id"), ("alternating", "id"), ("halves", "distance")]
+"""(arms, allocation) pairs. With ``distance_based`` the arms do not matter (the nearest-first
+greedy picks from the same set of slot positions, whichever rank labels them; measured:
+identical runs), so it has one row."""
+
+
+def table(rows: list[dict]) -> str:
+    """The Markdown table of the runs (median [min, max] over the seeds)."""
+    sizes = sorted({r["n"] for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    lines = [
+        "# V re-formation after 30 % failures (bench/bench_vshape_reform.py)",
+        "",
+        f"150 m lattice, 200 m range, 5.5 m/s, V 30 m / 90°, eps {EPS} m; numpy; seeds "
+        f"{seeds[0]}..{seeds[-1]}; failures at 500 s (7×7) / 700 s (9×9); times in s after the "
+        "failure, median [min, max]; peak and moved: medians.",
+        "",
+        "| lattice | arms | allocation | formed at, s | re-formed (mean error < eps) "
+        "| all within eps | peak mean error, m | a survivor's slot moved, m |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def stat(vals: list[float]) -> str:
+        v = np.asarray(vals, dtype=float)
+        return f"{np.median(v):.0f} [{v.min():.0f}, {v.max():.0f}]"
+
+    for n in sizes:
+        for arms, alloc in VARIANTS:
+            rs = [r for r in rows if r["n"] == n and r["arms"] == arms and r["allocation"] == alloc]
+            if not rs:
+                continue
+            lines.append(
+                f"| {n}×{n} | {arms} | {alloc} | {stat([r['formed'] for r in rs])} "
+                f"| {stat([r['reform'] for r in rs])} | {stat([r['all'] for r in rs])} "
+                f"| {np.median([r['peak'] for r in rs]):.0f} "
+                f"| {np.median([r['moved'] for r in rs]):.0f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[7, 9])
@@ -114,45 +154,18 @@ def main() -> None:
     args = ap.parse_args()
     if hasattr(os, "nice"):
         os.nice(10)
-    # with distance_based the arms do not matter (the nearest-first greedy picks from the same
-    # set of slot positions, whichever rank labels them; measured: identical runs): one row
-    variants = [("halves", "id"), ("alternating", "id"), ("halves", "distance")]
     rows = []
     for n in args.sizes:
         fail_at = 500.0 if n <= 7 else 700.0
         after = 300.0 if args.quick else 900.0
-        for arms, alloc in variants:
+        for arms, alloc in VARIANTS:
             for seed in range(args.seeds):
                 t0 = time.perf_counter()
                 r = run_one(n, seed, arms, alloc, fail_at, after)
                 r["wall_s"] = time.perf_counter() - t0
                 rows.append(r)
                 print(json.dumps(r), flush=True)
-    lines = [
-        "# V re-formation after 30 % failures (bench/bench_vshape_reform.py)",
-        "",
-        f"150 m lattice, 200 m range, 5.5 m/s, V 30 m / 90°, eps {EPS} m; numpy; "
-        f"seeds 0..{args.seeds - 1}; times in s after the failure (median [min, max]).",
-        "",
-        "| lattice | arms | allocation | formed at | re-formed (mean < eps) | all within eps "
-        "| peak mean error, m | slot moved, m |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-
-    def stat(vals: list[float]) -> str:
-        v = np.asarray(vals, dtype=float)
-        return f"{np.median(v):.0f} [{v.min():.0f}, {v.max():.0f}]"
-
-    for n in args.sizes:
-        for arms, alloc in variants:
-            rs = [r for r in rows if r["n"] == n and r["arms"] == arms and r["allocation"] == alloc]
-            lines.append(
-                f"| {n}×{n} | {arms} | {alloc} | {stat([r['formed'] for r in rs])} "
-                f"| {stat([r['reform'] for r in rs])} | {stat([r['all'] for r in rs])} "
-                f"| {np.median([r['peak'] for r in rs]):.0f} "
-                f"| {np.median([r['moved'] for r in rs]):.0f} |"
-            )
-    text = "\n".join(lines) + "\n"
+    text = table(rows)
     print(text)
     RESULTS.mkdir(exist_ok=True)
     with atomic(RESULTS / "vshape_reform.md") as tmp:
