@@ -6,8 +6,9 @@ device (id 24) is the leader; the followers form a shape around it with
 20 km/h (5.5 m/s) top speed; the artifact's values (350 m / 250 m range, ~1 m/s) are a
 ``--set`` away.
 
-Metrics (from the true positions and the slot each follower was assigned, recorded as the
-program's ``offset``; the paper's error metric with ``p* = leader position + offset``):
+Metrics (:func:`macroswarm.metrics.formation_metrics`: from the true positions and the slot each
+follower was assigned, recorded as the program's ``offset``; the paper's error metric with
+``p* = leader position + offset``):
 
 - ``in_slot``: fraction of the alive followers within ``eps`` of their slot;
 - ``slot_error``: mean distance of the alive followers from their slot, metres;
@@ -24,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from ..core import ZERO, mid, mux, rep, vec
+from ..metrics import formation_metrics, relative_to
+from ..metrics import slot_errors as _slot_errors
 from .registry import Param
 
 ROWS = COLS = 7
@@ -104,46 +107,20 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     return program
 
 
-def _followers(frame: Any, xp: Any) -> Any:
-    ids = xp.arange(frame.positions.shape[1])
-    return frame.alive & (ids != LEADER)[None, :]
-
-
-def _mean(values: Any, mask: Any, xp: Any) -> Any:
-    return xp.where(mask, values, 0.0).sum(axis=-1) / xp.maximum(mask.sum(axis=-1), 1)
-
-
 def relative(frame: Any) -> Any:
-    """``(B, N, 3)`` every device's true position relative to the leader."""
-    pos = frame.positions
-    return pos - pos[:, LEADER : LEADER + 1]
+    """``(B, N, 3)`` every device's true position relative to the leader (device 24), m."""
+    return relative_to(frame, LEADER)
 
 
 def slot_errors(frame: Any, xp: Any) -> Any:
     """``(B, N)`` distance of each device from its slot (leader + recorded offset), m."""
-    d = relative(frame) - frame.outputs["offset"]
-    return xp.sqrt((d * d).sum(axis=-1))
+    return _slot_errors(frame, xp, LEADER)
 
 
 def metrics(eps: float, shape_metric: tuple[str, Callable]) -> dict[str, Callable]:
-    """The metric functions of a formation scenario."""
-
-    def in_slot(frame: Any, xp: Any) -> Any:
-        f = _followers(frame, xp)
-        return _mean((slot_errors(frame, xp) <= eps) * 1.0, f, xp)
-
-    def slot_error(frame: Any, xp: Any) -> Any:
-        return _mean(slot_errors(frame, xp), _followers(frame, xp), xp)
-
-    def lost(frame: Any, xp: Any) -> Any:
-        return (frame.outputs["lost"] & frame.alive).sum(axis=-1) * 1.0
-
-    name, fn = shape_metric
-
-    def shape(frame: Any, xp: Any) -> Any:
-        return _mean(fn(frame, xp), _followers(frame, xp), xp)
-
-    return {"in_slot": in_slot, "slot_error": slot_error, "lost": lost, name: shape}
+    """The metric functions of a formation scenario (:func:`macroswarm.metrics.formation_metrics`
+    around device 24)."""
+    return formation_metrics(LEADER, eps, shape_metric)
 
 
 def build_formation(
