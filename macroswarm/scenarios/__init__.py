@@ -1,5 +1,27 @@
 """Ready scenarios (the paper's and demos), one small module each; see :mod:`.registry`."""
 
-from .registry import RUN_SETTINGS, Param, Scenario, get, load_errors, register, scenarios
+from .registry import (
+    ENTRY_POINTS,
+    RUN_SETTINGS,
+    Param,
+    Scenario,
+    find,
+    get,
+    load_errors,
+    register,
+    scenarios,
+    source,
+)
 
-__all__ = ["RUN_SETTINGS", "Param", "Scenario", "get", "load_errors", "register", "scenarios"]
+__all__ = [
+    "ENTRY_POINTS",
+    "RUN_SETTINGS",
+    "Param",
+    "Scenario",
+    "find",
+    "get",
+    "load_errors",
+    "register",
+    "scenarios",
+    "source",
+]

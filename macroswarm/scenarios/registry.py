@@ -17,16 +17,37 @@ reserved keys of :data:`RUN_SETTINGS` — ``seed`` (int: replica ``b`` gets ``se
 seconds) — and must pass ``seed``, ``replicas`` and ``backend`` on to the ``Simulation``. The
 command passes ``duration`` to ``Simulation.run`` itself, so the run kwargs must not hold it.
 A scenario cannot declare a parameter with a reserved name.
+
+Besides its parameters, a scenario declares what its results hold, for ``macroswarm list -v``
+and docs/cli.md: ``metrics`` (name → meaning and unit) and ``columns`` (each recorded output of
+``samples.parquet`` → meaning and unit).
+
+Where scenarios come from (:func:`find`): the modules of this package; installed packages, by
+an entry point of the group ``macroswarm.scenarios`` (naming a :class:`Scenario` or a module
+with a ``SCENARIO``); a Python file, ``path/to/file.py`` or ``path/to/file.py:NAME``; or a
+:class:`Scenario` object itself.
 """
 
 from __future__ import annotations
 
+import difflib
+import hashlib
 import importlib
+import importlib.metadata
+import importlib.util
 import math
 import pkgutil
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+LIMIT = 1e9
+"""A number parameter without a declared range must lie within ±LIMIT (and be finite)."""
+
+ENTRY_POINTS = "macroswarm.scenarios"
+"""The entry-point group through which installed packages add scenarios."""
 
 
 @dataclass(frozen=True)
@@ -56,18 +77,29 @@ class Param:
             ) from None
         return self.check(name, value)
 
+    def bounds(self) -> tuple[float | None, float | None]:
+        """The range a number must lie in: the declared ``min``/``max``, else ±:data:`LIMIT`."""
+        if self.choices is not None or self.type not in (int, float):
+            return None, None
+        lo = -LIMIT if self.min is None else self.min
+        hi = LIMIT if self.max is None else self.max
+        return lo, hi
+
     def check(self, name: str, value: Any) -> Any:
         """Check an already-typed value against the choices and the range; return it."""
         if isinstance(value, float) and math.isnan(value):
             raise ValueError(f"{name}=nan: expected a number ({self.help})")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{name}={value!r}: expected a finite number ({self.help})")
         if self.choices is not None and value not in self.choices:
             raise ValueError(
                 f"{name}={value!r}: must be one of {', '.join(map(str, self.choices))}"
             )
-        if self.min is not None and value < self.min:
-            raise ValueError(f"{name}={value!r}: must be >= {self.min} ({self.help})")
-        if self.max is not None and value > self.max:
-            raise ValueError(f"{name}={value!r}: must be <= {self.max} ({self.help})")
+        lo, hi = self.bounds()
+        if lo is not None and value < lo:
+            raise ValueError(f"{name}={value!r}: must be >= {lo:g} ({self.help})")
+        if hi is not None and value > hi:
+            raise ValueError(f"{name}={value!r}: must be <= {hi:g} ({self.help})")
         return value
 
 
@@ -84,6 +116,13 @@ class Scenario:
             ``Simulation.run`` (``record_every``, ``record``, ``metrics``, ...).
         duration: default simulated seconds.
         replicas: default number of replicas.
+        tags: free-form labels.
+        metrics: what each metric means, with its unit (name → one line).
+        columns: what each recorded output in ``samples.parquet`` means, with its unit (name →
+            one line; a vector ``v`` is the columns ``v_x``, ``v_y``, ``v_z``). ``time``,
+            ``replica``, ``device``, ``alive``, ``x``, ``y``, ``z`` are in every run.
+        check: a check of the parameters together (e.g. one below another), called by
+            :meth:`resolve` after each is checked alone; raises ValueError saying what is wrong.
     """
 
     name: str
@@ -93,6 +132,9 @@ class Scenario:
     duration: float = 100.0
     replicas: int = 1
     tags: tuple[str, ...] = field(default_factory=tuple)
+    metrics: Mapping[str, str] = field(default_factory=dict)
+    columns: Mapping[str, str] = field(default_factory=dict)
+    check: Callable[[dict[str, Any]], None] | None = None
 
     def resolve(self, overrides: dict[str, Any]) -> dict[str, Any]:
         """Defaults updated with ``overrides`` (already-typed values or strings)."""
@@ -107,6 +149,8 @@ class Scenario:
         for k, v in overrides.items():
             p = self.params[k]
             out[k] = p.parse(k, v) if isinstance(v, str) else p.check(k, v)
+        if self.check is not None:
+            self.check(out)
         return out
 
 
@@ -145,23 +189,115 @@ def _load_all() -> None:
                 importlib.import_module(f"{pkg.__name__}.{info.name}")
             except Exception as e:  # one broken module must not hide the others
                 _FAILED[info.name] = e
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
+        try:
+            sc = _scenario_in(ep.load(), None, f"entry point {ep.name!r} ({ep.value})")
+            if _REGISTRY.get(sc.name) is not sc:
+                register(sc)
+        except Exception as e:
+            _FAILED[f"entry point {ep.name}"] = e
 
 
 def load_errors() -> dict[str, Exception]:
-    """Scenario modules that failed to import, by module name (the others still load)."""
+    """Scenario modules (and entry points) that failed to load, by name (the others load)."""
     _load_all()
     return dict(_FAILED)
 
 
 def scenarios() -> dict[str, Scenario]:
-    """Every registered scenario, by name."""
+    """Every registered scenario, by name (this package's and the installed entry points')."""
     _load_all()
     return dict(sorted(_REGISTRY.items()))
 
 
 def get(name: str) -> Scenario:
-    """The scenario called ``name``; KeyError listing the known ones otherwise."""
+    """The registered scenario called ``name``; KeyError listing the known ones otherwise
+    (and the closest names, for a typo)."""
     all_ = scenarios()
     if name not in all_:
-        raise KeyError(f"unknown scenario {name!r}; known scenarios: {', '.join(all_)}")
+        close = difflib.get_close_matches(name, list(all_), n=3, cutoff=0.6)
+        hint = f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
+        raise KeyError(f"unknown scenario {name!r}{hint}; known scenarios: {', '.join(all_)}")
     return all_[name]
+
+
+def _scenario_in(obj: Any, name: str | None, where: str) -> Scenario:
+    """The scenario an entry point or a file's module gives: a Scenario, or a module holding
+    ``NAME`` (a Scenario or a scenario's name), ``SCENARIO``, or exactly one Scenario."""
+    if isinstance(obj, Scenario):
+        return obj
+    found = {k: v for k, v in vars(obj).items() if isinstance(v, Scenario)}
+    if name is not None:
+        if isinstance(found.get(name), Scenario):
+            return found[name]
+        by_name = [v for v in found.values() if v.name == name]
+        if by_name:
+            return by_name[0]
+        have = sorted({*found, *(v.name for v in found.values())})
+        raise KeyError(f"{where} defines no scenario {name!r}; it has: {', '.join(have) or 'none'}")
+    if isinstance(found.get("SCENARIO"), Scenario):
+        return found["SCENARIO"]
+    distinct = list({id(v): v for v in found.values()}.values())
+    if len(distinct) == 1:
+        return distinct[0]
+    if not distinct:
+        raise KeyError(f"{where} defines no Scenario (give it SCENARIO = Scenario(...))")
+    names = ", ".join(sorted(found))
+    raise KeyError(f"{where} defines several scenarios ({names}): choose one with {where}:NAME")
+
+
+def _split_file(spec: str) -> tuple[Path, str | None] | None:
+    """``"dir/f.py"`` / ``"dir/f.py:NAME"`` → (path, NAME); None when ``spec`` is no file."""
+    path, sep, name = spec.rpartition(":")
+    if sep and path.endswith(".py"):
+        return Path(path), name or None
+    if spec.endswith(".py"):
+        return Path(spec), None
+    return None
+
+
+def _load_file(path: Path) -> Any:
+    """Import a user's scenario file once (a second call returns the same module)."""
+    full = path.expanduser().resolve()
+    if not full.is_file():
+        raise KeyError(f"scenario file {str(path)!r} does not exist")
+    key = "macroswarm_user_" + hashlib.sha256(str(full).encode()).hexdigest()[:16]
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, full)
+    if spec is None or spec.loader is None:
+        raise KeyError(f"cannot import {str(path)!r} as a Python file")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[key] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception:
+        del sys.modules[key]
+        raise
+    return module
+
+
+def find(spec: str | Scenario) -> Scenario:
+    """The scenario ``spec`` names: a :class:`Scenario` (returned as is), a registered name,
+    or a Python file ``path/to/file.py[:NAME]`` (see :func:`_scenario_in` for what it must
+    define). Raises KeyError saying what is known or what the file holds."""
+    if isinstance(spec, Scenario):
+        return spec
+    file = _split_file(str(spec))
+    if file is None:
+        return get(str(spec))
+    path, name = file
+    return _scenario_in(_load_file(path), name, str(path))
+
+
+def source(spec: str | Scenario) -> str | None:
+    """How to find ``spec`` again (for a rerun): a registered name, or ``/abs/file.py:NAME``;
+    None for a Scenario object that is not registered."""
+    if isinstance(spec, Scenario):
+        return spec.name if scenarios().get(spec.name) is spec else None
+    file = _split_file(str(spec))
+    if file is None:
+        return str(spec)
+    path, name = file
+    full = str(path.expanduser().resolve())
+    return f"{full}:{name}" if name else full

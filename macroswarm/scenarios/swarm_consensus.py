@@ -69,6 +69,15 @@ params["leader_weight"] = Param(1.0, "the leader's importance", float, min=0.0)
 params["weight"] = Param(0.01, "the other drones' importance", float, min=0.0)
 params["speed"] = Param(1.0, "m/s along the chosen direction", float, min=0.0)
 
+def check(p: dict[str, Any]) -> None:
+    """``favourite`` must be one of the ``choices`` options."""
+    if not p["favourite"] < p["choices"]:
+        raise ValueError(
+            f"favourite={p['favourite']}: must be below choices={p['choices']} (options are "
+            f"0..{p['choices'] - 1})"
+        )
+
+
 SCENARIO = register(
     Scenario(
         name="consensus",
@@ -77,5 +86,6 @@ SCENARIO = register(
         build=build,
         duration=300.0,
         tags=("consensus",),
+        check=check,
     )
 )

@@ -141,3 +141,111 @@ def save_trace(
     finally:
         plt.close(fig)
     return str(path)
+
+
+# -- a run folder's picture, reading only what it draws -------------------------------------
+
+
+def read_replica(
+    folder: str | os.PathLike[str], replica: int = 0, max_samples: int = MAX_SAMPLES
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The positions of one replica from a result folder, at most ``max_samples`` samples.
+
+    Reads ``initial.parquet`` (time 0) and, from ``samples.parquet``, only the columns
+    ``time``, ``replica``, ``device``, ``alive``, ``x``, ``y``, ``z``, one record batch at a
+    time, keeping the rows of ``replica`` at evenly spaced sample times (the last one always):
+    memory is bounded by ``max_samples × N`` whatever the run's length and replicas.
+
+    Returns:
+        ``times`` ``(T,)`` s, ``positions`` ``(T, N, 3)`` m and ``alive`` ``(T, N)``, with
+        ``T <= max_samples + 1`` (time 0 first).
+    """
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    folder = os.fspath(folder)
+    init = pq.read_table(
+        os.path.join(folder, "initial.parquet"), filters=[("replica", "=", replica)]
+    )
+    order = np.argsort(init.column("device").to_numpy())
+    p0 = np.stack([init.column(c).to_numpy()[order] for c in "xyz"], axis=-1)
+    n = len(p0)
+    samples = pq.ParquetFile(os.path.join(folder, "samples.parquet"))
+    all_times = np.zeros(0)
+    for b in samples.iter_batches(columns=["time"], batch_size=1 << 20):
+        all_times = np.union1d(all_times, np.unique(np.asarray(b.column(0))))
+    keep = all_times[_pick(len(all_times), max_samples)]
+    pos = np.zeros((len(keep), n, 3))
+    alive = np.zeros((len(keep), n), dtype=bool)
+    cols = ["time", "replica", "device", "alive", "x", "y", "z"]
+    for batch in samples.iter_batches(columns=cols, batch_size=1 << 16):
+        mask = pc.and_(
+            pc.equal(batch.column(1), replica), pc.is_in(batch.column(0), value_set=_arrow(keep))
+        )
+        rows = batch.filter(mask)
+        if rows.num_rows == 0:
+            continue
+        ti = np.searchsorted(keep, rows.column(0).to_numpy())  # exact: same column's values
+        dev = rows.column(2).to_numpy()
+        alive[ti, dev] = rows.column(3).to_numpy(zero_copy_only=False)
+        for j, c in enumerate((4, 5, 6)):
+            pos[ti, dev, j] = rows.column(c).to_numpy()
+    times = np.concatenate([[0.0], keep])
+    return (
+        times,
+        np.concatenate([p0[None], pos]),
+        np.concatenate([np.ones((1, n), bool), alive]),
+    )
+
+
+def _arrow(values: np.ndarray) -> Any:
+    import pyarrow as pa
+
+    return pa.array(values, type=pa.float64())
+
+
+def world_of(
+    environment: Any, seeds: Any, n: int, duration: float, replica: int = 0
+) -> dict[str, Any]:
+    """What a picture draws of an :class:`~macroswarm.sim.Environment` for one replica.
+
+    Obstacles from their public ``centers`` / ``radii``; alarms from what metrics see of them
+    (``frame.env``'s documented ``alarms_position`` and ``alarms_spawned`` at ``duration``).
+
+    Returns:
+        A dict with (when present) ``obstacles`` ``(M, 3)`` m, ``obstacle_radius`` ``(M,)`` m
+        and ``points`` ``(P, 3)`` m (the alarms spawned by the end), ready for
+        :func:`save_trace`.
+    """
+    out: dict[str, Any] = {}
+    if environment is None:
+        return out
+    from ..sim.environment import Obstacles
+
+    for comp in getattr(environment, "components", ()):
+        if isinstance(comp, Obstacles):
+            c = np.asarray(comp.centers, dtype=float)
+            out["obstacles"] = c[replica] if c.ndim == 3 else c
+            out["obstacle_radius"] = np.asarray(comp.radii, dtype=float)
+    one = np.asarray(seeds, dtype=np.uint64)[replica : replica + 1]
+    static = environment.resolve(one, n, duration)
+    env = environment.frame(np, static, environment.init(np, static), duration)
+    if "alarms_position" in env and "alarms_spawned" in env:
+        out["points"] = np.asarray(env["alarms_position"])[0][np.asarray(env["alarms_spawned"])[0]]
+    return out
+
+
+def save_run_trace(
+    folder: str | os.PathLike[str],
+    path: str | os.PathLike[str],
+    *,
+    title: str | None = None,
+    world: dict[str, Any] | None = None,
+    replica: int = 0,
+) -> str:
+    """Draw replica ``replica`` of the result folder ``folder`` into ``path`` (a PNG).
+
+    Reads only what it draws (:func:`read_replica`); ``world`` is :func:`world_of`'s dict.
+    """
+    times, pos, alive = read_replica(folder, replica)
+    return save_trace(path, pos, alive=alive, times=times, title=title, **(world or {}))

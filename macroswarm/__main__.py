@@ -1,0 +1,7 @@
+"""``python -m macroswarm``: the ``macroswarm`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
