@@ -300,14 +300,43 @@ def test_failing_run_leaves_nothing(
 def test_failure_while_saving_leaves_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from macroswarm.experiments import run as run_module
+
+    real = run_module.write_json
+
+    def broken(path: Path, obj: object) -> None:
+        if Path(path).name == "outcome.json":
+            raise OSError("disk full")
+        real(path, obj)
+
+    monkeypatch.setattr(run_module, "write_json", broken)
+    out = tmp_path / "out"
+    code, _, err = call(capsys, "run", SHORT, "--duration", "2", "--out", str(out))
+    assert code == 1 and "disk full" in err and "nothing written" in err
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("error", [MemoryError, OSError])
+def test_a_failing_picture_keeps_the_data(
+    error: type[Exception],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     def broken(*args: object, **kwargs: object) -> None:
-        raise OSError("disk full")
+        raise error("no memory left for the picture")
 
     monkeypatch.setattr("macroswarm.viz.trace.save_trace", broken)
     out = tmp_path / "out"
-    code, _, err = call(capsys, "run", SHORT, "--duration", "2", "--out", str(out))
-    assert code == 1 and "disk full" in err
-    assert leftovers(tmp_path) == []
+    code, stdout, err = call(capsys, "run", SHORT, "--duration", "4", "--out", str(out))
+    assert code == 0, err
+    assert "warning: the picture failed, the data is kept" in err and error.__name__ in err
+    files = set(leftovers(out))
+    assert {"samples.parquet", "metrics.parquet", "run.json", "outcome.json"} <= files
+    assert "trace.png" not in files and "picture:" not in stdout
+    outcome = json.loads((out / "outcome.json").read_text())
+    assert outcome["warnings"] and "picture failed" in outcome["warnings"][0]
+    assert leftovers(tmp_path) == ["out"]
 
 
 # -- the registry's parameters ---------------------------------------------------------------
@@ -413,7 +442,7 @@ def test_progress_bar_on_a_terminal() -> None:
         mp.setattr(progress.time, "perf_counter", iter(range(10_000)).__next__)
         result = progress.run_with_progress(sim, 8.0, run, stream=stream, label="x")
     text = stream.getvalue()
-    assert "\r" in text and "100%" in text and "t=8/8 s" in text
+    assert "\r" in text and "100%" in text and "t=8/8 s" in text and "ETA" in text
     assert "x: done, 8 s simulated" in text
     assert result.metrics["order"].shape == (4, 1)
 
