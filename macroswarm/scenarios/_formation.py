@@ -123,6 +123,21 @@ def metrics(eps: float, shape_metric: tuple[str, Callable]) -> dict[str, Callabl
     return formation_metrics(LEADER, eps, shape_metric)
 
 
+FORMATION_METRICS = {
+    "in_slot": "fraction of the followers within eps of their slot, 0..1",
+    "slot_error": "mean distance of the followers from their slot (leader position + offset), m",
+    "lost": "number of devices cut off from the leader (moving by dead reckoning)",
+}
+"""What the formation metrics mean (for ``macroswarm list -v``)."""
+
+FORMATION_COLUMNS = {
+    "offset": "the device's slot relative to the leader (device 24), m: offset_x, offset_y, "
+    "offset_z (zero for the leader)",
+    "lost": "whether the device is cut off from the leader (true/false)",
+}
+"""What the formation scenarios record in samples.parquet."""
+
+
 def build_formation(
     p: dict[str, Any], shape: Any, shape_metric: tuple[str, Callable], own_heading: bool = False
 ) -> tuple[Any, dict[str, Any]]:

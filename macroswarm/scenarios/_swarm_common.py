@@ -95,6 +95,28 @@ def build_simulation(
     )
 
 
+# -- what the metrics mean (for `macroswarm list -v`) -------------------------------------------
+
+METRIC_TEXT = {
+    "order": "alignment: |mean heading| of the moving devices (Vicsek order parameter), 0..1; "
+    "1 when all fly the same way",
+    "spread": "RMS distance of the devices from their centroid, m",
+    "nearest": "mean distance of a device to its nearest neighbour, m",
+    "min_distance": "the closest pair of devices, m",
+    "speed": "mean speed of the devices, m/s",
+}
+"""One line per common metric: meaning and unit."""
+
+
+def describe(*names: str, **more: str) -> dict[str, str]:
+    """The declaration of a scenario's metrics: common ones by name, others given."""
+    return {**{n: METRIC_TEXT[n] for n in names}, **more}
+
+
+FLOCK = ("order", "spread", "nearest", "min_distance")
+"""The metrics of :func:`flock_metrics`."""
+
+
 # -- flocking ---------------------------------------------------------------------------------
 
 

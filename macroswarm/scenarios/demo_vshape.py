@@ -228,6 +228,14 @@ SCENARIO = register(
             "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
         },
         build=build,
+        metrics={
+            "slot_error": "mean distance of the followers from their slot, m (leader: device 24)",
+            "in_slot": "fraction of the followers within eps of their slot, 0..1",
+        },
+        columns={
+            "slot_distance": "its distance from its slot as it computes it, m (0: leader, id 24)",
+            "believed_error": "the swarm's own estimate of its mean slot error, m",
+        },
         duration=600.0,
         tags=("demo",),
     )

@@ -99,6 +99,11 @@ SCENARIO = register(
             "record_every": Param(2.0, "seconds between recorded samples", float, min=0.01),
         },
         build=build,
+        metrics={
+            "order": "alignment: |mean heading| of the devices (Vicsek order parameter), 0..1",
+            "spread": "RMS distance of the devices from their centroid, m",
+        },
+        columns={"heading": "the device's unit heading: heading_x, heading_y, heading_z"},
         duration=150.0,
     )
 )

@@ -130,6 +130,12 @@ SCENARIO = register(
             "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
         },
         build=build,
+        metrics={
+            "reached": "fraction of the devices with a finite gradient, 0..1",
+            "error": "mean |gradient - true shortest-path distance| over the reached devices, m",
+            "rel_error": "error divided by the mean true distance (dimensionless)",
+        },
+        columns={"gradient": "estimated distance from device 0, m (inf while unreached)"},
         duration=200.0,
     )
 )

@@ -71,6 +71,10 @@ SCENARIO = register(
         summary="the swarm splits in two groups, each following its leader (branch)",
         params=lattice_params(rows=6, cols=6, step=10.0, radius=25.0),
         build=build,
+        metrics={
+            "group_distance": "distance between the centroids of the two groups, m",
+            "velocity_error": "mean |v_i - v_leader| with each device's own group leader, m/s",
+        },
         duration=100.0,
         tags=("leader", "team"),
     )

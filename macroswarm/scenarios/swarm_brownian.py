@@ -14,7 +14,7 @@ from typing import Any
 
 from ..core import norm, rep, sense
 from ..swarm.movement import brownian, maintain_trajectory
-from ._swarm_common import build_simulation, lattice_params, mean_output, speed, spread
+from ._swarm_common import build_simulation, describe, lattice_params, mean_output, speed, spread
 from .registry import Param, Scenario, register
 
 
@@ -47,6 +47,12 @@ SCENARIO = register(
         summary="a random walk of straight legs (brownian + maintain_trajectory)",
         params=params,
         build=build,
+        metrics=describe(
+            "spread",
+            "speed",
+            displacement="mean distance of the devices from their starting point, m",
+        ),
+        columns={"travelled": "distance of the device from its starting point, m"},
         duration=300.0,
         tags=("movement",),
     )

@@ -11,7 +11,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from ._formation import build_formation, common_params, relative
+from ._formation import (
+    FORMATION_COLUMNS,
+    FORMATION_METRICS,
+    build_formation,
+    common_params,
+    relative,
+)
 from .registry import Param, Scenario, register
 
 
@@ -37,6 +43,11 @@ SCENARIO = register(
         summary="followers form a circle around the leader (pattern formation, centeredCircle)",
         params=params,
         build=build,
+        metrics={
+            **FORMATION_METRICS,
+            "distance": "mean follower distance from the leader, m (circle_radius once formed)",
+        },
+        columns=FORMATION_COLUMNS,
         duration=600.0,
         tags=("pattern",),
     )

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..core import from_angle, mid, mux, random_uniform, rep
 from ..swarm.consensus import consensus_with_preferences
-from ._swarm_common import build_simulation, centre_id, distinct, lattice_params, order
+from ._swarm_common import build_simulation, centre_id, describe, distinct, lattice_params, order
 from .registry import Param, Scenario, register
 
 
@@ -69,6 +69,7 @@ params["leader_weight"] = Param(1.0, "the leader's importance", float, min=0.0)
 params["weight"] = Param(0.01, "the other drones' importance", float, min=0.0)
 params["speed"] = Param(1.0, "m/s along the chosen direction", float, min=0.0)
 
+
 def check(p: dict[str, Any]) -> None:
     """``favourite`` must be one of the ``choices`` options."""
     if not p["favourite"] < p["choices"]:
@@ -84,6 +85,14 @@ SCENARIO = register(
         summary="drones agree on one of several headings, a weighted leader's if any",
         params=params,
         build=build,
+        metrics=describe(
+            "order",
+            options="number of distinct options the drones hold (1 once agreed)",
+            on_favourite="fraction of the drones whose choice is favourite, 0..1",
+        ),
+        columns={
+            "choice": "the option the drone prefers now, 0..choices-1 (heading 360°·choice/choices)"
+        },
         duration=300.0,
         tags=("consensus",),
         check=check,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import vec
-from ._swarm_common import build_simulation, centroid_axis, lattice_params, speed, spread
+from ._swarm_common import build_simulation, centroid_axis, describe, lattice_params, speed, spread
 from .registry import Param, Scenario, register
 
 
@@ -43,6 +43,9 @@ SCENARIO = register(
         summary="the swarm translates by one constant velocity (Vector(2.5, 0, 0))",
         params=params,
         build=build,
+        metrics=describe(
+            "speed", "spread", centroid_x="x of the devices' centroid, m (grows by vx per second)"
+        ),
         duration=60.0,
         tags=("movement",),
     )

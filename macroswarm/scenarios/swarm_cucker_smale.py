@@ -15,7 +15,15 @@ from typing import Any
 from ..core import normalize, rep
 from ..swarm.flocking import cucker_smale
 from ..swarm.movement import brownian
-from ._swarm_common import build_simulation, flock_metrics, lattice_params, make_query, query_params
+from ._swarm_common import (
+    FLOCK,
+    build_simulation,
+    describe,
+    flock_metrics,
+    lattice_params,
+    make_query,
+    query_params,
+)
 from .registry import Param, Scenario, register
 
 
@@ -49,6 +57,7 @@ SCENARIO = register(
         summary="a Cucker-Smale flock: velocities align, near neighbours weigh more",
         params=params,
         build=build,
+        metrics=describe(*FLOCK),
         duration=100.0,
         tags=("flocking",),
     )

@@ -15,6 +15,7 @@ from typing import Any
 from ..swarm.movement import explore
 from ._swarm_common import (
     build_simulation,
+    describe,
     inside_box,
     lattice_params,
     occupied_cells,
@@ -68,6 +69,12 @@ SCENARIO = register(
         summary="devices roam a square, each toward random goals inside it",
         params=params,
         build=build,
+        metrics=describe(
+            "spread",
+            "speed",
+            inside="fraction of the devices inside the box, 0..1",
+            occupied="fraction of the 4 x 4 cells of the box holding a device now, 0..1",
+        ),
         duration=600.0,
         tags=("movement",),
     )

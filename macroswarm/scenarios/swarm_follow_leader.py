@@ -18,6 +18,7 @@ from ..swarm.movement import brownian, maintain_trajectory
 from ._swarm_common import (
     build_simulation,
     centre_id,
+    describe,
     lattice_params,
     order,
     spread,
@@ -53,6 +54,9 @@ SCENARIO = register(
         summary="the leader wanders and the swarm takes its velocity (align_with_leader)",
         params=params,
         build=build,
+        metrics=describe(
+            "order", "spread", velocity_error="mean |v_i - v_leader| of the followers, m/s"
+        ),
         duration=200.0,
         tags=("leader",),
     )

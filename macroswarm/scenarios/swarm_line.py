@@ -11,7 +11,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from ._formation import build_formation, common_params, relative
+from ._formation import (
+    FORMATION_COLUMNS,
+    FORMATION_METRICS,
+    build_formation,
+    common_params,
+    relative,
+)
 from .registry import Param, Scenario, register
 
 
@@ -36,6 +42,11 @@ SCENARIO = register(
         summary="followers line up through the leader (pattern formation, line)",
         params=params,
         build=build,
+        metrics={
+            **FORMATION_METRICS,
+            "line_deviation": "mean |y - y_leader| of the followers, m (0 once formed)",
+        },
+        columns=FORMATION_COLUMNS,
         duration=600.0,
         tags=("pattern",),
     )

@@ -92,6 +92,15 @@ SCENARIO = register(
         summary="devices cross a field of discs toward their targets (obstacle_avoidance)",
         params=params,
         build=build,
+        metrics={
+            "entered": "devices that have entered an obstacle so far (a count)",
+            "closest": "the closest any device has come to an obstacle's edge so far, m",
+            "arrived": "fraction of the devices within 5 m of their target, 0..1",
+        },
+        columns={
+            "entered": "whether the device has entered an obstacle so far (true/false)",
+            "closest": "the closest the device has come to an obstacle's edge so far, m",
+        },
         duration=250.0,
         tags=("movement",),
     )

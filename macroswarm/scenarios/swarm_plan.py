@@ -81,6 +81,12 @@ SCENARIO = register(
         summary="the swarm, led by one device, reaches goal one and then goal two (planning)",
         params=params,
         build=build,
+        metrics={
+            "plan": "mean plan index of the devices: 0 (goal one), 1 (goal two), 2 (mission over)",
+            "goal_one_distance": "mean distance of the devices from goal one, m",
+            "goal_two_distance": "mean distance of the devices from goal two, m",
+        },
+        columns={"plan": "the device's plan index: 0 (goal one), 1 (goal two), 2 (mission over)"},
         duration=300.0,
         tags=("planning",),
     )

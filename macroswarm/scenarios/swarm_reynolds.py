@@ -16,7 +16,7 @@ from typing import Any
 from ..core import normalize, rep
 from ..swarm.flocking import OneHopNeighbourhoodWithinRange, reynolds
 from ..swarm.movement import brownian
-from ._swarm_common import build_simulation, flock_metrics, lattice_params
+from ._swarm_common import FLOCK, build_simulation, describe, flock_metrics, lattice_params
 from .registry import Param, Scenario, register
 
 
@@ -61,6 +61,7 @@ SCENARIO = register(
         summary="boids: separation, alignment and cohesion (reynolds)",
         params=params,
         build=build,
+        metrics=describe(*FLOCK),
         duration=150.0,
         tags=("flocking",),
     )

@@ -56,6 +56,11 @@ SCENARIO = register(
         summary="followers orbit the leader counter-clockwise (spin_around)",
         params=params,
         build=build,
+        metrics={
+            "angular_velocity": "mean angular velocity around the leader, rad/s (ccw > 0)",
+            "tangential_speed": "mean speed of the followers around the leader, m/s",
+            "leader_distance": "mean distance of the followers from the leader (orbit radius), m",
+        },
         duration=120.0,
         tags=("leader",),
     )

@@ -161,6 +161,16 @@ SCENARIO = register(
             "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
         },
         build=build,
+        metrics={
+            "formed": "fraction of the devices whose team is formed, 0..1",
+            "teams": "number of distinct teams among the formed devices",
+            "leaderless": "team ids whose leader does not lead itself (0 when sound)",
+            "team_radius": "mean distance of the formed members from their leader, m",
+        },
+        columns={
+            "leader": "id of the device's team leader (healers are ids 49..57)",
+            "formed": "whether the device's team is formed (true/false)",
+        },
         duration=600.0,
         tags=("team",),
     )

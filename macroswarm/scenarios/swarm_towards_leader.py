@@ -23,6 +23,7 @@ from ..swarm.leader import sink_at
 from ._swarm_common import (
     build_simulation,
     centre_id,
+    describe,
     lattice_params,
     leader_distance,
     min_distance,
@@ -76,6 +77,12 @@ SCENARIO = register(
         summary="followers gather at the leader keeping a distance (sink_at + separation)",
         params=params,
         build=build,
+        metrics=describe(
+            "nearest",
+            "min_distance",
+            rho="mean distance to the 3 nearest devices (the paper's rho), m",
+            leader_distance="mean distance of the followers from the leader, m",
+        ),
         duration=300.0,
         tags=("leader", "flocking"),
     )

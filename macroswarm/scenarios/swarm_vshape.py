@@ -17,7 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from ._formation import build_formation, common_params, leader_velocity, relative
+from ._formation import (
+    FORMATION_COLUMNS,
+    FORMATION_METRICS,
+    build_formation,
+    common_params,
+    leader_velocity,
+    relative,
+)
 from .registry import Param, Scenario, register
 
 
@@ -65,6 +72,12 @@ SCENARIO = register(
         summary="followers form a V behind the leader (pattern formation, vShape)",
         params=params,
         build=build,
+        metrics={
+            **FORMATION_METRICS,
+            "arm_angle": "mean angle between a follower's offset from the leader and the leader's "
+            "backward heading, degrees (half the opening once formed)",
+        },
+        columns=FORMATION_COLUMNS,
         duration=600.0,
         tags=("pattern",),
     )

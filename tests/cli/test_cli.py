@@ -60,12 +60,31 @@ def test_list_shows_every_registered_scenario(capsys: pytest.CaptureFixture[str]
         assert scenarios()[name].summary in line
 
 
-def test_list_verbose_shows_parameters(capsys: pytest.CaptureFixture[str]) -> None:
+def test_list_verbose_shows_everything_about_each(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = call(capsys, "list", "-v")
     assert code == 0
-    for sc in scenarios().values():
+    for name, sc in scenarios().items():
+        block = out[out.index(f"{name} ") :]
+        block = block[: block.index("samples.parquet columns")]
+        assert f"default duration: {sc.duration:g} s" in block
         for key in sc.params:
-            assert f"    {key}=" in out
+            assert f"      {key}=" in block
+        for key, meaning in sc.metrics.items():
+            assert f"      {key}: {meaning}" in block
+    for sc in scenarios().values():
+        for key, meaning in sc.columns.items():
+            assert f"      {key}: {meaning}" in out
+
+
+def test_docs_list_every_scenario_with_its_metrics_and_columns() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "cli.md").read_text()
+    for name, sc in scenarios().items():
+        assert f"### `{name}`" in doc, name
+        section = doc[doc.index(f"### `{name}`") :]
+        section = section[: section.find("\n### ", 4)]
+        assert f"{sc.duration:g} s" in section, name
+        for key in [*sc.metrics, *sc.columns]:
+            assert f"`{key}`" in section, (name, key)
 
 
 # -- a short run of every scenario ---------------------------------------------------------
@@ -94,6 +113,12 @@ def test_short_run_of_every_scenario(
     saved = json.loads((out / "run.json").read_text())
     assert saved["params"] == summary["params"]
     assert leftovers(tmp_path) == ["run"]
+    # what `list -v` and docs/cli.md say the results hold is what they hold
+    sc = scenarios()[name]
+    assert set(summary["metrics"]) == set(sc.metrics), "declare every metric, meaning and unit"
+    recorded = json.loads((out / "config.json").read_text())["recording"]["outputs"]
+    assert set(recorded) == set(sc.columns), "declare every recorded column, meaning and unit"
+    assert all(len(text) > 10 for text in [*sc.metrics.values(), *sc.columns.values()])
 
 
 # -- the JSON summary ----------------------------------------------------------------------
