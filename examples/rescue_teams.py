@@ -12,7 +12,9 @@ healers, then each team a circle around its healer.
 
 The artifact's setup: 49 explorers on a 7×7 lattice (250..700 m, 75 m step) and 9 healers
 (300..650 m, 175 m step), 100 m range, 1 m/s; ``minimumDistance`` 20 m, ``confidence`` 5 m,
-circles of 50 m; a team needs more than 3 members (the artifact's ``countIn(l) > 3``). Run:
+circles of 50 m; a team needs more than 3 members (the artifact's ``countIn(l) > 3``). The two
+lattices share the point (475, 475): the healers' lattice is shifted by 2 m so that no explorer
+sits exactly on a healer (at distance 0 the gradient would take it for a second source). Run:
 ``python examples/rescue_teams.py``.
 """
 
@@ -22,12 +24,22 @@ import numpy as np
 
 from macroswarm.core import mid, sense
 from macroswarm.lib import count_in
-from macroswarm.scenarios.swarm_team import rescue_positions
 from macroswarm.sim import Simulation
 from macroswarm.swarm.pattern import centered_circle, is_circle_formed
 from macroswarm.swarm.team import is_team_formed, team_formation_with_leader
 
 MINIMUM_DISTANCE, CONFIDENCE, RADIUS = 20.0, 5.0, 50.0
+
+
+def rescue_positions() -> tuple[np.ndarray, np.ndarray]:
+    """``(58, 3)`` positions (explorers first, ids 0..48; healers 49..57) and the healer mask."""
+    ex = np.arange(250.0, 701.0, 75.0)
+    he = np.arange(300.0, 651.0, 175.0) + 2.0
+    explorers = np.stack(np.meshgrid(ex, ex), axis=-1).reshape(-1, 2)
+    healers = np.stack(np.meshgrid(he, he), axis=-1).reshape(-1, 2)
+    xy = np.concatenate([explorers, healers])
+    pos = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)
+    return pos, np.arange(len(pos)) >= len(explorers)
 
 
 def team_formed_logic(leader):

@@ -32,3 +32,27 @@ def test_example_runs(path: Path):
     for k, v in metrics.items():
         if isinstance(v, float):
             assert not math.isnan(v), f"{path.name}: metric {k} is NaN"
+
+
+PUBLIC = ("core", "lib", "swarm", "sim", "metrics", "scenarios", "experiments", "viz")
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_example_uses_only_the_public_api(path: Path):
+    """Examples are scripts over the public API: no private module, no scenario module (the
+    scenarios are reached through the registry, ``macroswarm.scenarios.find``)."""
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] != "macroswarm":
+                continue
+            assert len(parts) >= 2 and parts[1] in PUBLIC, f"{path.name}: imports {name}"
+            assert not any(p.startswith("_") for p in parts), f"{path.name}: imports {name}"
+            assert parts[1] != "scenarios" or len(parts) == 2, f"{path.name}: imports {name}"
