@@ -10,11 +10,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from .frame import FrameMetric, alive_mean, length
+from .frame import Frame, FrameMetric, alive_mean, length
 from .leader import followers, relative_to
 
 
-def slot_errors(frame: Any, xp: Any, leader: int) -> Any:
+def slot_errors(frame: Frame, xp: Any, leader: int) -> Any:
     """``(B, N)`` each device's distance from its slot, m: ``|p_i − (p_leader + offset_i)|``."""
     return length(relative_to(frame, leader) - frame.outputs["offset"], xp)
 
@@ -36,21 +36,21 @@ def formation_metrics(
         shape_metric: an optional per-device shape measure and its name.
     """
 
-    def in_slot(frame: Any, xp: Any) -> Any:
+    def in_slot(frame: Frame, xp: Any) -> Any:
         near = (slot_errors(frame, xp, leader) <= eps) * 1.0
         return alive_mean(near, followers(frame, leader, xp), xp)
 
-    def slot_error(frame: Any, xp: Any) -> Any:
+    def slot_error(frame: Frame, xp: Any) -> Any:
         return alive_mean(slot_errors(frame, xp, leader), followers(frame, leader, xp), xp)
 
-    def lost(frame: Any, xp: Any) -> Any:
+    def lost(frame: Frame, xp: Any) -> Any:
         return (frame.outputs["lost"] & frame.alive).sum(axis=-1) * 1.0
 
     out: dict[str, FrameMetric] = {"in_slot": in_slot, "slot_error": slot_error, "lost": lost}
     if shape_metric is not None:
         name, fn = shape_metric
 
-        def shape(frame: Any, xp: Any) -> Any:
+        def shape(frame: Frame, xp: Any) -> Any:
             return alive_mean(fn(frame, xp), followers(frame, leader, xp), xp)
 
         out[name] = shape

@@ -8,15 +8,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from .frame import FrameMetric, alive_mean, length
+from .frame import Frame, FrameMetric, alive_mean, length
 
 
-def relative_to(frame: Any, leader: int) -> Any:
+def relative_to(frame: Frame, leader: int) -> Any:
     """``(B, N, 3)`` every device's true position relative to device ``leader``, m."""
     return frame.positions - frame.positions[:, leader : leader + 1]
 
 
-def followers(frame: Any, leader: int, xp: Any) -> Any:
+def followers(frame: Frame, leader: int, xp: Any) -> Any:
     """``(B, N)`` the alive devices other than ``leader``."""
     ids = xp.arange(frame.positions.shape[1])
     return frame.alive & (ids != leader)[None, :]
@@ -25,7 +25,7 @@ def followers(frame: Any, leader: int, xp: Any) -> Any:
 def leader_distance(leader: int) -> FrameMetric:
     """Metric: mean distance of the alive followers from device ``leader``, m: ``mean_i |r_i|``."""
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         d = length(relative_to(frame, leader), xp)
         return alive_mean(d, followers(frame, leader, xp), xp)
 
@@ -35,7 +35,7 @@ def leader_distance(leader: int) -> FrameMetric:
 def velocity_error(leader: int) -> FrameMetric:
     """Metric: mean velocity error of the alive followers, m/s: ``mean_i |v_i − v_leader|``."""
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         v = frame.velocity
         e = length(v - v[:, leader : leader + 1], xp)
         return alive_mean(e, followers(frame, leader, xp), xp)
@@ -43,7 +43,7 @@ def velocity_error(leader: int) -> FrameMetric:
     return fn
 
 
-def _cross_z(frame: Any, leader: int) -> tuple[Any, Any]:
+def _cross_z(frame: Frame, leader: int) -> tuple[Any, Any]:
     r = relative_to(frame, leader)
     v = frame.velocity - frame.velocity[:, leader : leader + 1]
     return r, r[..., 0] * v[..., 1] - r[..., 1] * v[..., 0]
@@ -53,7 +53,7 @@ def angular_velocity(leader: int) -> FrameMetric:
     """Metric: mean angular velocity of the followers around device ``leader``, rad/s
     (positive counter-clockwise): ``mean_i (r_i × (v_i − v_leader))_z / |r_i|²``."""
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         r, cz = _cross_z(frame, leader)
         r2 = (r * r).sum(axis=-1)
         w = xp.where(r2 > 0, cz / xp.where(r2 > 0, r2, 1.0), 0.0)
@@ -66,7 +66,7 @@ def tangential_speed(leader: int) -> FrameMetric:
     """Metric: mean speed of the followers around device ``leader``, m/s (positive
     counter-clockwise): ``mean_i (r_i × (v_i − v_leader))_z / |r_i|``."""
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         r, cz = _cross_z(frame, leader)
         rr = length(r, xp)
         w = xp.where(rr > 0, cz / xp.where(rr > 0, rr, 1.0), 0.0)

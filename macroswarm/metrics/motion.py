@@ -8,15 +8,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from .frame import FrameMetric, alive_mean, length
+from .frame import Frame, FrameMetric, alive_mean, length
 
 
-def speed(frame: Any, xp: Any) -> Any:
+def speed(frame: Frame, xp: Any) -> Any:
     """Mean applied speed of the alive devices, m/s: ``mean_i |v_i|``."""
     return alive_mean(length(frame.velocity, xp), frame.alive, xp)
 
 
-def order(frame: Any, xp: Any) -> Any:
+def order(frame: Frame, xp: Any) -> Any:
     """Vicsek order parameter, dimensionless in 0..1: ``|Σ_i v_i/|v_i|| / N_alive``.
 
     Devices standing still (``|v_i| = 0``) add nothing. About ``1/√N`` for random headings,
@@ -29,7 +29,7 @@ def order(frame: Any, xp: Any) -> Any:
     return length(h.sum(axis=1), xp) / xp.maximum(frame.alive.sum(axis=-1), 1)
 
 
-def spread(frame: Any, xp: Any) -> Any:
+def spread(frame: Frame, xp: Any) -> Any:
     """RMS distance of the alive devices from their centroid ``c``, m: ``√(mean_i |p_i − c|²)``."""
     alive = frame.alive[..., None]
     n = xp.maximum(frame.alive.sum(axis=-1), 1)[:, None]
@@ -45,7 +45,7 @@ def centroid_axis(axis: int) -> FrameMetric:
         axis: 0 for x, 1 for y, 2 for z.
     """
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         return alive_mean(frame.positions[..., axis], frame.alive, xp)
 
     return fn

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .frame import FrameMetric, alive_mean
+from .frame import Frame, FrameMetric, alive_mean
 
 
 def distinct(name: str, n_values: int) -> FrameMetric:
@@ -16,7 +16,7 @@ def distinct(name: str, n_values: int) -> FrameMetric:
         n_values: the values range over ``0..n_values-1``.
     """
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         v = frame.outputs[name]
         hit = (v[..., None] == xp.arange(n_values)) & frame.alive[..., None]
         return hit.any(axis=1).sum(axis=-1) * 1.0
@@ -28,7 +28,7 @@ def mean_output(name: str) -> FrameMetric:
     """Metric: ``mean_i out_i`` over the alive devices of the recorded number output ``name``
     (in the output's unit; a boolean output gives the fraction that is true)."""
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         return alive_mean(frame.outputs[name] * 1.0, frame.alive, xp)
 
     return fn

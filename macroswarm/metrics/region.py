@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .frame import FrameMetric, alive_mean, length
+from .frame import Frame, FrameMetric, alive_mean, length
 
 
 def distance_to(point: Any) -> FrameMetric:
@@ -18,7 +18,7 @@ def distance_to(point: Any) -> FrameMetric:
     """
     q = np.asarray(point, dtype=float)
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         return alive_mean(length(frame.positions - q, xp), frame.alive, xp)
 
     return fn
@@ -33,7 +33,7 @@ def inside_box(low: Any, high: Any) -> FrameMetric:
     """
     lo, hi = np.asarray(low, dtype=float)[:2], np.asarray(high, dtype=float)[:2]
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         xy = frame.positions[..., :2]
         inside = ((xy >= lo - 1e-9) & (xy <= hi + 1e-9)).all(axis=-1)
         return alive_mean(inside * 1.0, frame.alive, xp)
@@ -52,7 +52,7 @@ def occupied_cells(low: Any, high: Any, cells: int) -> FrameMetric:
     lo, hi = np.asarray(low, dtype=float)[:2], np.asarray(high, dtype=float)[:2]
     size = (hi - lo) / cells
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         ij = xp.clip(((frame.positions[..., :2] - lo) // size).astype(np.int64), 0, cells - 1)
         cell = ij[..., 0] * cells + ij[..., 1]  # (B, N)
         hit = (cell[..., None] == xp.arange(cells * cells)) & frame.alive[..., None]

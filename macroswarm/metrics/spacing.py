@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from .frame import FrameMetric, alive_mean, length
+from .frame import Frame, FrameMetric, alive_mean, length
 
 
-def pair_distances(frame: Any, xp: Any) -> Any:
+def pair_distances(frame: Frame, xp: Any) -> Any:
     """``(B, N, N)`` distances between alive devices, m (``inf`` on the diagonal and for pairs
     with a removed device)."""
     p = frame.positions
@@ -21,7 +21,7 @@ def pair_distances(frame: Any, xp: Any) -> Any:
     return xp.where(ok, d, xp.inf)
 
 
-def nearest(frame: Any, xp: Any) -> Any:
+def nearest(frame: Frame, xp: Any) -> Any:
     """Mean distance of the alive devices to their nearest neighbour, m:
     ``mean_i min_{j≠i} |p_i − p_j|`` (a device alone counts 0)."""
     nn = pair_distances(frame, xp).min(axis=-1)
@@ -36,7 +36,7 @@ def nearest_k(k: int) -> FrameMetric:
         k: how many nearest devices (>= 1).
     """
 
-    def fn(frame: Any, xp: Any) -> Any:
+    def fn(frame: Frame, xp: Any) -> Any:
         d = xp.sort(pair_distances(frame, xp), axis=-1)[..., :k]
         d = xp.where(xp.isfinite(d), d, 0.0).mean(axis=-1)
         return alive_mean(d, frame.alive, xp)
@@ -44,7 +44,7 @@ def nearest_k(k: int) -> FrameMetric:
     return fn
 
 
-def min_distance(frame: Any, xp: Any) -> Any:
+def min_distance(frame: Frame, xp: Any) -> Any:
     """The closest pair of alive devices, m: ``min_{i≠j} |p_i − p_j|`` (``inf`` with < 2)."""
     return pair_distances(frame, xp).min(axis=(-1, -2))
 
