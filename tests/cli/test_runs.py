@@ -289,3 +289,18 @@ def test_picture_reads_only_replica_zero_decimated(tmp_path: Path) -> None:
     rows = {k: full.column(k).to_numpy() for k in ("time", "replica", "device", "x")}
     pick = (rows["replica"] == 1) & (rows["time"] == times[10])
     np.testing.assert_array_equal(pos[10, rows["device"][pick], 0], rows["x"][pick])
+
+
+def test_the_picture_gets_obstacles_and_spawned_alarms_from_public_attributes() -> None:
+    from macroswarm.sim import Alarms, Environment, Obstacles
+    from macroswarm.viz import trace
+
+    env = Environment(
+        obstacles=Obstacles([(10.0, 10.0), (30.0, 5.0)], radii=[2.0, 3.0]),
+        alarms=Alarms(times=[5.0, 50.0], positions=[(1.0, 2.0), (3.0, 4.0)]),
+    )
+    world = trace.world_of(env, [7], 4, duration=20.0)
+    np.testing.assert_array_equal(world["obstacles"][:, :2], [[10.0, 10.0], [30.0, 5.0]])
+    np.testing.assert_array_equal(world["obstacle_radius"], [2.0, 3.0])
+    np.testing.assert_array_equal(world["points"], [[1.0, 2.0, 0.0]])  # the second is later
+    assert trace.world_of(None, [0], 4, 20.0) == {}
