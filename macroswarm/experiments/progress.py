@@ -29,8 +29,11 @@ LONG = 60.0
 CHUNKS = 20
 """A run reports progress after each of about this many chunks (fewer for short runs)."""
 
-CHUNK_BYTES = 32 * 2**20
-"""...and a chunk's samples stay below about this many bytes."""
+CHUNK_BYTES = 8 * 2**20
+"""...each chunk's samples below about this many bytes (memory bounded whatever the duration)..."""
+
+CHUNK_TICKS = 1000
+"""...and at most this many ticks (so that the first report, and the estimate, come early)."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -179,7 +182,8 @@ def _accepts_progress(run: Any) -> bool:
 
 
 def _chunk(sim: Any, duration: float, run_kwargs: dict[str, Any]) -> int | None:
-    """Samples per chunk: about :data:`CHUNKS` chunks, each below :data:`CHUNK_BYTES`."""
+    """Samples per chunk: about :data:`CHUNKS` chunks, each below :data:`CHUNK_BYTES` and
+    :data:`CHUNK_TICKS`."""
     if run_kwargs.get("chunk") is not None or not accepts(sim.run, "chunk"):
         return None
     dt = float(getattr(sim, "dt", 0.0) or 0.0)
@@ -193,7 +197,8 @@ def _chunk(sim: Any, duration: float, run_kwargs: dict[str, Any]) -> int | None:
         * (48 + 24 * len(tuple(run_kwargs.get("record", ()))))
     )
     cap = max(1, CHUNK_BYTES // max(1, per_sample))
-    return max(1, min(math.ceil(samples / CHUNKS), cap))
+    ticks = max(1, round(every / dt)) if dt > 0 else 1
+    return max(1, min(math.ceil(samples / CHUNKS), cap, CHUNK_TICKS // ticks))
 
 
 def run_with_progress(
