@@ -271,9 +271,11 @@ def _load_file(path: Path) -> Any:
     sys.modules[key] = module
     try:
         spec.loader.exec_module(module)
-    except Exception:
+    except Exception as e:
         del sys.modules[key]
-        raise
+        raise KeyError(
+            f"scenario file {str(path)!r} failed to import: {type(e).__name__}: {e}"
+        ) from e
     return module
 
 

@@ -142,6 +142,22 @@ def test_a_user_scenario_file_runs_and_reruns(
     assert find(f"{path}:patrol") is find(f"{path}:patrol")  # loaded once
 
 
+def test_a_broken_or_missing_scenario_file_is_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "broken.py"
+    broken.write_text("def oops(:\n")
+    code, _, err = call(capsys, "run", str(broken), "--out", str(tmp_path / "o"))
+    assert code == 2 and "failed to import: SyntaxError" in err
+    code, _, err = call(capsys, "run", str(tmp_path / "nope.py"), "--out", str(tmp_path / "o"))
+    assert code == 2 and "does not exist" in err
+    empty = tmp_path / "empty.py"
+    empty.write_text("x = 1\n")
+    code, _, err = call(capsys, "run", str(empty), "--out", str(tmp_path / "o"))
+    assert code == 2 and "defines no Scenario" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.py", "empty.py"]
+
+
 def test_a_scenario_object_runs(tmp_path: Path) -> None:
     sc = scenarios()[SHORT]
     s = run_scenario(sc, {}, {"duration": 4.0}, tmp_path / "o", picture=False)
