@@ -1,4 +1,4 @@
-"""A PNG of a run's trajectories in the paper's style.
+"""A PNG of a run's trajectories in the paper's style, and the reading of a result folder for it.
 
 One colour per device; every recorded position is a dot, older positions fainter; the final
 positions are drawn larger and opaque. Obstacles (grey discs) and points of interest such as the
