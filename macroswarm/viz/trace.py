@@ -152,9 +152,10 @@ def read_replica(
     """The positions of one replica from a result folder, at most ``max_samples`` samples.
 
     Reads ``initial.parquet`` (time 0) and, from ``samples.parquet``, only the columns
-    ``time``, ``replica``, ``device``, ``alive``, ``x``, ``y``, ``z``, one record batch at a
-    time, keeping the rows of ``replica`` at evenly spaced sample times (the last one always):
-    memory is bounded by ``max_samples × N`` whatever the run's length and replicas.
+    ``time``, ``replica``, ``device``, ``alive``, ``x``, ``y``, ``z``, one row group (one
+    streamed chunk) at a time and only the row groups holding a chosen time, keeping the rows
+    of ``replica`` at evenly spaced sample times (the last one always): memory is bounded by
+    one row group plus ``max_samples × N``, whatever the run's length.
 
     Returns:
         ``times`` ``(T,)`` s, ``positions`` ``(T, N, 3)`` m and ``alive`` ``(T, N)``, with
@@ -171,25 +172,34 @@ def read_replica(
     p0 = np.stack([init.column(c).to_numpy()[order] for c in "xyz"], axis=-1)
     n = len(p0)
     samples = pq.ParquetFile(os.path.join(folder, "samples.parquet"))
+    groups = range(samples.num_row_groups)  # one row group (one streamed chunk) at a time
     all_times = np.zeros(0)
-    for b in samples.iter_batches(columns=["time"], batch_size=1 << 20):
-        all_times = np.union1d(all_times, np.unique(np.asarray(b.column(0))))
+    for g in groups:
+        t = samples.read_row_group(g, columns=["time"]).column(0).to_numpy()
+        all_times = np.union1d(all_times, np.unique(t))
     keep = all_times[_pick(len(all_times), max_samples)]
     pos = np.zeros((len(keep), n, 3))
     alive = np.zeros((len(keep), n), dtype=bool)
     cols = ["time", "replica", "device", "alive", "x", "y", "z"]
-    for batch in samples.iter_batches(columns=cols, batch_size=1 << 16):
+    wanted = _arrow(keep)
+    for g in groups:
+        t = samples.read_row_group(g, columns=["time"]).column(0)
+        if not pc.any(pc.is_in(t, value_set=wanted)).as_py():
+            continue
+        batch = samples.read_row_group(g, columns=cols)
         mask = pc.and_(
-            pc.equal(batch.column(1), replica), pc.is_in(batch.column(0), value_set=_arrow(keep))
+            pc.equal(batch.column("replica"), replica),
+            pc.is_in(batch.column("time"), value_set=wanted),
         )
         rows = batch.filter(mask)
         if rows.num_rows == 0:
             continue
-        ti = np.searchsorted(keep, rows.column(0).to_numpy())  # exact: same column's values
-        dev = rows.column(2).to_numpy()
-        alive[ti, dev] = rows.column(3).to_numpy(zero_copy_only=False)
-        for j, c in enumerate((4, 5, 6)):
+        ti = np.searchsorted(keep, rows.column("time").to_numpy())  # exact: same values
+        dev = rows.column("device").to_numpy()
+        alive[ti, dev] = rows.column("alive").to_numpy(zero_copy_only=False)
+        for j, c in enumerate("xyz"):
             pos[ti, dev, j] = rows.column(c).to_numpy()
+        del batch, rows
     times = np.concatenate([[0.0], keep])
     return (
         times,
