@@ -23,6 +23,7 @@ the followers correct at gain 0.2 /s up to 3 m/s, and ``in_slot`` counts followe
 from __future__ import annotations
 
 from .registry import Scenario, register
+from .swarm_vshape import SCENARIO as SCENARIO_VSHAPE
 from .swarm_vshape import build, vshape_params
 
 params = vshape_params(leader_speed=1.0, max_speed=3.0, gain=0.2, eps=5.0)
@@ -41,6 +42,8 @@ SCENARIO = register(
         summary="49 drones form a V behind a moving leader (the library's V block)",
         params=params,
         build=build_demo,
+        metrics=SCENARIO_VSHAPE.metrics,
+        columns=SCENARIO_VSHAPE.columns,
         duration=600.0,
         tags=("demo",),
     )

@@ -60,12 +60,31 @@ def test_list_shows_every_registered_scenario(capsys: pytest.CaptureFixture[str]
         assert scenarios()[name].summary in line
 
 
-def test_list_verbose_shows_parameters(capsys: pytest.CaptureFixture[str]) -> None:
+def test_list_verbose_shows_everything_about_each(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = call(capsys, "list", "-v")
     assert code == 0
-    for sc in scenarios().values():
+    for name, sc in scenarios().items():
+        block = out[out.index(f"{name} ") :]
+        block = block[: block.index("samples.parquet columns")]
+        assert f"default duration: {sc.duration:g} s" in block
         for key in sc.params:
-            assert f"    {key}=" in out
+            assert f"      {key}=" in block
+        for key, meaning in sc.metrics.items():
+            assert f"      {key}: {meaning}" in block
+    for sc in scenarios().values():
+        for key, meaning in sc.columns.items():
+            assert f"      {key}: {meaning}" in out
+
+
+def test_docs_list_every_scenario_with_its_metrics_and_columns() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "cli.md").read_text()
+    for name, sc in scenarios().items():
+        assert f"### `{name}`" in doc, name
+        section = doc[doc.index(f"### `{name}`") :]
+        section = section[: section.find("\n### ", 4)]
+        assert f"{sc.duration:g} s" in section, name
+        for key in [*sc.metrics, *sc.columns]:
+            assert f"`{key}`" in section, (name, key)
 
 
 # -- a short run of every scenario ---------------------------------------------------------
@@ -94,6 +113,12 @@ def test_short_run_of_every_scenario(
     saved = json.loads((out / "run.json").read_text())
     assert saved["params"] == summary["params"]
     assert leftovers(tmp_path) == ["run"]
+    # what `list -v` and docs/cli.md say the results hold is what they hold
+    sc = scenarios()[name]
+    assert set(summary["metrics"]) == set(sc.metrics), "declare every metric, meaning and unit"
+    recorded = json.loads((out / "config.json").read_text())["recording"]["outputs"]
+    assert set(recorded) == set(sc.columns), "declare every recorded column, meaning and unit"
+    assert all(len(text) > 10 for text in [*sc.metrics.values(), *sc.columns.values()])
 
 
 # -- the JSON summary ----------------------------------------------------------------------
@@ -300,14 +325,43 @@ def test_failing_run_leaves_nothing(
 def test_failure_while_saving_leaves_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from macroswarm.experiments import run as run_module
+
+    real = run_module.write_json
+
+    def broken(path: Path, obj: object) -> None:
+        if Path(path).name == "outcome.json":
+            raise OSError("disk full")
+        real(path, obj)
+
+    monkeypatch.setattr(run_module, "write_json", broken)
+    out = tmp_path / "out"
+    code, _, err = call(capsys, "run", SHORT, "--duration", "2", "--out", str(out))
+    assert code == 1 and "disk full" in err and "nothing written" in err
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("error", [MemoryError, OSError])
+def test_a_failing_picture_keeps_the_data(
+    error: type[Exception],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     def broken(*args: object, **kwargs: object) -> None:
-        raise OSError("disk full")
+        raise error("no memory left for the picture")
 
     monkeypatch.setattr("macroswarm.viz.trace.save_trace", broken)
     out = tmp_path / "out"
-    code, _, err = call(capsys, "run", SHORT, "--duration", "2", "--out", str(out))
-    assert code == 1 and "disk full" in err
-    assert leftovers(tmp_path) == []
+    code, stdout, err = call(capsys, "run", SHORT, "--duration", "4", "--out", str(out))
+    assert code == 0, err
+    assert "warning: the picture failed, the data is kept" in err and error.__name__ in err
+    files = set(leftovers(out))
+    assert {"samples.parquet", "metrics.parquet", "run.json", "outcome.json"} <= files
+    assert "trace.png" not in files and "picture:" not in stdout
+    outcome = json.loads((out / "outcome.json").read_text())
+    assert outcome["warnings"] and "picture failed" in outcome["warnings"][0]
+    assert leftovers(tmp_path) == ["out"]
 
 
 # -- the registry's parameters ---------------------------------------------------------------
@@ -413,7 +467,7 @@ def test_progress_bar_on_a_terminal() -> None:
         mp.setattr(progress.time, "perf_counter", iter(range(10_000)).__next__)
         result = progress.run_with_progress(sim, 8.0, run, stream=stream, label="x")
     text = stream.getvalue()
-    assert "\r" in text and "100%" in text and "t=8/8 s" in text
+    assert "\r" in text and "100%" in text and "t=8/8 s" in text and "ETA" in text
     assert "x: done, 8 s simulated" in text
     assert result.metrics["order"].shape == (4, 1)
 
