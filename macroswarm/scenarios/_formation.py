@@ -145,6 +145,7 @@ FORMATION_COLUMNS = {
     "offset": "the device's slot relative to the leader (device 24), m: offset_x, offset_y, "
     "offset_z (zero for the leader)",
     "lost": "whether the device is cut off from the leader (true/false)",
+    "leader": "whether the device is the formation's leader (true/false; device 24)",
 }
 """What the formation scenarios record in samples.parquet."""
 

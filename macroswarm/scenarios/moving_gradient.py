@@ -160,6 +160,9 @@ SCENARIO = register(
             "reached": "fraction of the devices with a finite gradient, 0..1",
             "error": "mean |gradient - true shortest-path distance| over the reached devices, m",
             "rel_error": "error divided by the mean true distance (dimensionless)",
+            "in_square": "fraction of the devices inside the square, 0..1",
+            "corners": "fraction of the devices in the square's corners, outside its inscribed "
+            "disc, 0..1 (about 0.21 when the square is evenly filled)",
         },
         columns={"gradient": "estimated distance from device 0, m (inf while unreached)"},
         duration=200.0,
