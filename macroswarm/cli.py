@@ -7,6 +7,9 @@ Usage::
                    [--backend numpy|jax] [--out DIR] [--json]
     macroswarm rerun RUN_DIR [--out DIR] [--json]
     macroswarm demo [the options of run]
+    macroswarm sweep EXPERIMENT.toml ... / macroswarm plot DATASET ...   (docs/experiments.md)
+    macroswarm view RUN_DIR [--html FILE] / macroswarm render RUN_DIR ... (docs/viewer.md)
+    macroswarm device ... / macroswarm swarm-local ...                   (docs/runtime.md)
 
 ``SCENARIO`` is a name from ``macroswarm list`` or a Python file ``path/to/file.py[:NAME]``.
 The work is :func:`macroswarm.experiments.run_scenario`'s. Exit status: 0 (done; a picture that
@@ -110,7 +113,24 @@ def _parser() -> argparse.ArgumentParser:
         description=f"Run the showcase scenario {DEMO} (same options as run).",
     )
     _run_options(demo)
+    _extensions(sub)
     return p
+
+
+def _extensions(sub: Any) -> None:
+    """The commands that live with their packages: sweeps, the viewer, the device runtime."""
+    from .experiments import sweep_cli
+    from .runtime import cli as runtime_cli
+    from .viz.viewer import cli as viewer_cli
+    from .viz.viewer import render as viewer_render
+
+    sweep_cli.add_parser(sub)
+    sweep_cli.add_plot_parser(sub)
+    viewer_cli.add_parser(sub).set_defaults(handler=viewer_cli.main)
+    viewer_render.add_parser(sub).set_defaults(handler=viewer_render.main)
+    runtime_cli.add_parser(sub)
+    for name in ("device", "swarm-local"):
+        sub.choices[name].set_defaults(handler=runtime_cli.main)
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
@@ -287,6 +307,9 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    handler = getattr(args, "handler", None)
+    if handler is not None:  # a command of experiments, viz or runtime
+        return int(handler(args))
     if args.command == "list":
         return cmd_list(args)
     if args.command == "demo":
