@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import loopback_swarm, run_async
+from swarm_helpers import loopback_swarm, run_async
 
 from macroswarm.core import ZERO, mid, mux, nbr, rep, share, vec
 from macroswarm.lib import C, gradient

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import Clock, dijkstra, loopback_swarm, run_async
+from swarm_helpers import Clock, dijkstra, loopback_swarm, run_async
 
 from macroswarm.core import mid, vec
 from macroswarm.runtime import Device, LoopbackHub, SimulatedBody, SwarmKey, demo

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import dijkstra
+from swarm_helpers import dijkstra
 
 from macroswarm.runtime import LoopbackHub, SimulatedBody, SwarmKey
 from macroswarm.runtime.device import Device

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import dijkstra, loopback_swarm, run_async
+from swarm_helpers import dijkstra, loopback_swarm, run_async
 
 from macroswarm.runtime import (
     Device,
