@@ -148,14 +148,14 @@ def nbr_vector() -> NbrField:
             "nbr_vector/nbr_range need device positions; run on a Network or Simulation with "
             "positions"
         )
-    return NbrField(ctx.env.nbr_vector, ctx.full_mask())
+    return NbrField(ctx.env.nbr_vector, ctx.full_mask(), ctx.scope)
 
 
 def nbr_range() -> NbrField:
     """Distance to each neighbour, ``(B, N, K)`` in metres (ScaFi ``nbrRange``); 0 at self."""
     ctx = current()
     if ctx.env.nbr_distance is not None:
-        return NbrField(ctx.env.nbr_distance, ctx.full_mask())
+        return NbrField(ctx.env.nbr_distance, ctx.full_mask(), ctx.scope)
     return norm(nbr_vector())
 
 

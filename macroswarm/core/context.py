@@ -9,12 +9,12 @@ on every backend, because the program's structure does not depend on data.
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
+from .active import current, pop, push
 from .errors import ContextError, FieldShapeError, NestedNeighbourFieldError
 from .tree import flatten
 from .values import Field, NbrField
@@ -176,7 +176,11 @@ class Context:
             [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
         )
         return [
-            NbrField(xp.concatenate([f.data[:, :, None], _cast(v, f.data.dtype)], axis=2), full)
+            NbrField(
+                xp.concatenate([f.data[:, :, None], _cast(v, f.data.dtype)], axis=2),
+                full,
+                self.scope,
+            )
             for f, v in zip(own, vals, strict=True)
         ]
 
@@ -221,26 +225,4 @@ _VERB = {
     "as_field": "made into local fields",
 }
 
-_local = threading.local()
-
-
-def current() -> Context:
-    """The context of the round being evaluated."""
-    stack = getattr(_local, "stack", None)
-    if not stack:
-        raise ContextError(
-            "an aggregate construct (rep, nbr, share, mid, sense, ...) was called outside of a "
-            "round. Write the program as a function and run it, e.g. "
-            "Network.grid(7, 7).run(program, rounds=50)."
-        )
-    return stack[-1]
-
-
-def push(ctx: Context) -> None:
-    if not hasattr(_local, "stack"):
-        _local.stack = []
-    _local.stack.append(ctx)
-
-
-def pop() -> None:
-    _local.stack.pop()
+__all__ = ["Context", "EmptyInbox", "Inbox", "RoundEnv", "current", "pop", "push"]

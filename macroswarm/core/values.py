@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from . import active as _active
 from . import slots as _slots
 from .errors import (
     CONVERSION_MESSAGE,
@@ -86,6 +87,7 @@ def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
         raise FieldShapeError(f"neighbour fields with different neighbour capacities {sorted(ks)}")
     out = []
     mask = None
+    scope: Any = _UNSET
     for x, (vs, n) in zip(operands, shapes, strict=True):
         if n == 0:
             out.append(x)
@@ -98,12 +100,19 @@ def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
             d = d.reshape(d.shape[:n] + pad + tuple(vs))
         out.append(d)
         if isinstance(x, NbrField):
-            mask = x.mask if mask is None or mask is x.mask else mask & x.mask
-    return out, lead, mask
+            mask = x._mask if mask is None or mask is x._mask else mask & x._mask
+            scope = x._scope if scope is _UNSET or scope is x._scope else None
+    return out, lead, (mask, scope)
+
+
+_UNSET = object()
 
 
 def _wrap(data: Any, lead: int, mask: Any) -> Field | NbrField:
-    return NbrField(data, mask) if lead == 3 else Field(data)
+    """A local field (``lead`` 2) or a neighbour field of ``mask = (raw mask, scope)``."""
+    if lead == 3:
+        return NbrField(data, mask[0], mask[1])
+    return Field(data)
 
 
 _SCALARS = (int, float, bool, np.generic)
@@ -115,6 +124,7 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
     shape = None
     kind = None
     mask = None
+    scope: Any = _UNSET
     arrays = []
     for x in operands:
         if isinstance(x, _SCALARS):
@@ -128,11 +138,12 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
         elif t is not kind or x.data.shape != shape:
             return None
         if t is NbrField:
-            mask = x.mask if mask is None or mask is x.mask else mask & x.mask
+            mask = x._mask if mask is None or mask is x._mask else mask & x._mask
+            scope = x._scope if scope is _UNSET or scope is x._scope else None
         arrays.append(x.data)
     if kind is None:
         return None
-    return arrays, (3 if kind is NbrField else 2), mask
+    return arrays, (3 if kind is NbrField else 2), (mask, scope)
 
 
 def apply(fn: Callable[..., Any], *operands: Any) -> Any:
@@ -282,16 +293,41 @@ class NbrField(_FieldOps):
 
     Slot 0 is the device itself (always valid); slots ``1..K-1`` are neighbours, valid where
     ``mask`` is true (in range, alive, and aligned at this point of the program).
+
+    *Domain restriction*: a neighbour field remembers the alignment scope it was built in
+    (``scope``, an identity token; None when unknown). Read inside a round, :attr:`mask` — and
+    so every reduction, selection and fold — is the field's own mask and, when the current
+    ``branch`` side / ``align`` body is another scope, that scope's aligned neighbours: a field
+    captured from outside a side only sees the neighbours that took the same side.
     """
 
-    __slots__ = ("data", "mask")
+    __slots__ = ("data", "_mask", "_scope")
 
-    def __init__(self, data: Any, mask: Any) -> None:
+    def __init__(self, data: Any, mask: Any, scope: Any = None) -> None:
         self.data = data
-        self.mask = mask
+        self._mask = mask
+        self._scope = scope
+
+    @property
+    def mask(self) -> Any:
+        """``(B, N, K)`` valid slots, restricted to the current alignment scope (see above)."""
+        ctx = _active.top()
+        if ctx is None or ctx.scope is self._scope:
+            return self._mask
+        return self._mask & ctx.full_mask()
+
+    @property
+    def raw_mask(self) -> Any:
+        """``(B, N, K)`` the mask the field was built with (not restricted to the scope)."""
+        return self._mask
 
     def _like(self, data: Any) -> NbrField:
-        return NbrField(data, self.mask)
+        return NbrField(data, self._mask, self._scope)
+
+    def keep(self, slots: Any) -> NbrField:
+        """The same field with only the slots where ``slots`` ``(B, N, K)`` is true still valid
+        (a neighbourhood query's narrowing); the field keeps its scope."""
+        return NbrField(self.data, self._mask & slots, self._scope)
 
     @property
     def value_shape(self) -> tuple[int, ...]:
@@ -301,7 +337,7 @@ class NbrField(_FieldOps):
         """Index the value axes (``v[0]`` is the x component at every neighbour)."""
         if not isinstance(key, tuple):
             key = (key,)
-        return NbrField(self.data[(slice(None), slice(None), slice(None), *key)], self.mask)
+        return self._like(self.data[(slice(None), slice(None), slice(None), *key)])
 
     @property
     def x(self) -> NbrField:
@@ -326,7 +362,7 @@ class NbrField(_FieldOps):
             return self.data, self.mask
         return self.data[:, :, 1:], self.mask[:, :, 1:]
 
-    def _mask(self, include_self: bool) -> Any:
+    def _valid(self, include_self: bool) -> Any:
         return self._view(include_self)[1]
 
     def _masked(self, include_self: bool, fill: Any) -> Any:
@@ -356,12 +392,12 @@ class NbrField(_FieldOps):
 
     def count(self, include_self: bool = True) -> Field:
         """Number of valid slots (``foldhood(0)(_+_)(1)``); without self, the neighbour count."""
-        return Field(_slots.reduce(self.xp, "sum", self._mask(include_self)))
+        return Field(_slots.reduce(self.xp, "sum", self._valid(include_self)))
 
     def mean(self, include_self: bool = True, default: Any = 0.0) -> Field:
         """Mean over the neighbourhood; empty → ``default`` (0 by default)."""
         xp = self.xp
-        n = _slots.reduce(xp, "sum", self._mask(include_self))
+        n = _slots.reduce(xp, "sum", self._valid(include_self))
         n = n.reshape(n.shape + (1,) * (self.data.ndim - 3))
         s = _slots.reduce(xp, "sum", self._masked(include_self, 0))
         return Field(xp.where(n > 0, s / xp.maximum(n, 1), default))

@@ -20,6 +20,11 @@ Semantics (field calculus with ``share``, as in DESIGN.md):
 * ``nbr(e)``: my slot holds the current value, neighbours the value they exported at that path.
 * Reductions visit my slot first (when included), then neighbours by ascending device id; the
   ``min_select`` choice keeps the first strict minimum (ties: me, then the lowest id).
+* A reduction (fold, min, count, select, ...) only visits the neighbours aligned in the scope
+  where it is *evaluated*: a neighbour field built outside a ``branch`` side or an ``align``
+  body and reduced inside it loses the neighbours that took another side (another key). The
+  interpreter keeps the device's current scope (the set of aligned neighbour ids) on a stack of
+  running devices that every reduction reads.
 
 Execution: :meth:`Interpreter.step` fires a set of devices that all read the exports as they
 were before the step (a synchronous round fires everyone; an asynchronous step fires one).
@@ -167,8 +172,12 @@ class NF:
         return self.vals[self.me]
 
     def order(self, include_self: bool) -> list[int]:
-        """Slot order: me first (if included), then neighbours by ascending id."""
+        """Slot order: me first (if included), then neighbours by ascending id, keeping only
+        the neighbours aligned in the scope being evaluated now."""
         ids = list(self.vals)
+        if _RUNNING:
+            aligned = _RUNNING[-1].scope_set
+            ids = [ids[0]] + [j for j in ids[1:] if j in aligned]
         return ids if include_self else ids[1:]
 
     def __repr__(self) -> str:
@@ -248,6 +257,9 @@ def min_select(key: NF, values: Any, include_self: bool = True, default: Any = N
 # =============================================================================================
 
 
+_RUNNING: list[VM] = []  # the device being evaluated (its current scope), innermost last
+
+
 class VM:
     """The evaluation of one round of one device."""
 
@@ -260,6 +272,7 @@ class VM:
         self.prefix = ""
         self.counter = 0
         self.scope_nbrs: list[int] = list(interp.nbrs[me])  # aligned in the current scope
+        self.scope_set: set[int] = set(self.scope_nbrs)
 
     # -- paths and alignment --------------------------------------------------------------
     def _path(self, kind: str) -> str:
@@ -279,13 +292,14 @@ class VM:
 
     def _scope(self, path: str, fn: Callable[[], Any]) -> Any:
         self.export[path] = True  # marker: I entered this scope
-        saved = (self.prefix, self.counter, self.scope_nbrs)
+        saved = (self.prefix, self.counter, self.scope_nbrs, self.scope_set)
         self.scope_nbrs = self._aligned(path)
+        self.scope_set = set(self.scope_nbrs)
         self.prefix, self.counter = path + "/", 0
         try:
             return fn()
         finally:
-            self.prefix, self.counter, self.scope_nbrs = saved
+            self.prefix, self.counter, self.scope_nbrs, self.scope_set = saved
 
     # -- constructs ---------------------------------------------------------------------------
     def mid(self) -> int:
@@ -384,7 +398,11 @@ class Interpreter:
     def evaluate(self, i: int) -> tuple[Any, dict[str, Any], dict[str, Any]]:
         """One round of device ``i`` against the current exports (nothing committed)."""
         vm = VM(self, i)
-        out = self.program(vm)
+        _RUNNING.append(vm)
+        try:
+            out = self.program(vm)
+        finally:
+            _RUNNING.pop()
         return out, vm.state_out, vm.export
 
     def step(self, firing: Iterable[int]) -> list[Any]:
@@ -617,12 +635,53 @@ def p_nested(vm: VM) -> tuple:
     return (r[0], r[1], f, fp, mn, cnt)
 
 
+def p_capture(vm: VM) -> tuple:
+    """Neighbour fields built outside a branch side / an align body, reduced inside it."""
+    src, val, left = vm.sense("src"), vm.sense("val"), vm.sense("left")
+    outer = vm.nbr(val)
+    rng = vm.nbr_range()
+    vv = vm.nbr_vector()
+    t = vm.rep(0, lambda n: n + 1)
+    cond = left ^ ((t + vm.mid()) % 5 == 0)
+    a = vm.branch(
+        cond,
+        lambda: (
+            count_hood(outer, False),
+            min_hood(outer + rng, False),
+            gradient(vm, src, lambda _vm: rng),
+        ),
+        lambda: (sum_hood(outer, False), max_hood(rng, False), gradient(vm, src)),
+    )
+    b = vm.align(
+        vm.mid() % 3,
+        lambda k: (
+            min_select(rng, outer, include_self=False, default=-1.0),
+            foldhood(0.0, lambda x, y: x * 0.5 + y, outer * rng),
+            foldhood(Vec(), operator.add, vv, include_self=False),
+            mean_hood(vv[0], include_self=False, default=-2.0),
+        ),
+    )
+
+    def shared(v: NF) -> float:
+        inner = vm.align((vm.mid() + t // 4) % 2, lambda k: count_hood(v, False) + sum_hood(v))
+        return inner * 0.125 + val
+
+    s = vm.share(0.0, shared)
+    nested = vm.branch(
+        left,
+        lambda: vm.align(vm.mid() % 2, lambda k: count_hood(outer, False) * 10 + k),
+        lambda: count_hood(outer, False),
+    )
+    return (*a, *b, s, nested)
+
+
 INTERP_PROGRAMS: dict[str, Callable[..., Any]] = {
     "spreading": p_spreading,
     "collect": p_collect,
     "branch": p_branch,
     "align": p_align,
     "nested": p_nested,
+    "capture": p_capture,
 }
 
 
@@ -731,12 +790,56 @@ def e_nested():
     return (r[0], r[1], f, fp, mn, cnt)
 
 
+def e_capture():
+    src, val, left = mc.sense("src"), mc.sense("val"), mc.sense("left")
+    outer = mc.nbr(val)
+    rng = mc.nbr_range()
+    vv = mc.nbr_vector()
+    t = mc.rep(0, lambda n: n + 1)
+    cond = left ^ ((t + mc.mid()) % 5 == 0)
+    a = mc.branch(
+        cond,
+        lambda: (
+            outer.count(include_self=False).astype(np.float64),
+            (outer + rng).min(include_self=False),
+            lib.gradient(src, lambda: rng),
+        ),
+        lambda: (
+            outer.sum(include_self=False),
+            rng.max(include_self=False),
+            lib.gradient(src),
+        ),
+    )
+    b = mc.align(
+        mc.mid() % 3,
+        lambda k: (
+            rng.min_select(outer, include_self=False, default=-1.0),
+            mc.foldhood(0.0, lambda x, y: x * 0.5 + y, outer * rng),
+            vv.sum(include_self=False),
+            vv.x.mean(include_self=False, default=-2.0),
+        ),
+    )
+
+    def shared(v):
+        inner = mc.align((mc.mid() + t // 4) % 2, lambda k: v.count(include_self=False) + v.sum())
+        return inner * 0.125 + val
+
+    s = mc.share(0.0, shared)
+    nested = mc.branch(
+        left,
+        lambda: mc.align(mc.mid() % 2, lambda k: outer.count(include_self=False) * 10 + k),
+        lambda: outer.count(include_self=False),
+    )
+    return (*a, *b, s, nested)
+
+
 ENGINE_PROGRAMS: dict[str, Callable[..., Any]] = {
     "spreading": e_spreading,
     "collect": e_collect,
     "branch": e_branch,
     "align": e_align,
     "nested": e_nested,
+    "capture": e_capture,
 }
 
 

@@ -91,6 +91,15 @@ def test_nested(sw: dict) -> None:
     check_both_schedules("nested", itp.p_nested, itp.e_nested, sw)
 
 
+@SETTINGS
+@given(swarms())
+def test_capture(sw: dict) -> None:
+    """Neighbour fields (nbr, nbr_range, nbr_vector, a share field) built outside a branch
+    side or an align body and reduced, selected or folded inside it see only the neighbours
+    aligned there; a captured metric drives a gradient inside a side; nested scopes."""
+    check_both_schedules("capture", itp.p_capture, itp.e_capture, sw)
+
+
 def test_explicit_all_true_schedule_is_sync() -> None:
     """An explicit all-true mask runs exactly the synchronous rounds."""
     rng = np.random.default_rng(7)
@@ -108,6 +117,7 @@ JAX_CASES = [
     ("collect", itp.p_collect, itp.e_collect, "scheduled"),
     ("S", itp.make_p_election(3.0), itp.make_e_election(3.0), "scheduled"),
     ("align", itp.p_align, itp.e_align, "sync"),
+    ("capture", itp.p_capture, itp.e_capture, "scheduled"),
 ]
 
 
