@@ -246,12 +246,54 @@ def branch(cond: Any, then: Callable[[], Any], otherwise: Callable[[], Any]) -> 
         o = otherwise()
     finally:
         ctx.leave(outer)
-    for side, val in (("then", t), ("otherwise", o)):
-        if any(isinstance(v, NbrField) for v in flatten(val)[0]):
+    _check_sides(path, t, o)
+    return mux(c, t, o)
+
+
+def _leaf_shape(x: Any) -> tuple[int, ...]:
+    return x.value_shape if isinstance(x, Field) else tuple(np.shape(x))
+
+
+def _describe_tree(structure: Any, leaves: list[Any]) -> str:
+    """A value's structure and value shapes, e.g. ``(value shape (3,), value shape ())``."""
+    shapes = iter(f"value shape {_leaf_shape(v)}" for v in leaves)
+
+    def walk(s: Any) -> str:
+        kind = s[0]
+        if kind == "*":
+            return next(shapes)
+        if kind == "d":
+            return (
+                "{" + ", ".join(f"{k!r}: {walk(x)}" for k, x in zip(s[1], s[2], strict=True)) + "}"
+            )
+        inner = ", ".join(walk(x) for x in s[-1])
+        if kind == "l":
+            return f"[{inner}]"
+        name = s[1].__name__ if kind == "n" else ""
+        return f"{name}({inner}{',' if kind == 't' and len(s[-1]) == 1 else ''})"
+
+    return walk(structure)
+
+
+def _check_sides(path: str, then: Any, otherwise: Any) -> None:
+    """Both sides of a branch return the same structure with the same value shapes."""
+    t_leaves, ts = flatten(then)
+    o_leaves, os_ = flatten(otherwise)
+    for side, leaves in (("then", t_leaves), ("otherwise", o_leaves)):
+        if any(isinstance(v, NbrField) for v in leaves):
             raise FieldShapeError(
                 f"branch: the {side} side returned a neighbour field; reduce it inside the side"
             )
-    return mux(c, t, o)
+    same = ts == os_ and all(
+        _leaf_shape(a) == _leaf_shape(b) for a, b in zip(t_leaves, o_leaves, strict=True)
+    )
+    if not same:
+        raise FieldShapeError(
+            f"branch at {path}: the then side returned {_describe_tree(ts, t_leaves)} but the "
+            f"otherwise side returned {_describe_tree(os_, o_leaves)}; both sides must return "
+            "the same structure with the same value shapes (broadcast explicitly where "
+            "that is meant, e.g. ZERO + x turns a number x into a vector)"
+        )
 
 
 def align(key: Any, f: Callable[[Field], Any]) -> Any:

@@ -14,6 +14,7 @@ from typing import Any
 
 from .context import Context, EmptyInbox, RoundEnv, pop, push
 from .errors import NestedNeighbourFieldError
+from .purity import discover
 from .tree import flatten, unflatten
 from .values import Field, NbrField
 
@@ -68,7 +69,9 @@ def silence(xp: Any, export: dict, state: dict) -> tuple[dict, dict]:
 def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
     """Discover the program's structure; return ``(state0, export0, outputs_example)``.
 
-    With JAX the discovery is abstract (``jax.eval_shape``): nothing is computed.
+    With JAX the discovery is abstract (traced, nothing is computed). The program is evaluated
+    (numpy) or traced (JAX) twice and refused with
+    :class:`~macroswarm.core.purity.ImpureProgramError` if the two differ (Python randomness).
     """
     k = env.nbr_valid.shape[2]
     xp = env.xp
@@ -76,7 +79,7 @@ def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
 
     env0 = RoundEnv(**{**env.__dict__, "inbox": EmptyInbox(xp, k)})
     if xp is np:
-        out, ex, st = evaluate(program, env0, {})
+        out, ex, st = discover(lambda: evaluate(program, env0, {}))
         ex, st = silence(np, ex, st)
         return st, ex, out
     import jax
@@ -87,6 +90,6 @@ def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
         return evaluate(program, e, {})
 
     arrays = {k2: v for k2, v in env0.__dict__.items() if k2 not in ("xp", "inbox", "extra")}
-    out, ex, st = jax.eval_shape(f, arrays)
+    out, ex, st = discover(f, arrays, xp=xp)
     zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), (ex, st))
     return zeros[1], zeros[0], out

@@ -99,8 +99,9 @@ def test_branch_evaluates_each_side_once_per_round(line4):
 
     out = line4.run(lambda: branch(mid() % 2 == 0, then, otherwise), 3).outputs
     np.testing.assert_array_equal(out[0], [0.0, -1.0, 2.0, -3.0])
-    # discovery round + 3 rounds: each side evaluated once each time, for the whole swarm
-    assert calls == {"then": 4, "else": 4}
+    # discovery (two evaluations, see core.purity) + 3 rounds: each side evaluated once each
+    # time, for the whole swarm
+    assert calls == {"then": 5, "else": 5}
 
 
 def test_branch_with_python_bool_and_tuples(line4):
