@@ -27,23 +27,33 @@ from .errors import (
     FieldConversionError,
     FieldShapeError,
     FieldTruthError,
+    ImpureProgramError,
     MacroswarmError,
     NestedNeighbourFieldError,
     UnknownSensorError,
 )
 from .round import evaluate, initial
+from .types import Array, FieldLike, Namespace, NbrLike, Program, Scalar, Value
 from .values import Field, NbrField, apply, is_field
 from .vector import ZERO, angle, cross, dot, from_angle, norm, normalize, rotate, vec
 
 __all__ = [
     "ZERO",
     "AlignmentError",
+    "Array",
     "ContextError",
     "Field",
     "FieldConversionError",
     "FieldShapeError",
+    "FieldLike",
     "FieldTruthError",
+    "ImpureProgramError",
     "MacroswarmError",
+    "Namespace",
+    "NbrLike",
+    "Program",
+    "Scalar",
+    "Value",
     "NbrField",
     "NestedNeighbourFieldError",
     "RoundEnv",

@@ -57,9 +57,24 @@ def take_along(xp: Any, a: Any, index: Any, axis: int) -> Any:
 
 
 def namespace_of(a: Any) -> Any:
-    """The array namespace of ``a``: numpy for numpy arrays, else ``jax.numpy``."""
-    if isinstance(a, np.ndarray | np.generic):
+    """The array namespace that owns ``a``: numpy for numpy arrays and scalars and Python
+    numbers, else ``jax.numpy`` (the one namespace helper of the package)."""
+    if isinstance(a, np.ndarray | np.generic | int | float | bool):
         return np
     import jax.numpy as jnp
 
     return jnp
+
+
+def widen(a: Any) -> Any:
+    """``a`` with 32-bit ints and floats widened to int64 / float64 (every other dtype kept).
+
+    The language computes in 64 bits on both backends; constants and sensors given as int32 or
+    float32 arrays are widened once, where they enter (the one widener of the package).
+    """
+    dtype = getattr(a, "dtype", None)
+    if dtype == np.int32:
+        return a.astype(np.int64)
+    if dtype == np.float32:
+        return a.astype(np.float64)
+    return a

@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from . import random as _rnd
-from .context import current
+from .context import Context, current
 from .errors import AlignmentError, FieldShapeError, UnknownSensorError
 from .tree import flatten, unflatten
+from .types import Array, FieldLike, NbrLike, Value
 from .values import Field, NbrField, apply
 from .vector import norm
 
@@ -69,7 +70,7 @@ def _check_same(what: str, path: str, init: list[Field], new: list[Field]) -> li
     return out
 
 
-def _lift_result(ctx: Any, what: str, path: str, init: list[Field], new: Any) -> list[Field]:
+def _lift_result(ctx: Context, what: str, path: str, init: list[Field], new: Any) -> list[Field]:
     leaves, _ = ctx.lift(new, what)
     if len(leaves) != len(init):
         raise FieldShapeError(
@@ -79,7 +80,7 @@ def _lift_result(ctx: Any, what: str, path: str, init: list[Field], new: Any) ->
     return _check_same(what, path, init, leaves)
 
 
-def rep(init: Any, f: Callable[[Any], Any]) -> Any:
+def rep(init: Value, f: Callable[[Value], Value]) -> Value:
     """State that evolves round by round (ScaFi ``rep(init)(f)``).
 
     Args:
@@ -101,7 +102,7 @@ def rep(init: Any, f: Callable[[Any], Any]) -> Any:
     return unflatten(struct, new)
 
 
-def share(init: Any, f: Callable[[Any], Any]) -> Any:
+def share(init: Value, f: Callable[[Value], Value]) -> Value:
     """Share a value with neighbours and update it from theirs (ScaFi ``share(init)(f)``).
 
     ``f`` receives a neighbour field (or a tuple of them) holding, at slot 0, the device's own
@@ -123,7 +124,7 @@ def share(init: Any, f: Callable[[Any], Any]) -> Any:
     return unflatten(struct, new)
 
 
-def nbr(e: Any) -> Any:
+def nbr(e: Value) -> Value:
     """The value of ``e`` at every neighbour (ScaFi ``nbr(e)``): a :class:`NbrField`.
 
     Slot 0 holds this round's value of the device itself; neighbour slots hold the value each
@@ -162,7 +163,7 @@ def nbr_range() -> NbrField:
 _TREES = (tuple, list, dict)
 
 
-def mux(cond: Any, then: Any, otherwise: Any) -> Any:
+def mux(cond: NbrLike, then: Value, otherwise: Value) -> Value:
     """Per-device choice: ``then`` where ``cond`` holds, else ``otherwise`` (both evaluated).
 
     Works on fields, neighbour fields, constants and tuples/dicts of them.
@@ -192,14 +193,14 @@ def mux(cond: Any, then: Any, otherwise: Any) -> Any:
     return unflatten(ts, out)
 
 
-def _scope_key(ctx: Any, path: str, key: Field) -> Any:
+def _scope_key(ctx: Context, path: str, key: Field) -> Array:
     """Export ``key`` at ``path``; return the neighbour mask of those with the same key."""
     ctx.export(path, [key])
     (vals,), mask = ctx.env.inbox.read(path, [key.data])
     return mask & (vals == key.data[:, :, None]) & ctx.scope.nbr_mask
 
 
-def _as_key(ctx: Any, key: Any, what: str, boolean: bool) -> Field:
+def _as_key(ctx: Context, key: FieldLike, what: str, boolean: bool) -> Field:
     (k,), _ = ctx.lift(key, what)
     if k.value_shape != ():
         raise AlignmentError(
@@ -219,7 +220,7 @@ def _as_key(ctx: Any, key: Any, what: str, boolean: bool) -> Field:
     return k
 
 
-def branch(cond: Any, then: Callable[[], Any], otherwise: Callable[[], Any]) -> Any:
+def branch(cond: FieldLike, then: Callable[[], Value], otherwise: Callable[[], Value]) -> Value:
     """Split the swarm in two (ScaFi ``branch(cond)(th)(el)``).
 
     Devices where ``cond`` holds compute ``then()``, the others ``otherwise()``; inside each
@@ -296,7 +297,7 @@ def _check_sides(path: str, then: Any, otherwise: Any) -> None:
         )
 
 
-def align(key: Any, f: Callable[[Field], Any]) -> Any:
+def align(key: FieldLike, f: Callable[[Field], Value]) -> Value:
     """Evaluate ``f(key)`` with the swarm split by ``key`` (ScaFi ``align(key)(f)``).
 
     Inside ``f``, a neighbour is aligned only if it has the same key; a device whose key
@@ -321,12 +322,12 @@ def align(key: Any, f: Callable[[Field], Any]) -> Any:
     return out
 
 
-def foldhood(init: Any, acc: Callable[[Field, Field], Field], e: NbrField) -> Field:
+def foldhood(init: FieldLike, acc: Callable[[Field, Field], FieldLike], e: NbrField) -> Field:
     """ScaFi ``foldhood(init)(acc)(e)``: fold ``acc`` over every valid slot, self included."""
     return e.fold(init, acc, include_self=True)
 
 
-def foldhood_plus(init: Any, acc: Callable[[Field, Field], Field], e: NbrField) -> Field:
+def foldhood_plus(init: FieldLike, acc: Callable[[Field, Field], FieldLike], e: NbrField) -> Field:
     """ScaFi ``foldhoodPlus``: like :func:`foldhood` but without the device itself."""
     return e.fold(init, acc, include_self=False)
 
@@ -373,7 +374,7 @@ def random_direction(dim: int = 2) -> Field:
     return Field(xp.stack([r * xp.cos(t), r * xp.sin(t), zc], axis=-1))
 
 
-def as_field(value: Any) -> Any:
+def as_field(value: Value) -> Value:
     """``value`` as local fields of the current round: ``(B, N, ...)`` per leaf.
 
     A Python number or a numpy/JAX array of per-device shape (e.g. ``(3,)`` for a vector) is

@@ -12,18 +12,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import numpy as np
-
 from .active import current, pop, push
+from .backend import widen
 from .errors import ContextError, FieldShapeError, NestedNeighbourFieldError
 from .tree import flatten
+from .types import Array, Namespace, Value
 from .values import Field, NbrField
 
 
 class Inbox(Protocol):
     """What a device has received from its neighbours (slots ``1..K-1``)."""
 
-    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+    def read(self, path: str, leaves: list[Array]) -> tuple[list[Array], Array]:
         """Neighbours' last export at ``path``.
 
         Args:
@@ -39,10 +39,10 @@ class Inbox(Protocol):
 class EmptyInbox:
     """Nothing received yet: every neighbour slot is masked out."""
 
-    def __init__(self, xp: Any, k: int) -> None:
+    def __init__(self, xp: Namespace, k: int) -> None:
         self.xp, self.k = xp, k
 
-    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+    def read(self, path: str, leaves: list[Array]) -> tuple[list[Array], Array]:
         xp = self.xp
         vals = [
             xp.broadcast_to(v[:, :, None], v.shape[:2] + (self.k - 1,) + v.shape[2:])
@@ -71,18 +71,18 @@ class RoundEnv:
             (saves recomputing them in every ``nbr_range`` call), else None.
     """
 
-    xp: Any
-    ids: Any
-    seed: Any
-    tick: Any
-    time: Any
-    dt: Any
-    sensors: dict[str, Any]
-    nbr_vector: Any
-    nbr_valid: Any
+    xp: Namespace
+    ids: Array
+    seed: Array
+    tick: Array | int
+    time: Array
+    dt: Array
+    sensors: dict[str, Array]
+    nbr_vector: Array | None
+    nbr_valid: Array
     inbox: Inbox
-    active: Any = None
-    nbr_distance: Any = None
+    active: Array | None = None
+    nbr_distance: Array | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -129,7 +129,7 @@ class Context:
     def leave(self, outer: _Scope) -> None:
         self.scope = outer
 
-    def full_mask(self) -> Any:
+    def full_mask(self) -> Array:
         """``(B, N, K)`` mask of the current scope's neighbour slots, self included."""
         s = self.scope
         if s._full is None:
@@ -139,7 +139,7 @@ class Context:
         return s._full
 
     # -- values ----------------------------------------------------------------------------
-    def lift(self, tree: Any, what: str) -> tuple[list[Field], Any]:
+    def lift(self, tree: Value, what: str) -> tuple[list[Field], Any]:
         """Leaves of ``tree`` as local fields of shape ``(B, N, ...)``."""
         leaves, struct = flatten(tree)
         out = []
@@ -162,9 +162,7 @@ class Context:
                         f"{what} got a function where a value is needed; call it first "
                         "(e.g. pass f() rather than f)"
                     )
-                a = self.xp.asarray(leaf)
-                if a.dtype == np.int32 or a.dtype == np.float32:
-                    a = a.astype(np.int64 if a.dtype == np.int32 else np.float64)
+                a = widen(self.xp.asarray(leaf))
                 out.append(Field(self.xp.broadcast_to(a, self.shape + a.shape)))
         return out, struct
 

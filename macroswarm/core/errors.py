@@ -34,6 +34,11 @@ class ContextError(MacroswarmError, RuntimeError):
     """A construct was called outside of a round, or the program's structure changed."""
 
 
+class ImpureProgramError(MacroswarmError, ValueError):
+    """Two evaluations of the same round of a program gave different results (it reads
+    Python's ``random``, the clock, or changing global state; see :mod:`~.purity`)."""
+
+
 class AlignmentError(MacroswarmError, ValueError):
     """Misuse of ``branch`` / ``align`` (a key that is not an integer field, ...)."""
 

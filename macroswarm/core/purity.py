@@ -17,7 +17,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .errors import MacroswarmError
+from .errors import ImpureProgramError
 
 T = TypeVar("T")
 
@@ -30,10 +30,6 @@ ADVICE = (
     "random_direction() (counter-based: reproducible on both backends), and pass data that "
     "changes between runs as sensors."
 )
-
-
-class ImpureProgramError(MacroswarmError, ValueError):
-    """Two evaluations of the same round of a program gave different results."""
 
 
 def _leaves(tree: Any) -> list[Any]:

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import operator
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
 from . import active as _active
 from . import slots as _slots
+from .backend import namespace_of
 from .errors import (
     CONVERSION_MESSAGE,
     TRUTH_MESSAGE,
@@ -30,15 +31,7 @@ from .errors import (
     FieldTruthError,
     NestedNeighbourFieldError,
 )
-
-
-def xp_of(data: Any) -> Any:
-    """The array namespace (numpy or jax.numpy) that owns ``data``."""
-    if isinstance(data, np.ndarray | np.generic | int | float | bool):
-        return np
-    import jax.numpy as jnp
-
-    return jnp
+from .types import Array, Namespace, NbrLike, Value
 
 
 def _value_shape(x: Any) -> tuple[tuple[int, ...], int]:
@@ -146,7 +139,7 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
     return arrays, (3 if kind is NbrField else 2), (mask, scope)
 
 
-def apply(fn: Callable[..., Any], *operands: Any) -> Any:
+def apply(fn: Callable[..., Array], *operands: NbrLike) -> Any:
     """Apply an elementwise array function to fields, neighbour fields and constants."""
     fast = _fast(operands)
     if fast is not None:
@@ -158,7 +151,9 @@ def apply(fn: Callable[..., Any], *operands: Any) -> Any:
     return _wrap(fn(*arrays), lead, mask)
 
 
-def _binary(op: Callable[[Any, Any], Any]) -> tuple[Callable, Callable]:
+def _binary(
+    op: Callable[[Any, Any], Any],
+) -> tuple[Callable[[Any, Any], Any], Callable[[Any, Any], Any]]:
     def fwd(self: Any, other: Any) -> Any:
         return apply(op, self, other)
 
@@ -191,8 +186,8 @@ class _FieldOps:
     __le__ = _binary(operator.le)[0]
     __gt__ = _binary(operator.gt)[0]
     __ge__ = _binary(operator.ge)[0]
-    __eq__ = _binary(operator.eq)[0]  # type: ignore[assignment]
-    __ne__ = _binary(operator.ne)[0]  # type: ignore[assignment]
+    __eq__ = _binary(operator.eq)[0]
+    __ne__ = _binary(operator.ne)[0]
 
     def __neg__(self) -> Any:
         return apply(operator.neg, self)
@@ -228,23 +223,23 @@ class _FieldOps:
         raise FieldConversionError(CONVERSION_MESSAGE.format(what="length"))
 
     @property
-    def xp(self) -> Any:
+    def xp(self) -> Namespace:
         """The array namespace of the data (numpy or jax.numpy)."""
-        return xp_of(self.data)
+        return namespace_of(self.data)
 
     @property
-    def dtype(self) -> Any:
+    def dtype(self) -> np.dtype:
         return self.data.dtype
 
-    def astype(self, dtype: Any) -> Any:
+    def astype(self, dtype: Any) -> Self:
         """The same field with its values converted to ``dtype``."""
         return self._like(self.data.astype(dtype))
 
-    def map(self, fn: Callable[[Any], Any]) -> Any:
+    def map(self, fn: Callable[[Array], Array]) -> Self:
         """Apply an elementwise array function to the values (``fn(data)``)."""
         return self._like(fn(self.data))
 
-    def _like(self, data: Any) -> Any:
+    def _like(self, data: Array) -> Self:
         raise NotImplementedError
 
 
@@ -309,7 +304,7 @@ class NbrField(_FieldOps):
         self._scope = scope
 
     @property
-    def mask(self) -> Any:
+    def mask(self) -> Array:
         """``(B, N, K)`` valid slots, restricted to the current alignment scope (see above)."""
         ctx = _active.top()
         if ctx is None or ctx.scope is self._scope:
@@ -317,14 +312,14 @@ class NbrField(_FieldOps):
         return self._mask & ctx.full_mask()
 
     @property
-    def raw_mask(self) -> Any:
+    def raw_mask(self) -> Array:
         """``(B, N, K)`` the mask the field was built with (not restricted to the scope)."""
         return self._mask
 
     def _like(self, data: Any) -> NbrField:
         return NbrField(data, self._mask, self._scope)
 
-    def keep(self, slots: Any) -> NbrField:
+    def keep(self, slots: Array) -> NbrField:
         """The same field with only the slots where ``slots`` ``(B, N, K)`` is true still valid
         (a neighbourhood query's narrowing); the field keeps its scope."""
         return NbrField(self.data, self._mask & slots, self._scope)
@@ -394,7 +389,7 @@ class NbrField(_FieldOps):
         """Number of valid slots (``foldhood(0)(_+_)(1)``); without self, the neighbour count."""
         return Field(_slots.reduce(self.xp, "sum", self._valid(include_self)))
 
-    def mean(self, include_self: bool = True, default: Any = 0.0) -> Field:
+    def mean(self, include_self: bool = True, default: float = 0.0) -> Field:
         """Mean over the neighbourhood; empty → ``default`` (0 by default)."""
         xp = self.xp
         n = _slots.reduce(xp, "sum", self._valid(include_self))
@@ -438,7 +433,7 @@ class NbrField(_FieldOps):
 
         return tree_map(pick, values)
 
-    def min_select(self, values: Any, include_self: bool = True, default: Any = None) -> Any:
+    def min_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """The value(s) of ``values`` at the slot where this field is smallest.
 
         ScaFi's ``minHoodSelector``. Ties go to the lowest slot (neighbours are ordered by
@@ -447,11 +442,16 @@ class NbrField(_FieldOps):
         """
         return self._select(values, include_self, default, largest=False)
 
-    def max_select(self, values: Any, include_self: bool = True, default: Any = None) -> Any:
+    def max_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """Like :meth:`min_select`, at the slot where this field is largest."""
         return self._select(values, include_self, default, largest=True)
 
-    def fold(self, init: Any, acc: Callable[[Field, Field], Field], include_self: bool = True):
+    def fold(
+        self,
+        init: Field | Array | float | int | bool,
+        acc: Callable[[Field, Field], Field | Array | float | int | bool],
+        include_self: bool = True,
+    ) -> Field:
         """General ``foldhood(init)(acc)``: folds ``acc`` over the valid slots, in slot order.
 
         Vectorised over devices; loops over the K slots, so prefer the named reductions
@@ -484,6 +484,6 @@ def _data(x: Any) -> Any:
     return x.data if isinstance(x, _FieldOps) else x
 
 
-def is_field(x: Any) -> bool:
+def is_field(x: object) -> bool:
     """True for local and neighbour fields."""
     return isinstance(x, _FieldOps)

@@ -10,11 +10,13 @@ from typing import Any
 
 import numpy as np
 
-from .values import Field, NbrField, apply, xp_of
+from .backend import namespace_of
+from .types import FieldLike, NbrLike
+from .values import Field, NbrField, apply
 
 
 def _xp(v: Any) -> Any:
-    return xp_of(v.data if isinstance(v, Field | NbrField) else v)
+    return namespace_of(v.data if isinstance(v, Field | NbrField) else v)
 
 
 def _check_vec(v: Any, name: str) -> None:
@@ -36,7 +38,7 @@ def vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
 ZERO = vec()
 
 
-def dot(a: Any, b: Any) -> Any:
+def dot(a: NbrLike, b: NbrLike) -> Any:
     """Dot product over the last axis: ``(B, N, 3) · (B, N, 3) -> (B, N)``."""
     _check_vec(a, "dot")
     _check_vec(b, "dot")
@@ -45,7 +47,7 @@ def dot(a: Any, b: Any) -> Any:
     )
 
 
-def norm(v: Any) -> Any:
+def norm(v: NbrLike) -> Any:
     """Euclidean length ``|v|``: ``(..., 3) -> (...)``."""
     _check_vec(v, "norm")
     xp = _xp(v)
@@ -53,7 +55,7 @@ def norm(v: Any) -> Any:
     return apply(lambda x: xp.sqrt(x[..., 0] ** 2 + x[..., 1] ** 2 + x[..., 2] ** 2), v)
 
 
-def normalize(v: Any) -> Any:
+def normalize(v: NbrLike) -> Any:
     """``v / |v|``, with the zero vector left at zero (ScaFi's ``normalize``)."""
     _check_vec(v, "normalize")
     xp = _xp(v)
@@ -65,7 +67,7 @@ def normalize(v: Any) -> Any:
     return apply(f, v)
 
 
-def cross(a: Any, b: Any) -> Any:
+def cross(a: NbrLike, b: NbrLike) -> Any:
     """Cross product ``a × b`` of 3-vectors."""
     _check_vec(a, "cross")
     _check_vec(b, "cross")
@@ -85,7 +87,7 @@ def cross(a: Any, b: Any) -> Any:
     return apply(f, a, b)
 
 
-def rotate(v: Any, angle: Any) -> Any:
+def rotate(v: NbrLike, angle: NbrLike) -> Any:
     """Rotate ``v`` around the z axis by ``angle`` radians (counter-clockwise)."""
     _check_vec(v, "rotate")
     xp = _xp(v) if isinstance(v, Field | NbrField) else _xp(angle)
@@ -100,20 +102,20 @@ def rotate(v: Any, angle: Any) -> Any:
         rx, ry = c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]
         return xp.stack([rx, ry, xp.broadcast_to(x[..., 2], rx.shape)], axis=-1)
 
-    if field_angle:
+    if isinstance(angle, Field | NbrField):
         # give the angle a trailing axis so it lines up with the vector's components
         angle = angle.map(lambda a: a[..., None])
     return apply(f, v, angle)
 
 
-def angle(v: Any) -> Any:
+def angle(v: NbrLike) -> Any:
     """Heading of ``v`` in the xy-plane, ``atan2(y, x)`` in radians."""
     _check_vec(v, "angle")
     xp = _xp(v)
     return apply(lambda x: xp.arctan2(x[..., 1], x[..., 0]), v)
 
 
-def from_angle(theta: Any, length: Any = 1.0) -> Any:
+def from_angle(theta: FieldLike, length: FieldLike = 1.0) -> Any:
     """The xy-plane vector of heading ``theta`` (radians) and the given length."""
     xp = _xp(theta)
     return apply(

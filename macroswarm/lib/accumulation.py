@@ -15,10 +15,14 @@ import numpy as np
 
 from ..core import Field, NbrField, mid, mux, nbr, share
 from ..core.tree import flatten, unflatten
+from ..core.types import FieldLike, Value
 from .idmap import IdMap
 
+Reducer = Callable[[Value, Value], Value]
+"""A collection's reducer: ``(local value, neighbour field of contributions) -> value``."""
 
-def _named(name: str) -> Callable[[Any, Any], Any]:
+
+def _named(name: str) -> Reducer:
     def sum_(local: Any, nf: NbrField) -> Any:
         return local + nf.sum(include_self=False)
 
@@ -54,7 +58,7 @@ def _maximum(a: Any, b: Any) -> Any:
 _NULLS = {"sum": 0, "min": np.inf, "max": -np.inf, "or": False, "and": True}
 
 
-def find_parent(potential: Any) -> Field:
+def find_parent(potential: FieldLike) -> Field:
     """The id of the neighbour with the smallest potential if smaller than mine, else -1
     (ScaFi ``findParent``)."""
     pot = nbr(potential)
@@ -62,7 +66,7 @@ def find_parent(potential: Any) -> Field:
     return mux(best < potential, pid, -1)
 
 
-def C(potential: Any, acc: str | Callable[[Any, Any], Any], local: Any, null: Any = None) -> Any:
+def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None) -> Value:
     """Collect-cast (ScaFi ``C``): aggregate ``local`` values toward the potential's minimum.
 
     Args:
@@ -98,7 +102,7 @@ def C(potential: Any, acc: str | Callable[[Any, Any], Any], local: Any, null: An
     return share(local, step)
 
 
-def _collect_union(potential: Any, local: IdMap) -> IdMap:
+def _collect_union(potential: FieldLike, local: IdMap) -> IdMap:
     if not isinstance(local, IdMap):
         raise TypeError("C(..., 'union', local) needs an IdMap local value (see lib.idmap)")
     parent = find_parent(potential)

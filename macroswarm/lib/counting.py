@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from ..core import Field
+from ..core.types import FieldLike
 from .accumulation import C
 from .spreading import broadcast_along, gradient
 
 
-def count_in(source: Any) -> Field:
+def count_in(source: FieldLike) -> Field:
     """Number of devices whose nearest source is this one's, known at every device.
 
     C of 1s down the gradient from ``source``, then broadcast back along it.

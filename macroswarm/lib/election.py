@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Field, NbrField, mid, mux, nbr, random_uniform, rep
+from ..core import Field, NbrField, as_field, mid, mux, nbr, random_uniform, rep
+from ..core.types import FieldLike
 from .spreading import G, metric_field
 
 
@@ -25,7 +26,9 @@ def _lexmin(a: NbrField, b: NbrField) -> tuple[Field, Field]:
     return amin, bmin
 
 
-def S(grain: float, metric: Callable[[], NbrField] | None = None, uid: Any = None) -> Field:
+def S(
+    grain: float, metric: Callable[[], NbrField] | None = None, uid: FieldLike | None = None
+) -> Field:
     """Sparse choice (ScaFi ``S``): true at elected leaders, spaced about ``grain`` apart.
 
     Args:
@@ -43,7 +46,9 @@ def S(grain: float, metric: Callable[[], NbrField] | None = None, uid: Any = Non
     if not grain > 0:
         raise ValueError(f"S: grain must be a positive number of metres, got {grain}")
     u = rep(random_uniform(), lambda r: r) if uid is None else uid
-    u = u if isinstance(u, Field) else Field(mid().xp.asarray(u) + 0.0 * mid().data)
+    u = as_field(u).astype(np.float64)
+    if u.value_shape != ():
+        raise ValueError(f"S: uid must be one number per device, got value shape {u.value_shape}")
     my_id = mid().astype(np.float64)
 
     def compete(lead: Any) -> Any:

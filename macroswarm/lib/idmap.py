@@ -6,13 +6,12 @@ replica: use replicas (the B axis) for many swarms, not very large N.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from ..core import Field, NbrField, mid
+from ..core import Field, NbrField, as_field, mid
 from ..core.backend import take_along
 from ..core.slots import reduce
+from ..core.types import FieldLike
 
 
 class IdMap:
@@ -25,7 +24,7 @@ class IdMap:
         self.values = values
 
     @staticmethod
-    def single(n_ids: int, value: Any, key: Any = None) -> IdMap:
+    def single(n_ids: int, value: FieldLike, key: Field | None = None) -> IdMap:
         """The map ``{key: value}`` at every device (``key`` defaults to ``mid()``).
 
         Args:
@@ -36,11 +35,7 @@ class IdMap:
         xp = k.xp
         ids = xp.arange(n_ids)
         present = k.map(lambda a: a[..., None] == ids)
-        v = (
-            value
-            if isinstance(value, Field)
-            else Field(xp.broadcast_to(xp.asarray(value), k.data.shape + xp.asarray(value).shape))
-        )
+        v = as_field(value)
         vals = v.map(lambda a: xp.broadcast_to(a[:, :, None], a.shape[:2] + (n_ids,) + a.shape[2:]))
         return IdMap(present, vals)
 
@@ -55,7 +50,7 @@ class IdMap:
         """Union over the neighbour slots (self excluded) of maps held as neighbour fields;
         where several have an id, the lowest slot wins."""
         xp = present.xp
-        p = present.data[:, :, 1:] & present.mask[:, :, 1:, None]
+        p = present.data[:, :, 1:] & present.mask[:, :, 1:, None]  # (restricted to the scope)
         kk = p.shape[2]
         vd = values.data[:, :, 1:]
         if kk == 0:  # no neighbour slot: nothing received
@@ -69,7 +64,7 @@ class IdMap:
         picked = take_along(xp, vd, idx, axis=2)[:, :, 0]
         return IdMap(Field(first < kk), Field(picked))
 
-    def get(self, key: Any) -> tuple[Field, Field]:
+    def get(self, key: FieldLike) -> tuple[Field, Field]:
         """``(present, value)`` at the given id field."""
         xp = self.present.xp
         kk = (

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core import Field, NbrField, mux, nbr, nbr_range, rep, share
 from ..core.tree import tree_map
+from ..core.types import FieldLike, Value
 from .distances import DistanceMetric
 
 
@@ -22,7 +23,7 @@ def metric_field(metric: DistanceMetric | None) -> NbrField:
     return nbr_range() if metric is None else metric()
 
 
-def gradient(source: Any, metric: DistanceMetric | None = None) -> Field:
+def gradient(source: FieldLike, metric: DistanceMetric | None = None) -> Field:
     """Distance to the nearest source along the network (ScaFi ``fastGradient``).
 
     ``share(+inf)``: 0 at sources, elsewhere the minimum over neighbours (self excluded) of
@@ -42,7 +43,7 @@ def gradient(source: Any, metric: DistanceMetric | None = None) -> Field:
     return share(np.inf, lambda d: mux(source, 0.0, (d + m).min(include_self=False)))
 
 
-def gradient_classic(source: Any, metric: DistanceMetric | None = None) -> Field:
+def gradient_classic(source: FieldLike, metric: DistanceMetric | None = None) -> Field:
     """The rep-based gradient (ScaFi ``classicGradient``): ``rep(+inf)`` of
     ``min(nbr(d) + metric)`` — one round slower per hop than :func:`gradient`."""
     m = metric_field(metric)
@@ -50,8 +51,11 @@ def gradient_classic(source: Any, metric: DistanceMetric | None = None) -> Field
 
 
 def G(
-    source: Any, value: Any, acc: Callable[[Any], Any], metric: DistanceMetric | None = None
-) -> Any:
+    source: FieldLike,
+    value: Value,
+    acc: Callable[[Value], Value],
+    metric: DistanceMetric | None = None,
+) -> Value:
     """Gradient-cast (ScaFi ``G``, share-based): spread ``value`` from the nearest source,
     transforming it with ``acc`` hop by hop.
 
@@ -81,8 +85,11 @@ def G(
 
 
 def G_along(
-    potential: Any, value: Any, acc: Callable[[Any], Any], metric: DistanceMetric | None = None
-) -> Any:
+    potential: FieldLike,
+    value: Value,
+    acc: Callable[[Value], Value],
+    metric: DistanceMetric | None = None,
+) -> Value:
     """Gradient-cast along an existing potential (ScaFi ``G_along``).
 
     Where ``potential == 0`` keep ``value``; elsewhere take ``acc`` of the value of the
@@ -100,17 +107,21 @@ def G_along(
     return share(value, step)
 
 
-def broadcast(source: Any, value: Any, metric: DistanceMetric | None = None) -> Any:
+def broadcast(source: FieldLike, value: Value, metric: DistanceMetric | None = None) -> Value:
     """Spread the nearest source's ``value`` everywhere (ScaFi ``broadcast``; G with identity)."""
     return G(source, value, lambda v: v, metric)
 
 
-def broadcast_along(potential: Any, value: Any, metric: DistanceMetric | None = None) -> Any:
+def broadcast_along(
+    potential: FieldLike, value: Value, metric: DistanceMetric | None = None
+) -> Value:
     """Spread ``value`` down an existing potential (ScaFi ``broadcastAlong``)."""
     return G_along(potential, value, lambda v: v, metric)
 
 
-def distance_between(source: Any, target: Any, metric: DistanceMetric | None = None) -> Field:
+def distance_between(
+    source: FieldLike, target: FieldLike, metric: DistanceMetric | None = None
+) -> Field:
     """Distance from the nearest source to the nearest target, known everywhere
     (ScaFi ``distanceBetween``: broadcast of the gradient from targets)."""
     return broadcast(source, gradient(target, metric), metric)

@@ -10,6 +10,7 @@ import pytest
 from macroswarm.core import (
     ZERO,
     FieldShapeError,
+    ImpureProgramError,
     MacroswarmError,
     branch,
     mid,
@@ -17,7 +18,6 @@ from macroswarm.core import (
     rep,
     vec,
 )
-from macroswarm.core.purity import ImpureProgramError
 from macroswarm.sim import Network
 
 BACKENDS = ["numpy", "jax"]
