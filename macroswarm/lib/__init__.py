@@ -1,4 +1,6 @@
-"""General aggregate blocks, by intent: spreading, accumulation, election, time.
+"""General aggregate blocks, by intent: spreading, resilient gradients, accumulation,
+summaries, channel, election, time, state and neighbourhood helpers (docs/language.md lists
+each with its ScaFi and Collektive names).
 
 Paper / ScaFi name → Python: ``fastGradient`` → :func:`gradient`, ``classicGradient`` →
 :func:`gradient_classic`, ``G`` → :func:`G`, ``G_along`` → :func:`G_along`, ``broadcast`` →
@@ -7,10 +9,13 @@ Paper / ScaFi name → Python: ``fastGradient`` → :func:`gradient`, ``classicG
 :func:`impulses_every`; neighbour metrics: ``nbr_range`` (default) and :func:`hops`.
 """
 
-from .accumulation import C, find_parent
+from .accumulation import C, Reducer, find_parent
+from .channel import channel
 from .counting import count_in
 from .distances import DistanceMetric, hops
 from .election import S
+from .gradients import bis_gradient, crf_gradient, flex_gradient
+from .hood import any_hood, every_hood, merge_hood, union_hood
 from .idmap import IdMap
 from .spreading import (
     G,
@@ -22,6 +27,8 @@ from .spreading import (
     gradient_classic,
     metric_field,
 )
+from .state import delay, goes_down, goes_up, once, round_counter, stable_for
+from .summary import average, summarize
 from .time import impulses_every, timer, timer_expired
 
 __all__ = [
@@ -30,17 +37,34 @@ __all__ = [
     "G",
     "G_along",
     "IdMap",
+    "Reducer",
     "S",
+    "any_hood",
+    "average",
+    "bis_gradient",
     "broadcast",
     "broadcast_along",
+    "channel",
     "count_in",
+    "crf_gradient",
+    "delay",
     "distance_between",
+    "every_hood",
     "find_parent",
+    "flex_gradient",
+    "goes_down",
+    "goes_up",
     "gradient",
     "gradient_classic",
     "hops",
-    "metric_field",
     "impulses_every",
+    "merge_hood",
+    "metric_field",
+    "once",
+    "round_counter",
+    "stable_for",
+    "summarize",
     "timer",
     "timer_expired",
+    "union_hood",
 ]
