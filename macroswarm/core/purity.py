@@ -12,6 +12,7 @@ the common cases.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -62,7 +63,10 @@ def _same(a: Any, b: Any) -> bool:
     return True
 
 
-def discover(fn: Callable[..., T], *args: Any, xp: Any = np) -> T:
+_CHECKED: dict[str, weakref.WeakSet[Any]] = {"numpy": weakref.WeakSet(), "jax": weakref.WeakSet()}
+
+
+def discover(fn: Callable[..., T], *args: Any, xp: Any = np, program: Any = None) -> T:
     """The result of the first-round discovery ``fn(*args)``, checked to be repeatable.
 
     Args:
@@ -71,17 +75,27 @@ def discover(fn: Callable[..., T], *args: Any, xp: Any = np) -> T:
         xp: numpy (``fn`` is called twice, the results compared) or jax.numpy (``fn`` is
             traced twice with ``jax.make_jaxpr`` and the two jaxprs and constants compared;
             nothing is computed).
+        program: the program ``fn`` evaluates, if known: each program object is checked once
+            per backend (later discoveries evaluate or trace once, as a repeated run of a
+            cached JAX program would otherwise pay a second trace every time).
     Returns:
         numpy: ``fn(*args)``; JAX: its ``jax.ShapeDtypeStruct`` tree (as ``jax.eval_shape``).
     Raises:
         ImpureProgramError: the two evaluations differ.
     """
+    checked = _CHECKED["numpy" if xp is np else "jax"]
+    known = program is not None and _weakable(program) and program in checked
     if xp is np:
         first = fn(*args)
-        if not _same(first, fn(*args)):
-            raise ImpureProgramError(ADVICE)
+        if not known:
+            if not _same(first, fn(*args)):
+                raise ImpureProgramError(ADVICE)
+            _remember(checked, program)
         return first
     import jax
+
+    if known:
+        return jax.eval_shape(lambda *a: fn(*a), *args)
 
     def trace() -> Any:  # a new function object each time: JAX caches traces per function
         return jax.make_jaxpr(lambda *a: fn(*a), return_shape=True)(*args)
@@ -91,7 +105,21 @@ def discover(fn: Callable[..., T], *args: Any, xp: Any = np) -> T:
     f1, f2 = _fingerprint(j1), _fingerprint(j2)
     if f1[0] != f2[0] or not _same(f1[1], f2[1]):
         raise ImpureProgramError(ADVICE)
+    _remember(checked, program)
     return shapes
+
+
+def _weakable(program: Any) -> bool:
+    try:
+        weakref.ref(program)
+    except TypeError:
+        return False
+    return True
+
+
+def _remember(checked: weakref.WeakSet[Any], program: Any) -> None:
+    if program is not None and _weakable(program):
+        checked.add(program)
 
 
 def _fingerprint(closed: Any) -> tuple[list[Any], list[Any]]:

@@ -70,7 +70,8 @@ def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
     """Discover the program's structure; return ``(state0, export0, outputs_example)``.
 
     With JAX the discovery is abstract (traced, nothing is computed). The program is evaluated
-    (numpy) or traced (JAX) twice and refused with
+    (numpy) or traced (JAX) twice — the first time a program object is run on a backend — and
+    refused with
     :class:`~macroswarm.core.purity.ImpureProgramError` if the two differ (Python randomness).
     """
     k = env.nbr_valid.shape[2]
@@ -79,7 +80,7 @@ def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
 
     env0 = RoundEnv(**{**env.__dict__, "inbox": EmptyInbox(xp, k)})
     if xp is np:
-        out, ex, st = discover(lambda: evaluate(program, env0, {}))
+        out, ex, st = discover(lambda: evaluate(program, env0, {}), program=program)
         ex, st = silence(np, ex, st)
         return st, ex, out
     import jax
@@ -90,6 +91,6 @@ def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
         return evaluate(program, e, {})
 
     arrays = {k2: v for k2, v in env0.__dict__.items() if k2 not in ("xp", "inbox", "extra")}
-    out, ex, st = discover(f, arrays, xp=xp)
+    out, ex, st = discover(f, arrays, xp=xp, program=program)
     zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), (ex, st))
     return zeros[1], zeros[0], out

@@ -99,3 +99,17 @@ def test_counter_based_draws_pass_and_repeat(net, backend):
     a = net.run(program, 3, backend=b).outputs
     np.testing.assert_array_equal(a, net.run(program, 3, backend=b).outputs)
     assert np.unique(a[0] - np.arange(4)).size == 4  # one draw per device
+
+
+def test_a_program_is_checked_once_per_backend(net):
+    """The second run of the same program object evaluates the discovery round once."""
+    calls = []
+
+    def program():
+        calls.append(1)
+        return mid() * 1.0
+
+    net.run(program, 1)
+    first = len(calls)
+    net.run(program, 1)
+    assert first == 3 and len(calls) == first + 2  # discovery 2 + 1 round; then 1 + 1
