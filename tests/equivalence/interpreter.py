@@ -538,6 +538,55 @@ def count_in(vm: VM, source: bool) -> float:
     return broadcast_along(vm, potential, C(vm, potential, "sum", 1.0))
 
 
+def summarize(vm: VM, sink: bool, acc: str, local: Any) -> Any:
+    """C toward the sink on the hop gradient, broadcast back along it (lib.summarize)."""
+    potential = gradient(vm, sink, metric=hops)
+    return broadcast_along(vm, potential, C(vm, potential, acc, local), metric=hops)
+
+
+def average(vm: VM, sink: bool, value: float) -> float:
+    potential = gradient(vm, sink, metric=hops)
+    total = broadcast_along(vm, potential, C(vm, potential, "sum", value), metric=hops)
+    count = broadcast_along(vm, potential, C(vm, potential, "sum", 1.0), metric=hops)
+    return total / count
+
+
+def channel(vm: VM, source: bool, target: bool, width: float) -> bool:
+    ds, dt = gradient(vm, source), gradient(vm, target)
+    between = broadcast(vm, source, gradient(vm, target))
+    return ds + dt <= between + width and between < INF
+
+
+def p_blocks(vm: VM) -> tuple:
+    """Summaries, channel, state utilities and neighbourhood helpers (lib.summary, lib.channel,
+    lib.state, lib.hood) in plain Python."""
+    src, src2, val, flag = vm.sense("src"), vm.sense("src2"), vm.sense("val"), vm.sense("flag")
+    t = vm.rep(0, lambda n: n + 1)
+    cond = (t + vm.mid()) % 3 == 0
+    prev = vm.rep((False, False), lambda s: (cond, s[0]))[1]
+    late = vm.rep((-1.0, -1.0), lambda s: (val * t, s[0]))[1]
+    first = vm.rep(val + t, lambda kept: kept)
+    stable = vm.rep(
+        ((t + vm.mid()) // 4, -1),
+        lambda s: ((t + vm.mid()) // 4, s[1] + 1 if s[0] == (t + vm.mid()) // 4 else 0),
+    )[1]
+    nf = vm.nbr(flag)
+    return (
+        summarize(vm, src, "sum", 1.0),
+        summarize(vm, src, "max", val),
+        average(vm, src, val),
+        channel(vm, src, src2, 0.5),
+        cond and not prev,
+        prev and not cond,
+        late,
+        first,
+        stable,
+        any_hood(nf, include_self=False),
+        all_hood(nf, include_self=False),
+        any_hood(nf),
+    )
+
+
 # =============================================================================================
 # Programs in the interpreter's language (sensors: src, src2, val, flag, left, uid)
 # =============================================================================================
@@ -682,6 +731,7 @@ INTERP_PROGRAMS: dict[str, Callable[..., Any]] = {
     "align": p_align,
     "nested": p_nested,
     "capture": p_capture,
+    "blocks": p_blocks,
 }
 
 
@@ -833,6 +883,40 @@ def e_capture():
     return (*a, *b, s, nested)
 
 
+def e_blocks():
+    from macroswarm.lib import (
+        any_hood,
+        average,
+        channel,
+        delay,
+        every_hood,
+        goes_down,
+        goes_up,
+        once,
+        round_counter,
+        stable_for,
+        summarize,
+    )
+
+    src, src2, val, flag = mc.sense("src"), mc.sense("src2"), mc.sense("val"), mc.sense("flag")
+    t = round_counter()
+    cond = (t + mc.mid()) % 3 == 0
+    return (
+        summarize(src, "sum", 1.0),
+        summarize(src, "max", val),
+        average(src, val),
+        channel(src, src2, 0.5),
+        goes_up(cond),
+        goes_down(cond),
+        delay(val * t, -1.0),
+        once(val + t),
+        stable_for((t + mc.mid()) // 4),
+        any_hood(flag),
+        every_hood(flag),
+        any_hood(flag, include_self=True),
+    )
+
+
 ENGINE_PROGRAMS: dict[str, Callable[..., Any]] = {
     "spreading": e_spreading,
     "collect": e_collect,
@@ -840,6 +924,7 @@ ENGINE_PROGRAMS: dict[str, Callable[..., Any]] = {
     "align": e_align,
     "nested": e_nested,
     "capture": e_capture,
+    "blocks": e_blocks,
 }
 
 

@@ -100,6 +100,14 @@ def test_capture(sw: dict) -> None:
     check_both_schedules("capture", itp.p_capture, itp.e_capture, sw)
 
 
+@SETTINGS
+@given(swarms())
+def test_blocks(sw: dict) -> None:
+    """summarize, average, channel, goes_up/goes_down, delay, once, stable_for, any_hood /
+    every_hood (with and without self)."""
+    check_both_schedules("blocks", itp.p_blocks, itp.e_blocks, sw)
+
+
 def test_explicit_all_true_schedule_is_sync() -> None:
     """An explicit all-true mask runs exactly the synchronous rounds."""
     rng = np.random.default_rng(7)
