@@ -17,6 +17,7 @@ from .election import S
 from .gradients import bis_gradient, crf_gradient, flex_gradient
 from .hood import any_hood, every_hood, merge_hood, union_hood
 from .idmap import IdMap
+from .processes import Process, spawn
 from .spreading import (
     G,
     G_along,
@@ -37,6 +38,7 @@ __all__ = [
     "G",
     "G_along",
     "IdMap",
+    "Process",
     "Reducer",
     "S",
     "any_hood",
@@ -62,6 +64,7 @@ __all__ = [
     "metric_field",
     "once",
     "round_counter",
+    "spawn",
     "stable_for",
     "summarize",
     "timer",
