@@ -9,7 +9,7 @@ Paper / ScaFi name → Python: ``fastGradient`` → :func:`gradient`, ``classicG
 :func:`impulses_every`; neighbour metrics: ``nbr_range`` (default) and :func:`hops`.
 """
 
-from .accumulation import C, Reducer, find_parent
+from .accumulation import C, C_multipath, Reducer, find_parent
 from .channel import channel
 from .counting import count_in
 from .distances import DistanceMetric, hops
@@ -34,6 +34,7 @@ from .time import impulses_every, timer, timer_expired
 
 __all__ = [
     "C",
+    "C_multipath",
     "DistanceMetric",
     "G",
     "G_along",

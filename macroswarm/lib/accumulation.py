@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Field, NbrField, mid, mux, nbr, share
+from ..core import Field, NbrField, as_field, mid, mux, nbr, share
 from ..core.tree import flatten, unflatten
 from ..core.types import FieldLike, Value
 from .idmap import IdMap
@@ -102,6 +102,35 @@ def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None
     return share(local, step)
 
 
+def C_multipath(potential: FieldLike, local: FieldLike) -> Field:
+    """Multi-path sum toward the potential's minimum (the weighted multi-path ``C`` of
+    Collektive's ``convergeCast`` variants / ScaFi's ``Cwmp`` with equal weights).
+
+    Every device splits its partial sum equally among *all* its neighbours of smaller
+    potential (not one parent), so a failed link loses only a share of a subtree and sums are
+    steadier while devices move. ``share(local)``: ``local + Σ v_j / parents_j`` over the
+    neighbours ``j`` of larger potential. Mass is conserved where potentials strictly decrease
+    toward the source: build the potential on :func:`~macroswarm.lib.hops` where devices may
+    be co-located (equal potentials send nothing to each other).
+
+    Args:
+        potential: number field, e.g. ``gradient(source, hops)``.
+        local: number field ``(B, N)`` (or a constant), this device's contribution.
+    Returns:
+        ``(B, N)`` float partial sums; at the source, the total of its region.
+    """
+    pot = nbr(potential)
+    parents = mux(pot < potential, 1, 0).sum(include_self=False)
+    loc = as_field(local) * 1.0
+
+    def step(v: NbrField) -> Field:
+        from_child = (pot > potential) & (nbr(parents) > 0)
+        share_of = mux(from_child, v / mux(nbr(parents) > 0, nbr(parents), 1), 0.0)
+        return loc + share_of.sum(include_self=False)
+
+    return share(loc, step)
+
+
 def _collect_union(potential: FieldLike, local: IdMap) -> IdMap:
     if not isinstance(local, IdMap):
         raise TypeError("C(..., 'union', local) needs an IdMap local value (see lib.idmap)")
@@ -119,4 +148,4 @@ def _collect_union(potential: FieldLike, local: IdMap) -> IdMap:
     return IdMap(present, values)
 
 
-__all__ = ["C", "find_parent", "flatten", "unflatten"]
+__all__ = ["C", "C_multipath", "find_parent", "flatten", "unflatten"]
