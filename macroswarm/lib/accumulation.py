@@ -104,7 +104,7 @@ def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None
 
 def C_multipath(potential: FieldLike, local: FieldLike) -> Field:
     """Multi-path sum toward the potential's minimum (the weighted multi-path ``C`` of
-    Collektive's ``convergeCast`` variants / ScaFi's ``Cwmp`` with equal weights).
+    Collektive's ``convergeCast`` variants, with equal weights).
 
     Every device splits its partial sum equally among *all* its neighbours of smaller
     potential (not one parent), so a failed link loses only a share of a subtree and sums are
