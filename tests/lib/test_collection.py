@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import RADIUS, SETTINGS, assert_backends_agree, components, graphs
 from hypothesis import given
+from libgraphs import RADIUS, SETTINGS, assert_backends_agree, components, graphs
 
 from macroswarm.core import mid, sense
 from macroswarm.lib import C, C_multipath, gradient, hops

@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import RADIUS, SETTINGS, adjacency, assert_backends_agree, distances, graphs, shortest
 from hypothesis import given
+from libgraphs import (
+    RADIUS,
+    SETTINGS,
+    adjacency,
+    assert_backends_agree,
+    distances,
+    graphs,
+    shortest,
+)
 
 from macroswarm.core import sense
 from macroswarm.lib import gradient

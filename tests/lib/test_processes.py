@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import RADIUS, SETTINGS, assert_backends_agree, graphs, shortest
 from hypothesis import given
+from libgraphs import RADIUS, SETTINGS, assert_backends_agree, graphs, shortest
 
 from macroswarm.core import mid, mux, nbr
 from macroswarm.lib import gradient, round_counter

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import RADIUS, SETTINGS, adjacency, assert_backends_agree, graphs
 from hypothesis import given
 from hypothesis import strategies as st
+from libgraphs import RADIUS, SETTINGS, adjacency, assert_backends_agree, graphs
 
 from macroswarm.core import mid, nbr
 from macroswarm.lib import IdMap

@@ -4,8 +4,8 @@ devices near a shortest path."""
 from __future__ import annotations
 
 import numpy as np
-from conftest import RADIUS, SETTINGS, assert_backends_agree, components, graphs, shortest
 from hypothesis import given
+from libgraphs import RADIUS, SETTINGS, assert_backends_agree, components, graphs, shortest
 
 from macroswarm.core import mid, sense
 from macroswarm.lib.channel import channel
