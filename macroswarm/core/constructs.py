@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from . import random as _rnd
-from .context import current
+from .context import Context, current
 from .errors import AlignmentError, FieldShapeError, UnknownSensorError
 from .tree import flatten, unflatten
+from .types import Array, FieldLike, NbrLike, Value
 from .values import Field, NbrField, apply
 from .vector import norm
 
@@ -69,7 +70,7 @@ def _check_same(what: str, path: str, init: list[Field], new: list[Field]) -> li
     return out
 
 
-def _lift_result(ctx: Any, what: str, path: str, init: list[Field], new: Any) -> list[Field]:
+def _lift_result(ctx: Context, what: str, path: str, init: list[Field], new: Any) -> list[Field]:
     leaves, _ = ctx.lift(new, what)
     if len(leaves) != len(init):
         raise FieldShapeError(
@@ -79,7 +80,7 @@ def _lift_result(ctx: Any, what: str, path: str, init: list[Field], new: Any) ->
     return _check_same(what, path, init, leaves)
 
 
-def rep(init: Any, f: Callable[[Any], Any]) -> Any:
+def rep(init: Value, f: Callable[[Value], Value]) -> Value:
     """State that evolves round by round (ScaFi ``rep(init)(f)``).
 
     Args:
@@ -101,7 +102,7 @@ def rep(init: Any, f: Callable[[Any], Any]) -> Any:
     return unflatten(struct, new)
 
 
-def share(init: Any, f: Callable[[Any], Any]) -> Any:
+def share(init: Value, f: Callable[[Value], Value]) -> Value:
     """Share a value with neighbours and update it from theirs (ScaFi ``share(init)(f)``).
 
     ``f`` receives a neighbour field (or a tuple of them) holding, at slot 0, the device's own
@@ -123,7 +124,7 @@ def share(init: Any, f: Callable[[Any], Any]) -> Any:
     return unflatten(struct, new)
 
 
-def nbr(e: Any) -> Any:
+def nbr(e: Value) -> Value:
     """The value of ``e`` at every neighbour (ScaFi ``nbr(e)``): a :class:`NbrField`.
 
     Slot 0 holds this round's value of the device itself; neighbour slots hold the value each
@@ -148,21 +149,21 @@ def nbr_vector() -> NbrField:
             "nbr_vector/nbr_range need device positions; run on a Network or Simulation with "
             "positions"
         )
-    return NbrField(ctx.env.nbr_vector, ctx.full_mask())
+    return NbrField(ctx.env.nbr_vector, ctx.full_mask(), ctx.scope)
 
 
 def nbr_range() -> NbrField:
     """Distance to each neighbour, ``(B, N, K)`` in metres (ScaFi ``nbrRange``); 0 at self."""
     ctx = current()
     if ctx.env.nbr_distance is not None:
-        return NbrField(ctx.env.nbr_distance, ctx.full_mask())
+        return NbrField(ctx.env.nbr_distance, ctx.full_mask(), ctx.scope)
     return norm(nbr_vector())
 
 
 _TREES = (tuple, list, dict)
 
 
-def mux(cond: Any, then: Any, otherwise: Any) -> Any:
+def mux(cond: NbrLike, then: Value, otherwise: Value) -> Value:
     """Per-device choice: ``then`` where ``cond`` holds, else ``otherwise`` (both evaluated).
 
     Works on fields, neighbour fields, constants and tuples/dicts of them.
@@ -192,14 +193,14 @@ def mux(cond: Any, then: Any, otherwise: Any) -> Any:
     return unflatten(ts, out)
 
 
-def _scope_key(ctx: Any, path: str, key: Field) -> Any:
+def _scope_key(ctx: Context, path: str, key: Field) -> Array:
     """Export ``key`` at ``path``; return the neighbour mask of those with the same key."""
     ctx.export(path, [key])
     (vals,), mask = ctx.env.inbox.read(path, [key.data])
     return mask & (vals == key.data[:, :, None]) & ctx.scope.nbr_mask
 
 
-def _as_key(ctx: Any, key: Any, what: str, boolean: bool) -> Field:
+def _as_key(ctx: Context, key: FieldLike, what: str, boolean: bool) -> Field:
     (k,), _ = ctx.lift(key, what)
     if k.value_shape != ():
         raise AlignmentError(
@@ -219,7 +220,7 @@ def _as_key(ctx: Any, key: Any, what: str, boolean: bool) -> Field:
     return k
 
 
-def branch(cond: Any, then: Callable[[], Any], otherwise: Callable[[], Any]) -> Any:
+def branch(cond: FieldLike, then: Callable[[], Value], otherwise: Callable[[], Value]) -> Value:
     """Split the swarm in two (ScaFi ``branch(cond)(th)(el)``).
 
     Devices where ``cond`` holds compute ``then()``, the others ``otherwise()``; inside each
@@ -246,15 +247,57 @@ def branch(cond: Any, then: Callable[[], Any], otherwise: Callable[[], Any]) -> 
         o = otherwise()
     finally:
         ctx.leave(outer)
-    for side, val in (("then", t), ("otherwise", o)):
-        if any(isinstance(v, NbrField) for v in flatten(val)[0]):
-            raise FieldShapeError(
-                f"branch: the {side} side returned a neighbour field; reduce it inside the side"
-            )
+    _check_sides(path, t, o)
     return mux(c, t, o)
 
 
-def align(key: Any, f: Callable[[Field], Any]) -> Any:
+def _leaf_shape(x: Any) -> tuple[int, ...]:
+    return x.value_shape if isinstance(x, Field) else tuple(np.shape(x))
+
+
+def _describe_tree(structure: Any, leaves: list[Any]) -> str:
+    """A value's structure and value shapes, e.g. ``(value shape (3,), value shape ())``."""
+    shapes = iter(f"value shape {_leaf_shape(v)}" for v in leaves)
+
+    def walk(s: Any) -> str:
+        kind = s[0]
+        if kind == "*":
+            return next(shapes)
+        if kind == "d":
+            return (
+                "{" + ", ".join(f"{k!r}: {walk(x)}" for k, x in zip(s[1], s[2], strict=True)) + "}"
+            )
+        inner = ", ".join(walk(x) for x in s[-1])
+        if kind == "l":
+            return f"[{inner}]"
+        name = s[1].__name__ if kind == "n" else ""
+        return f"{name}({inner}{',' if kind == 't' and len(s[-1]) == 1 else ''})"
+
+    return walk(structure)
+
+
+def _check_sides(path: str, then: Any, otherwise: Any) -> None:
+    """Both sides of a branch return the same structure with the same value shapes."""
+    t_leaves, ts = flatten(then)
+    o_leaves, os_ = flatten(otherwise)
+    for side, leaves in (("then", t_leaves), ("otherwise", o_leaves)):
+        if any(isinstance(v, NbrField) for v in leaves):
+            raise FieldShapeError(
+                f"branch: the {side} side returned a neighbour field; reduce it inside the side"
+            )
+    same = ts == os_ and all(
+        _leaf_shape(a) == _leaf_shape(b) for a, b in zip(t_leaves, o_leaves, strict=True)
+    )
+    if not same:
+        raise FieldShapeError(
+            f"branch at {path}: the then side returned {_describe_tree(ts, t_leaves)} but the "
+            f"otherwise side returned {_describe_tree(os_, o_leaves)}; both sides must return "
+            "the same structure with the same value shapes (broadcast explicitly where "
+            "that is meant, e.g. ZERO + x turns a number x into a vector)"
+        )
+
+
+def align(key: FieldLike, f: Callable[[Field], Value]) -> Value:
     """Evaluate ``f(key)`` with the swarm split by ``key`` (ScaFi ``align(key)(f)``).
 
     Inside ``f``, a neighbour is aligned only if it has the same key; a device whose key
@@ -279,12 +322,12 @@ def align(key: Any, f: Callable[[Field], Any]) -> Any:
     return out
 
 
-def foldhood(init: Any, acc: Callable[[Field, Field], Field], e: NbrField) -> Field:
+def foldhood(init: FieldLike, acc: Callable[[Field, Field], FieldLike], e: NbrField) -> Field:
     """ScaFi ``foldhood(init)(acc)(e)``: fold ``acc`` over every valid slot, self included."""
     return e.fold(init, acc, include_self=True)
 
 
-def foldhood_plus(init: Any, acc: Callable[[Field, Field], Field], e: NbrField) -> Field:
+def foldhood_plus(init: FieldLike, acc: Callable[[Field, Field], FieldLike], e: NbrField) -> Field:
     """ScaFi ``foldhoodPlus``: like :func:`foldhood` but without the device itself."""
     return e.fold(init, acc, include_self=False)
 
@@ -331,7 +374,7 @@ def random_direction(dim: int = 2) -> Field:
     return Field(xp.stack([r * xp.cos(t), r * xp.sin(t), zc], axis=-1))
 
 
-def as_field(value: Any) -> Any:
+def as_field(value: Value) -> Value:
     """``value`` as local fields of the current round: ``(B, N, ...)`` per leaf.
 
     A Python number or a numpy/JAX array of per-device shape (e.g. ``(3,)`` for a vector) is

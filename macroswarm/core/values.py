@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import operator
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
+from . import active as _active
 from . import slots as _slots
+from .backend import namespace_of
 from .errors import (
     CONVERSION_MESSAGE,
     TRUTH_MESSAGE,
@@ -29,15 +31,7 @@ from .errors import (
     FieldTruthError,
     NestedNeighbourFieldError,
 )
-
-
-def xp_of(data: Any) -> Any:
-    """The array namespace (numpy or jax.numpy) that owns ``data``."""
-    if isinstance(data, np.ndarray | np.generic | int | float | bool):
-        return np
-    import jax.numpy as jnp
-
-    return jnp
+from .types import Array, Namespace, NbrLike, Value
 
 
 def _value_shape(x: Any) -> tuple[tuple[int, ...], int]:
@@ -86,6 +80,7 @@ def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
         raise FieldShapeError(f"neighbour fields with different neighbour capacities {sorted(ks)}")
     out = []
     mask = None
+    scope: Any = _UNSET
     for x, (vs, n) in zip(operands, shapes, strict=True):
         if n == 0:
             out.append(x)
@@ -98,12 +93,19 @@ def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
             d = d.reshape(d.shape[:n] + pad + tuple(vs))
         out.append(d)
         if isinstance(x, NbrField):
-            mask = x.mask if mask is None or mask is x.mask else mask & x.mask
-    return out, lead, mask
+            mask = x._mask if mask is None or mask is x._mask else mask & x._mask
+            scope = x._scope if scope is _UNSET or scope is x._scope else None
+    return out, lead, (mask, scope)
+
+
+_UNSET = object()
 
 
 def _wrap(data: Any, lead: int, mask: Any) -> Field | NbrField:
-    return NbrField(data, mask) if lead == 3 else Field(data)
+    """A local field (``lead`` 2) or a neighbour field of ``mask = (raw mask, scope)``."""
+    if lead == 3:
+        return NbrField(data, mask[0], mask[1])
+    return Field(data)
 
 
 _SCALARS = (int, float, bool, np.generic)
@@ -115,6 +117,7 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
     shape = None
     kind = None
     mask = None
+    scope: Any = _UNSET
     arrays = []
     for x in operands:
         if isinstance(x, _SCALARS):
@@ -128,14 +131,15 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
         elif t is not kind or x.data.shape != shape:
             return None
         if t is NbrField:
-            mask = x.mask if mask is None or mask is x.mask else mask & x.mask
+            mask = x._mask if mask is None or mask is x._mask else mask & x._mask
+            scope = x._scope if scope is _UNSET or scope is x._scope else None
         arrays.append(x.data)
     if kind is None:
         return None
-    return arrays, (3 if kind is NbrField else 2), mask
+    return arrays, (3 if kind is NbrField else 2), (mask, scope)
 
 
-def apply(fn: Callable[..., Any], *operands: Any) -> Any:
+def apply(fn: Callable[..., Array], *operands: NbrLike) -> Any:
     """Apply an elementwise array function to fields, neighbour fields and constants."""
     fast = _fast(operands)
     if fast is not None:
@@ -147,7 +151,9 @@ def apply(fn: Callable[..., Any], *operands: Any) -> Any:
     return _wrap(fn(*arrays), lead, mask)
 
 
-def _binary(op: Callable[[Any, Any], Any]) -> tuple[Callable, Callable]:
+def _binary(
+    op: Callable[[Any, Any], Any],
+) -> tuple[Callable[[Any, Any], Any], Callable[[Any, Any], Any]]:
     def fwd(self: Any, other: Any) -> Any:
         return apply(op, self, other)
 
@@ -180,8 +186,8 @@ class _FieldOps:
     __le__ = _binary(operator.le)[0]
     __gt__ = _binary(operator.gt)[0]
     __ge__ = _binary(operator.ge)[0]
-    __eq__ = _binary(operator.eq)[0]  # type: ignore[assignment]
-    __ne__ = _binary(operator.ne)[0]  # type: ignore[assignment]
+    __eq__ = _binary(operator.eq)[0]
+    __ne__ = _binary(operator.ne)[0]
 
     def __neg__(self) -> Any:
         return apply(operator.neg, self)
@@ -217,23 +223,23 @@ class _FieldOps:
         raise FieldConversionError(CONVERSION_MESSAGE.format(what="length"))
 
     @property
-    def xp(self) -> Any:
+    def xp(self) -> Namespace:
         """The array namespace of the data (numpy or jax.numpy)."""
-        return xp_of(self.data)
+        return namespace_of(self.data)
 
     @property
-    def dtype(self) -> Any:
+    def dtype(self) -> np.dtype:
         return self.data.dtype
 
-    def astype(self, dtype: Any) -> Any:
+    def astype(self, dtype: Any) -> Self:
         """The same field with its values converted to ``dtype``."""
         return self._like(self.data.astype(dtype))
 
-    def map(self, fn: Callable[[Any], Any]) -> Any:
+    def map(self, fn: Callable[[Array], Array]) -> Self:
         """Apply an elementwise array function to the values (``fn(data)``)."""
         return self._like(fn(self.data))
 
-    def _like(self, data: Any) -> Any:
+    def _like(self, data: Array) -> Self:
         raise NotImplementedError
 
 
@@ -282,16 +288,41 @@ class NbrField(_FieldOps):
 
     Slot 0 is the device itself (always valid); slots ``1..K-1`` are neighbours, valid where
     ``mask`` is true (in range, alive, and aligned at this point of the program).
+
+    *Domain restriction*: a neighbour field remembers the alignment scope it was built in
+    (``scope``, an identity token; None when unknown). Read inside a round, :attr:`mask` — and
+    so every reduction, selection and fold — is the field's own mask and, when the current
+    ``branch`` side / ``align`` body is another scope, that scope's aligned neighbours: a field
+    captured from outside a side only sees the neighbours that took the same side.
     """
 
-    __slots__ = ("data", "mask")
+    __slots__ = ("data", "_mask", "_scope")
 
-    def __init__(self, data: Any, mask: Any) -> None:
+    def __init__(self, data: Any, mask: Any, scope: Any = None) -> None:
         self.data = data
-        self.mask = mask
+        self._mask = mask
+        self._scope = scope
+
+    @property
+    def mask(self) -> Array:
+        """``(B, N, K)`` valid slots, restricted to the current alignment scope (see above)."""
+        ctx = _active.top()
+        if ctx is None or ctx.scope is self._scope:
+            return self._mask
+        return self._mask & ctx.full_mask()
+
+    @property
+    def raw_mask(self) -> Array:
+        """``(B, N, K)`` the mask the field was built with (not restricted to the scope)."""
+        return self._mask
 
     def _like(self, data: Any) -> NbrField:
-        return NbrField(data, self.mask)
+        return NbrField(data, self._mask, self._scope)
+
+    def keep(self, slots: Array) -> NbrField:
+        """The same field with only the slots where ``slots`` ``(B, N, K)`` is true still valid
+        (a neighbourhood query's narrowing); the field keeps its scope."""
+        return NbrField(self.data, self._mask & slots, self._scope)
 
     @property
     def value_shape(self) -> tuple[int, ...]:
@@ -301,7 +332,7 @@ class NbrField(_FieldOps):
         """Index the value axes (``v[0]`` is the x component at every neighbour)."""
         if not isinstance(key, tuple):
             key = (key,)
-        return NbrField(self.data[(slice(None), slice(None), slice(None), *key)], self.mask)
+        return self._like(self.data[(slice(None), slice(None), slice(None), *key)])
 
     @property
     def x(self) -> NbrField:
@@ -326,7 +357,7 @@ class NbrField(_FieldOps):
             return self.data, self.mask
         return self.data[:, :, 1:], self.mask[:, :, 1:]
 
-    def _mask(self, include_self: bool) -> Any:
+    def _valid(self, include_self: bool) -> Any:
         return self._view(include_self)[1]
 
     def _masked(self, include_self: bool, fill: Any) -> Any:
@@ -356,12 +387,12 @@ class NbrField(_FieldOps):
 
     def count(self, include_self: bool = True) -> Field:
         """Number of valid slots (``foldhood(0)(_+_)(1)``); without self, the neighbour count."""
-        return Field(_slots.reduce(self.xp, "sum", self._mask(include_self)))
+        return Field(_slots.reduce(self.xp, "sum", self._valid(include_self)))
 
-    def mean(self, include_self: bool = True, default: Any = 0.0) -> Field:
+    def mean(self, include_self: bool = True, default: float = 0.0) -> Field:
         """Mean over the neighbourhood; empty → ``default`` (0 by default)."""
         xp = self.xp
-        n = _slots.reduce(xp, "sum", self._mask(include_self))
+        n = _slots.reduce(xp, "sum", self._valid(include_self))
         n = n.reshape(n.shape + (1,) * (self.data.ndim - 3))
         s = _slots.reduce(xp, "sum", self._masked(include_self, 0))
         return Field(xp.where(n > 0, s / xp.maximum(n, 1), default))
@@ -402,7 +433,7 @@ class NbrField(_FieldOps):
 
         return tree_map(pick, values)
 
-    def min_select(self, values: Any, include_self: bool = True, default: Any = None) -> Any:
+    def min_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """The value(s) of ``values`` at the slot where this field is smallest.
 
         ScaFi's ``minHoodSelector``. Ties go to the lowest slot (neighbours are ordered by
@@ -411,11 +442,16 @@ class NbrField(_FieldOps):
         """
         return self._select(values, include_self, default, largest=False)
 
-    def max_select(self, values: Any, include_self: bool = True, default: Any = None) -> Any:
+    def max_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """Like :meth:`min_select`, at the slot where this field is largest."""
         return self._select(values, include_self, default, largest=True)
 
-    def fold(self, init: Any, acc: Callable[[Field, Field], Field], include_self: bool = True):
+    def fold(
+        self,
+        init: Field | Array | float | int | bool,
+        acc: Callable[[Field, Field], Field | Array | float | int | bool],
+        include_self: bool = True,
+    ) -> Field:
         """General ``foldhood(init)(acc)``: folds ``acc`` over the valid slots, in slot order.
 
         Vectorised over devices; loops over the K slots, so prefer the named reductions
@@ -448,6 +484,6 @@ def _data(x: Any) -> Any:
     return x.data if isinstance(x, _FieldOps) else x
 
 
-def is_field(x: Any) -> bool:
+def is_field(x: object) -> bool:
     """True for local and neighbour fields."""
     return isinstance(x, _FieldOps)

@@ -13,12 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Field, NbrField, mid, mux, nbr, share
+from ..core import Field, NbrField, as_field, mid, mux, nbr, share
 from ..core.tree import flatten, unflatten
+from ..core.types import FieldLike, Value
 from .idmap import IdMap
 
+Reducer = Callable[[Value, Value], Value]
+"""A collection's reducer: ``(local value, neighbour field of contributions) -> value``."""
 
-def _named(name: str) -> Callable[[Any, Any], Any]:
+
+def _named(name: str) -> Reducer:
     def sum_(local: Any, nf: NbrField) -> Any:
         return local + nf.sum(include_self=False)
 
@@ -54,7 +58,7 @@ def _maximum(a: Any, b: Any) -> Any:
 _NULLS = {"sum": 0, "min": np.inf, "max": -np.inf, "or": False, "and": True}
 
 
-def find_parent(potential: Any) -> Field:
+def find_parent(potential: FieldLike) -> Field:
     """The id of the neighbour with the smallest potential if smaller than mine, else -1
     (ScaFi ``findParent``)."""
     pot = nbr(potential)
@@ -62,7 +66,7 @@ def find_parent(potential: Any) -> Field:
     return mux(best < potential, pid, -1)
 
 
-def C(potential: Any, acc: str | Callable[[Any, Any], Any], local: Any, null: Any = None) -> Any:
+def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None) -> Value:
     """Collect-cast (ScaFi ``C``): aggregate ``local`` values toward the potential's minimum.
 
     Args:
@@ -98,7 +102,36 @@ def C(potential: Any, acc: str | Callable[[Any, Any], Any], local: Any, null: An
     return share(local, step)
 
 
-def _collect_union(potential: Any, local: IdMap) -> IdMap:
+def C_multipath(potential: FieldLike, local: FieldLike) -> Field:
+    """Multi-path sum toward the potential's minimum (the weighted multi-path ``C`` of
+    Collektive's ``convergeCast`` variants, with equal weights).
+
+    Every device splits its partial sum equally among *all* its neighbours of smaller
+    potential (not one parent), so a failed link loses only a share of a subtree and sums are
+    steadier while devices move. ``share(local)``: ``local + Σ v_j / parents_j`` over the
+    neighbours ``j`` of larger potential. Mass is conserved where potentials strictly decrease
+    toward the source: build the potential on :func:`~macroswarm.lib.hops` where devices may
+    be co-located (equal potentials send nothing to each other).
+
+    Args:
+        potential: number field, e.g. ``gradient(source, hops)``.
+        local: number field ``(B, N)`` (or a constant), this device's contribution.
+    Returns:
+        ``(B, N)`` float partial sums; at the source, the total of its region.
+    """
+    pot = nbr(potential)
+    parents = mux(pot < potential, 1, 0).sum(include_self=False)
+    loc = as_field(local) * 1.0
+
+    def step(v: NbrField) -> Field:
+        from_child = (pot > potential) & (nbr(parents) > 0)
+        share_of = mux(from_child, v / mux(nbr(parents) > 0, nbr(parents), 1), 0.0)
+        return loc + share_of.sum(include_self=False)
+
+    return share(loc, step)
+
+
+def _collect_union(potential: FieldLike, local: IdMap) -> IdMap:
     if not isinstance(local, IdMap):
         raise TypeError("C(..., 'union', local) needs an IdMap local value (see lib.idmap)")
     parent = find_parent(potential)
@@ -115,4 +148,4 @@ def _collect_union(potential: Any, local: IdMap) -> IdMap:
     return IdMap(present, values)
 
 
-__all__ = ["C", "find_parent", "flatten", "unflatten"]
+__all__ = ["C", "C_multipath", "find_parent", "flatten", "unflatten"]
