@@ -2,9 +2,9 @@
 
 :func:`evaluate` runs a program once for every device of every replica. The state and the
 export are plain dicts ``path -> arrays`` (pytrees), so a round can be jitted and a run scanned
-with JAX. :func:`initial` discovers the structure from one evaluation and returns a state and an
-export in which nothing is alive yet (every ``rep`` starts from its init; no neighbour has sent
-anything).
+with JAX. :func:`discover` (and :func:`initial`, for a ready environment) learns the structure
+from one evaluation and returns a state and an export in which nothing is alive yet (every
+``rep`` starts from its init; no neighbour has sent anything).
 """
 
 from __future__ import annotations
@@ -65,28 +65,54 @@ def silence(xp: Any, export: dict, state: dict) -> tuple[dict, dict]:
     return ex, st
 
 
-def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
-    """Discover the program's structure; return ``(state0, export0, outputs_example)``.
+def discover(
+    program: Program, xp: Any, make_env: Callable[..., tuple[RoundEnv, Any]], *args: Any
+) -> tuple[dict, dict, Any, Any]:
+    """The program's structure, from one round on an empty state: the one discovery of every
+    runner.
 
-    With JAX the discovery is abstract (``jax.eval_shape``): nothing is computed.
+    Args:
+        program: the aggregate program.
+        xp: numpy or jax.numpy.
+        make_env: ``make_env(xp, *args) -> (env, extras)`` builds the first round's environment
+            (an :class:`EmptyInbox`: nothing received) and anything else the runner wants the
+            structure of (e.g. the sensors it records).
+        args: arrays (pytrees) passed to ``make_env``.
+    Returns:
+        ``(state0, export0, outputs, extras)`` as numpy arrays: the state with nothing alive,
+        the export with every mask false, the outputs of the first round and ``extras`` (zeros
+        on JAX: there the round is evaluated abstractly with ``jax.eval_shape``, nothing is
+        computed).
     """
-    k = env.nbr_valid.shape[2]
-    xp = env.xp
     import numpy as np
 
-    env0 = RoundEnv(**{**env.__dict__, "inbox": EmptyInbox(xp, k)})
+    def first(xp_: Any, *a: Any) -> Any:
+        env, extras = make_env(xp_, *a)
+        out, ex, st = evaluate(program, env, {})
+        return out, ex, st, extras
+
     if xp is np:
-        out, ex, st = evaluate(program, env0, {})
+        out, ex, st, extras = first(np, *args)
         ex, st = silence(np, ex, st)
-        return st, ex, out
+        return st, ex, out, extras
     import jax
     import jax.numpy as jnp
 
-    def f(env_arrays: Any) -> Any:
-        e = RoundEnv(**{**env0.__dict__, **env_arrays})
-        return evaluate(program, e, {})
+    shapes = jax.eval_shape(lambda *a: first(jnp, *a), *args)
+    out, ex, st, extras = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), shapes)
+    return st, ex, out, extras
 
-    arrays = {k2: v for k2, v in env0.__dict__.items() if k2 not in ("xp", "inbox", "extra")}
-    out, ex, st = jax.eval_shape(f, arrays)
-    zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), (ex, st))
-    return zeros[1], zeros[0], out
+
+def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
+    """Discover the program's structure in ``env``; return ``(state0, export0, outputs)``.
+
+    :func:`discover` for a ready environment (its inbox is replaced by an empty one).
+    """
+    k = env.nbr_valid.shape[2]
+    fields = {k2: v for k2, v in env.__dict__.items() if k2 not in ("xp", "inbox", "extra")}
+
+    def make(xp: Any, arrays: dict) -> tuple[RoundEnv, None]:
+        return RoundEnv(**{**arrays, "xp": xp, "inbox": EmptyInbox(xp, k)}), None
+
+    st, ex, out, _ = discover(program, env.xp, make, fields)
+    return st, ex, out

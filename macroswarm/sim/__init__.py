@@ -1,12 +1,19 @@
-"""Simulation: fixed networks (:class:`Network`) and moving swarms (:class:`Simulation`)."""
+"""Simulation: fixed networks (:class:`Network`) and moving swarms (:class:`Simulation`).
 
+Both run on the round runtime of :mod:`macroswarm.engine`; :class:`Schedule` (also reachable
+as ``Rounds``, its former name) says when devices fire.
+"""
+
+from ..engine.schedule import Schedule
 from . import deployments
 from .environment import Alarms, Environment, Obstacles
 from .faults import Failures
-from .network import Network, RunResult
-from .recording import Frame, SimulationResult
-from .rounds import Rounds
+from .network import Network, NetworkState, RunResult
+from .recording import Frame, ResultError, Samples, SimulationResult
 from .simulation import Simulation
+from .state import SimState, World
+
+Rounds = Schedule  # the former name of the schedule type
 
 __all__ = [
     "Alarms",
@@ -14,10 +21,16 @@ __all__ = [
     "Failures",
     "Frame",
     "Network",
+    "NetworkState",
     "Obstacles",
+    "ResultError",
     "Rounds",
     "RunResult",
+    "Samples",
+    "Schedule",
+    "SimState",
     "Simulation",
     "SimulationResult",
+    "World",
     "deployments",
 ]

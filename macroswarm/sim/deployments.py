@@ -15,6 +15,7 @@ Example:
 from __future__ import annotations
 
 import csv
+import io
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -24,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..core.random import stable_hash, uniform
-from ._checks import finite_float, positive_int
+from ..engine.checks import finite_float, positive_int
 
 __all__ = [
     "Circle",
@@ -36,7 +37,9 @@ __all__ = [
     "explicit",
     "from_csv",
     "grid",
+    "grid_positions",
     "random",
+    "random_positions",
     "resolve",
     "uniform_box",
 ]
@@ -251,6 +254,51 @@ class Explicit(Deployment):
         return out
 
 
+def grid_positions(
+    rows: int, cols: int, step: float, *, origin: Sequence[float] = (0.0, 0.0)
+) -> np.ndarray:
+    """Positions of devices laid out on a regular rectangular grid in the plane ``z = 0``.
+
+    Args:
+        rows: Number of grid rows (``>= 0``).
+        cols: Number of grid columns (``>= 0``).
+        step: Grid spacing (finite, ``> 0``).
+        origin: ``(x, y)`` of device 0.
+
+    Returns:
+        ``(rows * cols, 3)`` float64 array. Device ``r * cols + c`` (row-major) sits at
+        ``x = origin[0] + c * step``, ``y = origin[1] + r * step``, ``z = 0``.
+
+    Raises:
+        ValueError: On negative sizes, non-positive or non-finite step, or a bad origin.
+    """
+    rows = positive_int(rows, "rows", minimum=0)
+    cols = positive_int(cols, "cols", minimum=0)
+    step = float(step)
+    if not (math.isfinite(step) and step > 0.0):
+        raise ValueError(f"step must be finite and > 0, got {step!r}")
+    ox, oy = _pair(origin, "origin")
+    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    pos = np.zeros((rows * cols, 3), dtype=np.float64)
+    pos[:, 0] = ox + cc.ravel() * step
+    pos[:, 1] = oy + rr.ravel() * step
+    return pos
+
+
+def random_positions(
+    n: int, *, box: Sequence[float] = (100.0, 100.0), replicas: int = 1, seed: int = 0
+) -> np.ndarray:
+    """``(replicas, n, 3)`` positions uniform in ``[0, box_x] × [0, box_y]`` (``z = 0``).
+
+    Counter-based like every deployment: replica ``b`` is :class:`Uniform`'s placement for
+    seed ``seed + b``, the same whether drawn alone or in a batch.
+    """
+    replicas = positive_int(replicas, "replicas")
+    bx, by = _pair(box, "box", positive=True)
+    seeds = (int(seed) + np.arange(replicas)).astype(np.uint64)
+    return Uniform(n, (0.0, 0.0), (bx, by)).positions(seeds)
+
+
 def grid(start: Any, end: Any, step: Any, jitter: Any = 0.0) -> Grid:
     """A jittered lattice over ``[start, end]`` with spacing ``step`` (see :class:`Grid`)."""
     return Grid(start, end, step, jitter)
@@ -276,29 +324,48 @@ def explicit(positions: Any) -> Explicit:
 
 def from_csv(path: str | Path) -> Explicit:
     """Positions from a CSV file with a header naming columns ``x``, ``y`` and optionally ``z``
-    (other columns are ignored); one row per device, in id order."""
+    (other columns are ignored; names are case-insensitive; a UTF-8 byte-order mark, as Excel
+    writes, is accepted); one row per device, in id order."""
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"positions file {str(p)!r} does not exist")
-    with p.open(newline="") as f:
-        reader = csv.DictReader(f)
-        fields = [c.strip().lower() for c in (reader.fieldnames or [])]
-        if "x" not in fields or "y" not in fields:
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ValueError(
+            f"{str(p)!r} is not UTF-8 text (byte {e.start}: {e.reason}); save it as UTF-8 CSV"
+        ) from None
+    except OSError as e:
+        raise ValueError(f"cannot read the positions file {str(p)!r}: {e.strerror}") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if header is None:
+        raise ValueError(f"{str(p)!r} is empty: expected a header naming columns x, y[, z]")
+    fields = [c.strip().lower() for c in header]
+    dup = sorted({c for c in fields if fields.count(c) > 1 and c})
+    if dup:
+        raise ValueError(f"{str(p)!r}: duplicate column names {dup}; name every column once")
+    if "x" not in fields or "y" not in fields:
+        raise ValueError(
+            f"{str(p)!r}: the header must name columns x and y (and optionally z), got {header}"
+        )
+    cols = [fields.index(c) for c in ["x", "y"] + (["z"] if "z" in fields else [])]
+    rows = []
+    for line, row in enumerate(reader, start=2):
+        if not row:
+            continue
+        try:
+            rows.append([float(row[c]) for c in cols])
+        except (IndexError, ValueError):
             raise ValueError(
-                f"{str(p)!r}: the header must name columns x and y (and optionally z), got "
-                f"{reader.fieldnames}"
-            )
-        names = {c.strip().lower(): c for c in reader.fieldnames or []}
-        cols = ["x", "y"] + (["z"] if "z" in fields else [])
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            try:
-                rows.append([float(row[names[c]]) for c in cols])
-            except (TypeError, ValueError):
-                raise ValueError(f"{str(p)!r} line {line}: x, y[, z] must be numbers") from None
+                f"{str(p)!r} line {line}: x, y[, z] must be numbers, got {row}"
+            ) from None
     if not rows:
         raise ValueError(f"{str(p)!r} has no device rows")
-    return Explicit(np.asarray(rows), source=str(p))
+    try:
+        return Explicit(np.asarray(rows), source=str(p))
+    except ValueError as e:
+        raise ValueError(f"{str(p)!r}: {e}") from None
 
 
 def resolve(deployment: Deployment | Sequence | np.ndarray | str | Path) -> Deployment:

@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from ..core.random import stable_hash, uniform
+from ..engine.checks import finite_float, positive_int
 from ..files import jsonable
-from ._checks import finite_float, positive_int
 
 
 class Component:

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from ..core.random import stable_hash, uniform
+from ..engine.checks import per_replica
 from ..files import jsonable
-from ._checks import per_replica
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ round that computed it and applied by the platform every tick while it is valid:
   it, then zero — a device whose rounds stop, stops;
 * ``"long"`` (long-standing): valid until the device's next round revises it.
 
-Velocities are clamped to the maximum speed (the direction is kept) and integrated every tick:
+Velocities are clamped to the maximum speed (the direction is kept; a goal that is NaN or inf is
+not applied, counted in the run's stats and reported once per run) and integrated every tick:
 ``p ← p + v · dt``. Removed devices do not move.
 """
 
@@ -51,13 +52,32 @@ def check_velocity(v: Any, b: int, n: int) -> None:
         raise ValueError(f"the program's velocity must be a float field, got dtype {v.dtype}")
 
 
-def clamp(xp: Any, v: Any, max_speed: Any) -> Any:
-    """``v`` ``(B, N, 3)`` with norms above ``max_speed`` ``(B,)`` scaled down to it."""
-    speed = xp.sqrt(v[..., 0] ** 2 + v[..., 1] ** 2 + v[..., 2] ** 2)
+def clamp_checked(xp: Any, v: Any, max_speed: Any) -> tuple[Any, Any]:
+    """``v`` ``(B, N, 3)`` with norms above ``max_speed`` ``(B,)`` scaled down to it, and the
+    ``(B, N)`` devices whose goal was not finite (NaN or inf: zeroed).
+
+    The norm does not overflow: where ``vx² + vy² + vz²`` is not representable (components
+    above ~1e154) it is computed from the components divided by the largest one, so a goal of
+    ``1e160`` m/s moves at the maximum speed, in its direction.
+    """
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    finite = xp.isfinite(x) & xp.isfinite(y) & xp.isfinite(z)
+    s2 = x**2 + y**2 + z**2
+    speed = xp.sqrt(s2)
+    huge = finite & ~xp.isfinite(s2)
+    m = xp.maximum(xp.maximum(xp.abs(x), xp.abs(y)), xp.abs(z))
+    m = xp.where(huge, m, 1.0)
+    speed = xp.where(huge, m * xp.sqrt((x / m) ** 2 + (y / m) ** 2 + (z / m) ** 2), speed)
     top = max_speed[:, None]
     scale = xp.where(speed > top, top / xp.where(speed > 0, speed, 1.0), 1.0)
     out = v * scale[..., None]
-    return xp.where(xp.isfinite(out), out, 0.0)
+    return xp.where(finite[..., None], out, 0.0), ~finite
+
+
+def clamp(xp: Any, v: Any, max_speed: Any) -> Any:
+    """``v`` ``(B, N, 3)`` with norms above ``max_speed`` ``(B,)`` scaled down to it (NaN/inf
+    goals zeroed; see :func:`clamp_checked`)."""
+    return clamp_checked(xp, v, max_speed)[0]
 
 
 def valid_goal(xp: Any, mode: str, last_round: Any, t: Any, period: Any, dt: float) -> Any:

@@ -1,8 +1,12 @@
 """A fixed network of devices: try an aggregate program on a static topology.
 
 Like ScaFi's ``gridLike`` simulator: devices at given positions, unit-disk neighbours within a
-communication radius, rounds synchronous or random. The moving-swarm simulator builds on the
-same engine.
+communication radius, no movement, no loss. It runs on the round runtime of
+:mod:`macroswarm.engine` — the same environment builder, inbox protocol, commit, schedules,
+structure discovery, jit cache and input checks as :class:`~macroswarm.sim.Simulation` — with
+a :class:`~macroswarm.engine.GatherInbox` (every neighbour's last committed export). On numpy
+the rounds are a Python loop over whole-network array operations; on JAX the whole run is one
+jitted ``lax.scan``.
 
 Example:
     >>> from macroswarm.sim import Network
@@ -21,11 +25,67 @@ from typing import Any
 import numpy as np
 
 from ..core import backend as _backend
-from ..core.context import RoundEnv
-from ..core.round import initial
+from ..core.round import discover, evaluate
 from ..core.tree import tree_map
-from .engine import Schedule, run_loop
-from .neighbours import grid_positions, random_positions, unit_disk_neighbours
+from ..engine import schedule as _schedule
+from ..engine.checks import device_sensors, positive_dt, positive_int, replica_seeds
+from ..engine.commit import check_structure, tree_where
+from ..engine.env import round_env
+from ..engine.inbox import EmptyInbox, GatherInbox
+from ..engine.jit import JitCache
+from ..engine.pytree import ensure_registered, pytree, replace
+from ..engine.schedule import Schedule
+from .deployments import grid_positions, uniform_box
+from .search import unit_disk_neighbours
+
+
+@pytree
+@dataclass(frozen=True)
+class NetworkState:
+    """The runner state of a :class:`Network` between rounds (a pytree).
+
+    Attributes:
+        state: the program's state, path → ``{"alive", "v"[, "sig"]}`` with ``(B, N, ...)``.
+        export: path → (value leaves ``(B, N, ...)``, domain mask ``(B, N)``).
+        outputs: the last committed outputs, leaves ``(B, N, ...)``.
+        last_time: ``(B, N)`` time of each device's last round, s (``-inf``: none yet).
+        tick: the number of ticks run so far (a scalar int64).
+        next_time: ``(B, N)`` time of each device's next round, s (``-inf``: not started).
+    """
+
+    state: Any
+    export: Any
+    outputs: Any
+    last_time: Any
+    tick: Any
+    next_time: Any
+
+
+@pytree
+@dataclass(frozen=True)
+class NetworkInputs:
+    """What a :class:`Network` run reads and never changes (a pytree).
+
+    Attributes:
+        ids: ``(B, N)`` device ids. seeds: ``(B,)`` uint64 replica seeds.
+        sensors: name → ``(B, N, ...)``. nbr_vector: ``(B, N, K, 3)`` m.
+        nbr_valid: ``(B, N, K)``. nbr_distance: ``(B, N, K)`` m.
+        flat: ``(B, N, K-1)`` flat indices ``b * N + j`` of each neighbour slot.
+        period: ``(B,)`` s between rounds. until: ``(B, N)`` s. phase: ``(B, N)`` s.
+        mask: ``(R, B, N)`` explicit firing mask (or None).
+    """
+
+    ids: Any
+    seeds: Any
+    sensors: Any
+    nbr_vector: Any
+    nbr_valid: Any
+    nbr_distance: Any
+    flat: Any
+    period: Any
+    until: Any
+    phase: Any
+    mask: Any
 
 
 @dataclass
@@ -35,12 +95,16 @@ class RunResult:
     Attributes:
         outputs: the program's outputs after the last round, leaves ``(B, N, ...)`` (numpy).
         history: every round's outputs, leaves ``(R, B, N, ...)``, if requested, else None.
-        state: the final runner state, to continue a run (``run(..., state=result.state)``).
+        state: the final :class:`NetworkState`, to continue a run
+            (``run(..., state=result.state)``).
     """
 
     outputs: Any
     history: Any
-    state: Any
+    state: NetworkState
+
+
+_COMPILED = JitCache(64)
 
 
 class Network:
@@ -107,93 +171,78 @@ class Network:
         replicas: int = 1,
         seed: int = 0,
     ) -> Network:
-        """``n`` devices uniform in ``[0, box_x] × [0, box_y]`` (one placement per replica)."""
-        return cls(random_positions(n, box=box, replicas=replicas, seed=seed), radius)
+        """``n`` devices uniform in ``[0, box_x] × [0, box_y]``, replica ``b`` placed from seed
+        ``seed + b`` (counter-based, as :func:`~macroswarm.sim.deployments.uniform_box`)."""
+        seeds = replica_seeds(seed, positive_int(replicas, "replicas"))
+        dep = uniform_box(n, (0.0, 0.0), tuple(float(v) for v in box))
+        return cls(dep.positions(seeds.astype(np.uint64)), radius)
 
     # ------------------------------------------------------------------------------------
-    def _static(self, xp: Any, sensors: dict[str, Any] | None, seed: Any) -> dict[str, Any]:
+    def _inputs(
+        self, sensors: dict | None, seed: Any, sched: Schedule, dt: float, rounds: int | None
+    ) -> tuple[NetworkInputs, _schedule.Resolved]:
         b, n = self.shape
         sens = {"position": self.positions}
-        for name, v in (sensors or {}).items():
-            a = np.asarray(v)
-            if a.shape[:2] == (b, n):
-                pass
-            elif a.shape[:1] == (n,):
-                a = np.broadcast_to(a, (b,) + a.shape)
-            else:
-                raise ValueError(
-                    f"sensor {name!r} has shape {a.shape}; give (N, ...) = ({n}, ...) or "
-                    f"(B, N, ...) = ({b}, {n}, ...)"
-                )
-            if a.dtype == np.float32 or a.dtype == np.int32:
-                a = a.astype(np.float64 if a.dtype == np.float32 else np.int64)
-            sens[name] = a
-        seeds = np.asarray(seed, dtype=np.int64)
-        if seeds.ndim == 0:
-            seeds = seeds + np.arange(b, dtype=np.int64)
-        if seeds.shape != (b,):
-            raise ValueError(
-                f"seed must be an int or {b} ints (one per replica), got {seeds.shape}"
-            )
-        st = {
-            "ids": np.broadcast_to(np.arange(n, dtype=np.int64), (b, n)),
-            "seed": seeds.astype(np.uint64),
-            "sensors": sens,
-            "nbr_vector": self.nbr_vector,
-            "nbr_valid": self.valid,
-            "nbr_distance": self.nbr_distance,
-            "flat": self.flat,
-        }
-        if xp is not np:
-            st = tree_map(xp.asarray, st)
-        return st
-
-    def _schedule(self, schedule: Any, rounds: int, p: float, xp: Any) -> tuple[Schedule, Any]:
-        if isinstance(schedule, str):
-            if schedule not in ("sync", "random"):
-                raise ValueError(
-                    f"schedule must be 'sync', 'random' or a (rounds, B, N) boolean array, "
-                    f"got {schedule!r}"
-                )
-            if not 0.0 < p <= 1.0:
-                raise ValueError(f"fire_probability must be in (0, 1], got {p}")
-            return Schedule(schedule, p=p), None
-        m = np.asarray(schedule, dtype=bool)
-        if m.shape != (rounds,) + self.shape:
-            raise ValueError(
-                f"an explicit schedule needs shape (rounds, B, N) = {(rounds,) + self.shape}, "
-                f"got {m.shape}"
-            )
-        return Schedule("explicit"), xp.asarray(m)
+        sens.update(device_sensors(sensors or {}, b, n))
+        seeds = replica_seeds(seed, b).astype(np.uint64)
+        ids = np.broadcast_to(np.arange(n, dtype=np.int64), (b, n))
+        res = sched.resolve(b, n, dt, rounds)
+        _, phase = _schedule.first_round(np, res.kind, seeds, ids, res.period)
+        inputs = NetworkInputs(
+            ids=ids,
+            seeds=seeds,
+            sensors=sens,
+            nbr_vector=self.nbr_vector,
+            nbr_valid=self.valid,
+            nbr_distance=self.nbr_distance,
+            flat=self.flat,
+            period=res.period,
+            until=res.until,
+            phase=phase,
+            mask=res.mask,
+        )
+        return inputs, res
 
     def initial_state(
         self, program: Callable[[], Any], *, sensors: dict | None = None, backend: str = "numpy"
-    ) -> Any:
+    ) -> NetworkState:
         """The runner state before the first round (nothing alive, nothing received)."""
         xp = _backend.get(backend)
-        st = self._static(xp, sensors, 0)
-        env = self._env(xp, st)
-        state, export, out = initial(program, env)
-        out0 = tree_map(lambda a: xp.zeros(a.shape, a.dtype), out)
-        # a strongly typed float64 clock (jnp.full(..., -1.0) would be weakly typed, and a run
-        # continued from a result's state would then compile its scan a second time)
-        last = xp.full(self.shape, -1.0, dtype=np.float64)
-        return (state, export, out0, last, xp.asarray(np.int64(0)))
-
-    def _env(self, xp: Any, st: dict[str, Any]) -> RoundEnv:
         b, n = self.shape
-        return RoundEnv(
-            xp=xp,
-            ids=st["ids"],
-            seed=st["seed"],
-            tick=0,
-            time=xp.zeros((b, n)),
-            dt=xp.ones((b, n)),
-            sensors=st["sensors"],
-            nbr_vector=st["nbr_vector"],
-            nbr_valid=st["nbr_valid"],
-            inbox=None,  # type: ignore[arg-type]
+        sens = {"position": self.positions, **device_sensors(sensors or {}, b, n)}
+        k = self.valid.shape[2]
+        ids = np.broadcast_to(np.arange(n, dtype=np.int64), (b, n))
+
+        def make(xp_: Any, sens_: dict) -> tuple[Any, None]:
+            env = round_env(
+                xp_,
+                ids=xp_.asarray(ids),
+                seeds=xp_.asarray(np.arange(b, dtype=np.uint64)),
+                tick=0,
+                time=0.0,
+                dt=1.0,
+                sensors=sens_,
+                nbr_vector=xp_.asarray(self.nbr_vector),
+                nbr_valid=xp_.asarray(self.valid),
+                inbox=EmptyInbox(xp_, k),
+            )
+            return env, None
+
+        state, export, out, _ = discover(program, xp, make, sens)
+        # strongly typed float64 clocks (jnp.full(..., -inf) would be weakly typed, and a run
+        # continued from a result's state would then compile its scan a second time)
+        st = NetworkState(
+            state=state,
+            export=export,
+            outputs=out,
+            last_time=np.full(self.shape, -np.inf, dtype=np.float64),
+            tick=np.int64(0),
+            next_time=np.full(self.shape, -np.inf, dtype=np.float64),
         )
+        if xp is not np:
+            ensure_registered()
+            st = _to_device(st)
+        return st
 
     def run(
         self,
@@ -201,52 +250,185 @@ class Network:
         rounds: int,
         *,
         sensors: dict[str, Any] | None = None,
-        schedule: str | Any = "sync",
+        schedule: Schedule | str | Any = "sync",
         seed: int | Sequence[int] = 0,
         backend: str = "numpy",
         history: bool = False,
-        state: Any = None,
+        state: NetworkState | None = None,
         dt: float = 1.0,
         fire_probability: float = 0.5,
     ) -> RunResult:
-        """Run ``program`` for ``rounds`` rounds on this network.
+        """Run ``program`` for ``rounds`` ticks of ``dt`` seconds on this network.
 
         Args:
             program: zero-argument aggregate program (see :mod:`macroswarm.core`).
-            rounds: number of rounds (ticks of ``dt`` seconds).
+            rounds: number of ticks to run (>= 1; in synchronous rounds, one round each).
             sensors: name → ``(N, ...)`` or ``(B, N, ...)`` arrays; ``position`` is built in.
                 An array whose first two axes are ``(B, N)`` is read per replica (when
                 B == N, give per-device sensors as ``(B, N, ...)`` to avoid the ambiguity).
-            schedule: ``"sync"`` (everyone every round), ``"random"`` (each device fires with
-                probability ``fire_probability`` per round: asynchronous rounds), or an explicit
-                ``(rounds, B, N)`` boolean firing mask.
-            seed: replica seed(s): an int ``s`` gives replicas seeds ``s, s+1, ...``.
+            schedule: when devices fire: a :class:`~macroswarm.engine.Schedule`, or
+                ``"sync"`` (everyone every tick), ``"random"`` (each device fires with
+                probability ``fire_probability`` per tick: ``Schedule.bernoulli``), or an
+                explicit ``(rounds, B, N)`` boolean firing mask.
+            seed: replica seed(s): an int ``s`` gives replicas seeds ``s, s+1, ...``; every
+                seed in ``[0, 2**63)``.
             backend: ``"numpy"`` (eager) or ``"jax"`` (the whole run as one jitted scan). On
                 JAX the compiled run is cached per program object (as ``jax.jit`` caches per
                 function): a program must not read Python state that changes between runs —
                 pass such data as ``sensors``.
             history: also return every round's outputs, leaves ``(R, B, N, ...)``.
-            state: a runner state to start from (``RunResult.state`` or :meth:`initial_state`).
-            dt: seconds per round (what ``delta_time`` sees in synchronous rounds).
+            state: a :class:`NetworkState` to start from (``RunResult.state`` or
+                :meth:`initial_state`).
+            dt: seconds per tick (finite, > 0; what ``delta_time`` sees in synchronous rounds).
+            fire_probability: the probability of ``schedule="random"``.
         Returns:
             A :class:`RunResult`; ``outputs`` has leading axes ``(B, N)``.
         """
-        if not isinstance(rounds, int | np.integer) or rounds < 0:
-            raise ValueError(f"rounds must be a non-negative integer, got {rounds!r}")
+        if isinstance(rounds, bool) or not isinstance(rounds, int | np.integer) or rounds < 1:
+            raise ValueError(
+                f"rounds must be an integer >= 1 (the number of ticks to run), got {rounds!r}; "
+                "for the state before the first round use Network.initial_state(program)"
+            )
+        rounds = int(rounds)
+        dt = positive_dt(dt)
         xp = _backend.get(backend)
-        st = self._static(xp, sensors, seed)
-        sched, mask = self._schedule(schedule, int(rounds), fire_probability, xp)
-        if mask is not None:
-            st["mask"] = mask
+        sched = _as_schedule(schedule, dt, fire_probability, rounds, self.shape)
+        inputs, res = self._inputs(sensors, seed, sched, dt, rounds)
+        all_fire = sched.all_fire(res, dt, rounds * dt)
         carry = (
             state
             if state is not None
             else self.initial_state(program, sensors=sensors, backend=backend)
         )
-        if xp is not np:
-            carry = tree_map(xp.asarray, carry)
-        carry, hist = run_loop(program, xp, sched, float(dt), st, carry, int(rounds), history)
+        if not isinstance(carry, NetworkState):
+            raise ValueError(
+                "state must be a NetworkState (RunResult.state or Network.initial_state(...)), "
+                f"got {type(carry).__name__}"
+            )
+        key = (program, sched.kind, res.p, dt, rounds, history, all_fire)
+        step = make_step(program, xp, sched.kind, res.p, dt, all_fire)
+        if xp is np:
+            carry, hist = _loop_numpy(step, inputs, carry, rounds, history)
+        else:
+            ensure_registered()
+            inputs, carry = _to_device((inputs, carry))
+            fn = _COMPILED.get(key, lambda: _scan(step, rounds, history))
+            carry, hist = fn(inputs, carry)
         to_np = _backend.to_numpy
         return RunResult(
-            outputs=to_np(carry[2]), history=to_np(hist) if history else None, state=carry
+            outputs=to_np(carry.outputs), history=to_np(hist) if history else None, state=carry
         )
+
+
+def _as_schedule(schedule: Any, dt: float, p: float, rounds: int, shape: tuple) -> Schedule:
+    if isinstance(schedule, Schedule):
+        return schedule
+    if isinstance(schedule, str):
+        if schedule == "sync":
+            return Schedule.sync(1.0 / dt)
+        if schedule == "random":
+            if not 0.0 < p <= 1.0:
+                raise ValueError(f"fire_probability must be in (0, 1], got {p}")
+            return Schedule.bernoulli(p)
+        raise ValueError(
+            f"schedule must be a Schedule, 'sync', 'random' or a (rounds, B, N) boolean array, "
+            f"got {schedule!r}"
+        )
+    m = np.asarray(schedule, dtype=bool)
+    if m.shape != (rounds,) + shape:
+        raise ValueError(
+            f"an explicit schedule needs shape (rounds, B, N) = {(rounds,) + shape}, got {m.shape}"
+        )
+    return Schedule.explicit(m)
+
+
+def make_step(
+    program: Callable[[], Any], xp: Any, kind: str, p: float, dt: float, all_fire: bool
+) -> Callable[[NetworkInputs, NetworkState, Any], tuple[NetworkState, Any]]:
+    """``step(inputs, state, index) -> (state', outputs)``: one tick of a :class:`Network`.
+
+    ``index`` counts the ticks of this run (it indexes an explicit schedule). With
+    ``all_fire`` (synchronous rounds at the tick rate) every device commits without selection
+    and ``delta_time`` is exactly ``dt``.
+    """
+
+    def step(inp: NetworkInputs, c: NetworkState, index: Any) -> tuple[NetworkState, Any]:
+        i = c.tick
+        t = i * dt
+        env = round_env(
+            xp,
+            ids=inp.ids,
+            seeds=inp.seeds,
+            tick=i,
+            time=t,
+            # synchronous rounds are exactly dt apart (time - last would add rounding error)
+            dt=dt if all_fire else None,
+            last_round=c.last_time,
+            first_dt=dt,
+            sensors=inp.sensors,
+            nbr_vector=inp.nbr_vector,
+            nbr_valid=inp.nbr_valid,
+            nbr_distance=inp.nbr_distance,
+            inbox=GatherInbox(c.export, inp.flat),
+        )
+        out, ex2, st2 = evaluate(program, env, c.state)
+        if all_fire:
+            check_structure(st2, c.state)
+            check_structure(ex2, c.export)
+            new = replace(c, state=st2, export=ex2, outputs=out, last_time=env.time, tick=i + 1)
+            return new, out
+        first, _ = _schedule.first_round(xp, kind, inp.seeds, inp.ids, inp.period)
+        nxt0 = xp.where(c.next_time > -np.inf, c.next_time, first)
+        due, nxt = _schedule.advance(
+            xp, kind, nxt0, inp.phase, i, dt, inp.seeds, inp.ids, inp.period,
+            p=p, mask=inp.mask, index=index,
+        )  # fmt: skip
+        fire = due & (nxt0 < inp.until)
+        state = tree_where(xp, fire, st2, c.state)
+        export = tree_where(xp, fire, ex2, c.export)
+        outs = tree_where(xp, fire, out, c.outputs)
+        new = NetworkState(
+            state=state,
+            export=export,
+            outputs=outs,
+            last_time=xp.where(fire, env.time, c.last_time),
+            tick=i + 1,
+            next_time=nxt,
+        )
+        return new, outs
+
+    return step
+
+
+def _loop_numpy(step: Callable, inputs: NetworkInputs, carry: NetworkState, rounds: int, history):
+    hist = []
+    for i in range(rounds):
+        carry, out = step(inputs, carry, np.int64(i))
+        if history:
+            hist.append(out)
+    if history:
+        return carry, tree_map(lambda *xs: np.stack(xs), *hist)
+    return carry, None
+
+
+def _scan(step: Callable, rounds: int, history: bool) -> Callable:
+    import jax
+    import jax.numpy as jnp
+
+    def scan(inp: NetworkInputs, c: NetworkState) -> Any:
+        def body(c2: NetworkState, i: Any) -> Any:
+            c3, out = step(inp, c2, i)
+            return c3, (out if history else None)
+
+        return jax.lax.scan(body, c, jnp.arange(rounds, dtype=np.int64))
+
+    return scan
+
+
+def _to_device(tree: Any) -> Any:
+    import jax
+
+    return jax.device_put(tree)
+
+
+__all__ = ["Network", "NetworkInputs", "NetworkState", "RunResult"]

@@ -9,7 +9,9 @@ end. Every file is written under a temporary name and renamed when complete.
 
 Files of a result folder:
 
-* ``config.json`` — the fully resolved configuration;
+* ``config.json`` — the fully resolved configuration (what was asked for: enough to repeat it);
+* ``outcome.json`` — what the run came to: ``stats`` (messages, rounds, NaN/inf velocity goals,
+  capacity re-allocations, wall time) and the neighbour capacity it grew to;
 * ``samples.parquet`` — one row per (time, replica, device): ``time``, ``replica``, ``device``,
   ``alive``, ``x``, ``y``, ``z`` and one column per recorded value (vectors as ``name_x``,
   ``name_y``, ``name_z``; other shapes flattened as ``name[i]``, ``name[i,j]``, ...);
@@ -20,8 +22,10 @@ Files of a result folder:
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,6 +98,101 @@ def _sample_columns(
     return cols
 
 
+CHUNK_BYTES = 64 * 2**20
+"""Streamed runs: samples per chunk so that a chunk stays below this many bytes."""
+CHUNKS = 20
+"""Default chunks per run (progress is reported after each; JAX compiles one scan per size)."""
+
+
+def chunk_plan(n_samples: int, per_sample: int, streamed: bool, chunk: int | None) -> int:
+    """Samples per chunk: ``chunk`` if given, else about ``n_samples / CHUNKS`` (a divisor of
+    ``n_samples`` when one is near, so that every chunk has the same size and JAX compiles one
+    scan), at most ``CHUNK_BYTES`` of samples when streamed.
+
+    The plan depends on the run only — never on whether progress is reported — so a run gives
+    the same results with and without a progress callback.
+    """
+    if n_samples <= 0:
+        return 1
+    if chunk is not None:
+        return max(1, min(int(chunk), n_samples))
+    target = max(1, math.ceil(n_samples / CHUNKS))
+    if streamed:
+        target = min(target, max(1, CHUNK_BYTES // max(1, per_sample)))
+    for c in range(target, max(1, target // 2) - 1, -1):  # a divisor close below the target
+        if n_samples % c == 0:
+            return c
+    return target
+
+
+class Recorder:
+    """Collects the samples of a run, chunk by chunk: in memory, or streamed to Parquet.
+
+    Args:
+        folder: stream ``samples.parquet`` there (bounded memory), or None to keep the
+            samples in memory.
+        shapes: recorded name → per-device shape.
+        b, n: replicas and devices.
+    """
+
+    def __init__(
+        self, folder: Path | None, shapes: dict[str, tuple[int, ...]], b: int, n: int
+    ) -> None:
+        self.shapes, self.b, self.n = shapes, b, n
+        self.sink = ParquetSink(folder, shapes) if folder is not None else None
+        self.kept: list[dict] = []
+        self.metric_parts: list[dict] = []
+        self.samples = 0
+
+    def add(self, part: dict[str, Any]) -> None:
+        """One chunk: ``times`` ``(S,)``, ``positions`` ``(S, B, N, 3)``, ``alive``,
+        ``outputs`` and ``metrics`` (name → ``(S, B)``)."""
+        self.metric_parts.append(part["metrics"])
+        self.samples += len(part["times"])
+        if self.sink is not None:
+            self.sink.write(part)
+        else:
+            self.kept.append(part)
+
+    def close(self) -> None:
+        if self.sink is not None:
+            self.sink.close()
+
+    def abort(self) -> None:
+        if self.sink is not None:
+            self.sink.abort()
+
+    def metrics(self, names: list[str]) -> dict[str, np.ndarray]:
+        """name → ``(T, B)``."""
+        b = self.b
+        return {
+            k: np.concatenate([np.asarray(p[k]).reshape(-1, b) for p in self.metric_parts])
+            if self.metric_parts
+            else np.zeros((0, b))
+            for k in names
+        }
+
+    def in_memory(self) -> Samples | None:
+        """The samples kept in memory (None when streamed)."""
+        if self.sink is not None:
+            return None
+        b, n = self.b, self.n
+        return Samples(
+            positions=_cat([p["positions"] for p in self.kept], (0, b, n, 3)),
+            alive=_cat([p["alive"] for p in self.kept], (0, b, n)),
+            outputs={
+                k: _cat([p["outputs"][k] for p in self.kept], (0, b, n) + s)
+                for k, s in self.shapes.items()
+            },
+        )
+
+
+def _cat(parts: list, empty_shape: tuple) -> np.ndarray:
+    if not parts:
+        return np.zeros(empty_shape)
+    return np.concatenate([np.asarray(p) for p in parts])
+
+
 class ParquetSink:
     """Streams chunks of samples to ``folder/samples.parquet`` (one row group per chunk)."""
 
@@ -144,6 +243,25 @@ class ParquetSink:
 # -- the result -----------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Samples:
+    """The per-device samples of a run, in memory.
+
+    Attributes:
+        positions: ``(T, B, N, 3)`` true positions, m.
+        alive: ``(T, B, N)`` devices not removed.
+        outputs: name → ``(T, B, N, ...)`` the recorded values.
+    """
+
+    positions: np.ndarray
+    alive: np.ndarray
+    outputs: dict[str, np.ndarray]
+
+
+class ResultError(ValueError):
+    """A result folder cannot be read (missing, truncated or inconsistent files)."""
+
+
 @dataclass
 class SimulationResult:
     """What :meth:`Simulation.run` returns.
@@ -151,11 +269,12 @@ class SimulationResult:
     Attributes:
         times: ``(T,)`` sample times, s (the first is ``record_every``).
         metrics: name → ``(T, B)``.
-        config: the fully resolved configuration (JSON-able).
+        config: the fully resolved configuration (JSON-able): what the run was asked to do.
         initial_positions: ``(B, N, 3)`` positions at time 0, m.
-        stats: counters of the run (``sent`` / ``delivered`` messages per replica,
-            ``rounds`` per replica, capacity re-allocations, wall time).
-        folder: where the run was streamed to (None for an in-memory run).
+        outcome: what the run came to (JSON-able): ``stats`` and the neighbour capacity it
+            grew to (``neighbours``).
+        folder: where the run was streamed to or loaded from (None for an in-memory run).
+        samples: the samples in memory (None: read from ``folder`` on first access).
 
     ``positions`` ``(T, B, N, 3)``, ``alive`` ``(T, B, N)`` and ``outputs[name]``
     ``(T, B, N, ...)`` are arrays; for a streamed run they are read from the folder's Parquet
@@ -166,27 +285,28 @@ class SimulationResult:
     metrics: dict[str, np.ndarray]
     config: dict[str, Any]
     initial_positions: np.ndarray
-    stats: dict[str, Any] = field(default_factory=dict)
+    outcome: dict[str, Any] = field(default_factory=dict)
     folder: Path | None = None
-    _positions: np.ndarray | None = None
-    _alive: np.ndarray | None = None
-    _outputs: dict[str, np.ndarray] | None = None
+    samples: Samples | None = None
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """Counters of the run: ``sent`` / ``delivered`` messages per replica, ``rounds`` per
+        replica, ``nonfinite_velocities`` per replica, capacity re-allocations, wall time."""
+        return self.outcome.get("stats", {})
 
     # lazily loaded arrays -------------------------------------------------------------------
     @property
     def positions(self) -> np.ndarray:
-        self._ensure()
-        return self._positions  # type: ignore[return-value]
+        return self._ensure().positions
 
     @property
     def alive(self) -> np.ndarray:
-        self._ensure()
-        return self._alive  # type: ignore[return-value]
+        return self._ensure().alive
 
     @property
     def outputs(self) -> dict[str, np.ndarray]:
-        self._ensure()
-        return self._outputs  # type: ignore[return-value]
+        return self._ensure().outputs
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -201,80 +321,191 @@ class SimulationResult:
         rec = self.config.get("recording", {}).get("outputs", {})
         return {k: v["dtype"] for k, v in rec.items()}
 
-    def _ensure(self) -> None:
-        if self._positions is not None:
-            return
+    def _ensure(self) -> Samples:
+        if self.samples is not None:
+            return self.samples
         if self.folder is None:
             raise ValueError("this result holds no samples")
-        import pyarrow.parquet as pq
-
-        table = pq.read_table(self.folder / "samples.parquet")
-        t = len(self.times)
-        b, n = self.shape
-        col = {name: table.column(name).to_numpy() for name in table.column_names}
-        self._positions = np.stack([col["x"], col["y"], col["z"]], axis=-1).reshape(t, b, n, 3)
-        self._alive = col["alive"].reshape(t, b, n)
-        outs = {}
-        dtypes = self._dtypes()
-        for name, shape in self._shapes().items():
-            parts = [col[c] for c in columns_of(name, shape)]
-            v = np.stack(parts, axis=-1).reshape((t, b, n) + shape)
-            outs[name] = v.astype(dtypes.get(name, v.dtype), copy=False)
-        self._outputs = outs
+        self.samples = _read_samples(
+            Path(self.folder) / "samples.parquet", len(self.times), self.shape, self._shapes(),
+            self._dtypes(),
+        )  # fmt: skip
+        return self.samples
 
     # files --------------------------------------------------------------------------------
-    def save(self, folder: str | Path) -> Path:
-        """Write the configuration, samples, metrics and initial positions to ``folder``.
+    def save(self, folder: str | Path, *, overwrite: bool = False) -> Path:
+        """Write the configuration, outcome, samples, metrics and initial positions to
+        ``folder``.
 
-        Every file goes to a temporary name first and is renamed when complete.
+        The files are written into a staging folder next to ``folder`` and renamed into place
+        when complete: ``folder`` holds one whole result or is left as it was.
+
+        Args:
+            folder: the result folder; it must not exist or be empty, unless ``overwrite``.
+            overwrite: replace an existing result folder (atomically).
         Returns:
             The folder.
         """
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        if not os.access(folder, os.W_OK):
-            raise ValueError(f"cannot write to {str(folder)!r}")
-        if self.folder is not None and Path(self.folder).resolve() != folder.resolve():
-            tmp = folder / "samples.parquet.partial"
-            shutil.copyfile(Path(self.folder) / "samples.parquet", tmp)
-            os.replace(tmp, folder / "samples.parquet")
-        elif self.folder is None:
-            chunk = {
-                "times": self.times,
-                "positions": self.positions,
-                "alive": self.alive,
-                "outputs": self.outputs,
-            }
-            _write_table(folder / "samples.parquet", _sample_columns(chunk, self._shapes()))
-        write_side_files(folder, self)
-        return folder
+        target = Path(folder).expanduser().absolute()
+        if target.exists() and not target.is_dir():
+            raise ValueError(f"cannot save to {str(target)!r}: it exists and is not a folder")
+        busy = target.is_dir() and any(target.iterdir())
+        if busy and not overwrite:
+            raise ValueError(
+                f"cannot save to {str(target)!r}: the folder is not empty (it would mix two "
+                "runs); choose an empty or new folder, or pass overwrite=True to replace it"
+            )
+        source = None if self.folder is None else Path(self.folder).absolute()
+        if source is not None and source == target:
+            raise ValueError(f"this result is already in {str(target)!r}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if not os.access(target.parent, os.W_OK):
+            raise ValueError(f"cannot write to {str(target.parent)!r}")
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+        try:
+            if source is not None:
+                shutil.copyfile(source / "samples.parquet", tmp / "samples.parquet")
+            else:
+                chunk = {
+                    "times": self.times,
+                    "positions": self.positions,
+                    "alive": self.alive,
+                    "outputs": self.outputs,
+                }
+                _write_table(tmp / "samples.parquet", _sample_columns(chunk, self._shapes()))
+            write_side_files(tmp, self)
+            if target.is_dir() and busy:
+                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
+                os.replace(target, old / "x")
+                os.replace(tmp, target)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                if target.is_dir():
+                    target.rmdir()
+                os.replace(tmp, target)
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+        return target
 
     @classmethod
     def load(cls, folder: str | Path) -> SimulationResult:
-        """Read back a result folder written by :meth:`save` or a streamed run."""
-        import pyarrow.parquet as pq
+        """Read back a result folder written by :meth:`save` or a streamed run.
 
+        Raises:
+            ResultError: a file is missing, truncated, corrupt or does not match the
+                configuration (the message names the file).
+        """
         folder = Path(folder)
-        cfg_path = folder / "config.json"
-        if not cfg_path.is_file():
-            raise ValueError(f"{str(folder)!r} holds no config.json: not a simulation result")
-        config = json.loads(cfg_path.read_text())
-        init = pq.read_table(folder / "initial.parquet")
-        b, n = config["replicas"], config["devices"]
-        ini = np.stack([init.column(c).to_numpy() for c in "xyz"], axis=-1).reshape(b, n, 3)
-        mt = pq.read_table(folder / "metrics.parquet")
-        rec = config["recording"]
-        times = (np.arange(1, rec["samples"] + 1) * rec["every_ticks"]) * config["dt"]
-        metrics = {
-            c: mt.column(c).to_numpy().reshape(len(times), b)
-            for c in mt.column_names
-            if c not in ("time", "replica")
-        }
-        return cls(times, metrics, config, ini, dict(config.get("stats", {})), folder)
+        if not folder.is_dir():
+            raise ResultError(f"{str(folder)!r} is not a folder: not a simulation result")
+        config = _read_json(folder / "config.json", required=True)
+        outcome = _read_json(folder / "outcome.json", required=False)
+        if "stats" in config and not outcome:  # a folder written before outcome.json
+            outcome = {"stats": config.pop("stats")}
+        try:
+            b, n = int(config["replicas"]), int(config["devices"])
+            rec = config["recording"]
+            times = (np.arange(1, int(rec["samples"]) + 1) * rec["every_ticks"]) * config["dt"]
+        except (KeyError, TypeError, ValueError) as e:
+            raise ResultError(
+                f"{str(folder / 'config.json')!r} is not a simulation configuration "
+                f"(missing or bad {e})"
+            ) from None
+        samples = folder / "samples.parquet"
+        if not samples.is_file():
+            raise ResultError(f"{str(samples)!r} is missing: the result folder is incomplete")
+        meta = _parquet_meta(samples)
+        if meta.num_rows != len(times) * b * n:
+            raise ResultError(
+                f"{str(samples)!r} holds {meta.num_rows} rows but config.json describes "
+                f"{len(times)} samples × {b} replicas × {n} devices = {len(times) * b * n}: "
+                "the files do not belong together"
+            )
+        init = _read_parquet(folder / "initial.parquet")
+        try:
+            ini = np.stack([init.column(c).to_numpy() for c in "xyz"], axis=-1).reshape(b, n, 3)
+        except (KeyError, ValueError) as e:
+            raise ResultError(
+                f"{str(folder / 'initial.parquet')!r} does not match config.json ({e})"
+            ) from None
+        mt = _read_parquet(folder / "metrics.parquet")
+        try:
+            metrics = {
+                c: mt.column(c).to_numpy().reshape(len(times), b)
+                for c in mt.column_names
+                if c not in ("time", "replica")
+            }
+        except ValueError as e:
+            raise ResultError(
+                f"{str(folder / 'metrics.parquet')!r} does not match config.json ({e})"
+            ) from None
+        return cls(times, metrics, config, ini, outcome, folder)
+
+
+def _read_json(path: Path, *, required: bool) -> dict[str, Any]:
+    if not path.is_file():
+        if required:
+            raise ResultError(f"{str(path)!r} is missing: not a simulation result folder")
+        return {}
+    try:
+        text = path.read_text(encoding="utf-8")
+        out = json.loads(text)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        what = "empty" if path.stat().st_size == 0 else f"not valid JSON ({e})"
+        raise ResultError(f"{str(path)!r} is {what}: the file is truncated or corrupt") from None
+    if not isinstance(out, dict):
+        raise ResultError(f"{str(path)!r} holds {type(out).__name__}, expected a JSON object")
+    return out
+
+
+def _parquet_meta(path: Path) -> Any:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.ParquetFile(path).metadata
+    except (OSError, pa.ArrowException) as e:
+        raise ResultError(f"{str(path)!r} is not a readable Parquet file: {e}") from None
+
+
+def _read_parquet(path: Path, columns: list[str] | None = None) -> Any:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    if not path.is_file():
+        raise ResultError(f"{str(path)!r} is missing: the result folder is incomplete")
+    try:
+        return pq.read_table(path, columns=columns)
+    except (OSError, pa.ArrowException) as e:
+        raise ResultError(f"{str(path)!r} is corrupt or truncated: {e}") from None
+
+
+def _read_samples(
+    path: Path,
+    t: int,
+    shape: tuple[int, int],
+    shapes: dict[str, tuple[int, ...]],
+    dtypes: dict[str, str],
+) -> Samples:
+    table = _read_parquet(path)
+    b, n = shape
+    try:
+        col = {name: table.column(name).to_numpy() for name in table.column_names}
+        positions = np.stack([col["x"], col["y"], col["z"]], axis=-1).reshape(t, b, n, 3)
+        alive = col["alive"].reshape(t, b, n)
+        outs = {}
+        for name, s in shapes.items():
+            parts = [col[c] for c in columns_of(name, s)]
+            v = np.stack(parts, axis=-1).reshape((t, b, n) + s)
+            outs[name] = v.astype(dtypes.get(name, v.dtype), copy=False)
+    except (KeyError, ValueError) as e:
+        raise ResultError(f"{str(path)!r} does not match config.json (column {e})") from None
+    return Samples(positions, alive, outs)
 
 
 def write_side_files(folder: Path, result: SimulationResult) -> None:
-    """``metrics.parquet``, ``initial.parquet`` and ``config.json`` (written last)."""
+    """``metrics.parquet``, ``initial.parquet``, ``outcome.json`` and ``config.json`` (last)."""
     b, n = result.shape
     t = len(result.times)
     mcols: dict[str, np.ndarray] = {
@@ -295,6 +526,5 @@ def write_side_files(folder: Path, result: SimulationResult) -> None:
             "z": ini[..., 2].reshape(-1),
         },
     )
-    cfg = dict(result.config)
-    cfg["stats"] = result.stats
-    write_json(folder / "config.json", cfg)
+    write_json(folder / "outcome.json", result.outcome)
+    write_json(folder / "config.json", result.config)

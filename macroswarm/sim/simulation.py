@@ -1,8 +1,11 @@
 """The swarm simulator: an aggregate program moving B replicas × N devices (see docs/simulation.md).
 
 A :class:`Simulation` is a program + a deployment + an environment + a network model + faults +
-platform settings. :meth:`Simulation.run` advances it in ticks of ``dt`` seconds (see
-:mod:`.tick` for what a tick does) and samples it every ``record_every`` seconds. On numpy the
+platform settings. Its state is a :class:`~macroswarm.sim.state.SimState` (a frozen pytree):
+:meth:`Simulation.init` builds the first one and :meth:`Simulation.step` advances it by one tick of
+``dt`` seconds (see :mod:`.tick` for what a tick does), so a user can own the loop;
+:meth:`Simulation.run` is the driver that does it for ``duration`` seconds, sampling every
+``record_every`` seconds through a :class:`~macroswarm.sim.recording.Recorder`. On numpy the
 ticks are a Python loop over whole-swarm array operations; on JAX the whole run — program,
 movement, neighbour search with fixed capacity and overflow detection, faults, recording into
 preallocated arrays — is one jitted ``lax.scan`` (one per chunk when streaming to Parquet). An
@@ -28,8 +31,8 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import time as _time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,19 +40,32 @@ from typing import Any
 import numpy as np
 
 from ..core import backend as _backend
-from ..core.context import EmptyInbox
-from ..core.round import evaluate, silence
+from ..core.round import discover
 from ..core.tree import tree_map
+from ..engine import inbox
+from ..engine import schedule as _schedule
+from ..engine.checks import (
+    device_sensors,
+    finite_float,
+    per_replica,
+    positive_dt,
+    positive_int,
+    replica_seeds,
+    ticks_of,
+    widen,
+)
+from ..engine.jit import JitCache
+from ..engine.pytree import ensure_registered, replace
+from ..engine.schedule import Schedule
 from ..files import jsonable
+from . import chunks, faults, kinematics, search, tick
 from . import deployments as _deployments
-from . import faults, inbox, kinematics, rounds, tick, topology
-from ._checks import finite_float, per_replica, positive_int, ticks_of
 from .environment import Environment
 from .faults import Failures
-from .recording import ParquetSink, SimulationResult, write_side_files
-from .rounds import Rounds
+from .recording import CHUNK_BYTES, Recorder, SimulationResult, chunk_plan, write_side_files
+from .state import SimState, World
 
-CHUNK_BYTES = 64 * 2**20  # streamed runs: samples per chunk so that a chunk stays below this
+Event = Callable[[str], None]
 
 
 class Simulation:
@@ -62,10 +78,11 @@ class Simulation:
         deployment: a :mod:`~macroswarm.sim.deployments` object, an ``(N, 2|3)`` /
             ``(B, N, 3)`` array of positions, or the path of a CSV file with x, y[, z] columns.
         replicas: B, the number of replicas.
-        seed: an int (replica b gets ``seed + b``) or B ints.
+        seed: an int (replica b gets ``seed + b``) or B ints, each in ``[0, 2**63)``.
         radius: communication range, m (a number or one per replica).
-        dt: the tick, s.
-        rounds: the round schedule (default :meth:`Rounds.sync` at 1 Hz).
+        dt: the tick, s (finite, > 0).
+        schedule: when devices run rounds (a :class:`~macroswarm.engine.Schedule`; default
+            ``Schedule.sync(1.0)``, every device at 1 Hz).
         max_speed: m/s (a number or one per replica).
         actuation: ``"round"`` (a goal holds one round period after its round) or ``"long"``
             (until the device's next round revises it).
@@ -94,7 +111,7 @@ class Simulation:
         seed: int | Sequence[int] = 0,
         radius: float | Sequence[float],
         dt: float = 1.0,
-        rounds: Rounds | None = None,
+        schedule: Schedule | None = None,
         max_speed: float | Sequence[float] = 1.0,
         actuation: str = "round",
         loss: float | Sequence[float] = 0.0,
@@ -114,20 +131,8 @@ class Simulation:
         self.deployment = _deployments.resolve(deployment)
         b = self.replicas = positive_int(replicas, "replicas")
         n = self.n = self.deployment.n
-        seeds = np.asarray(seed)
-        if seeds.ndim == 0:
-            if not np.issubdtype(seeds.dtype, np.integer) or int(seeds) < 0:
-                raise ValueError(
-                    f"seed must be a non-negative integer or {b} of them, got {seed!r}"
-                )
-            seeds = int(seeds) + np.arange(b, dtype=np.int64)
-        if seeds.shape != (b,) or not np.issubdtype(seeds.dtype, np.integer) or np.any(seeds < 0):
-            raise ValueError(
-                f"seed must be a non-negative integer or {b} of them (one per replica), "
-                f"got {seed!r}"
-            )
-        self.seeds = seeds.astype(np.int64)
-        self.dt = finite_float(dt, "dt", low=0.0, strict=True)
+        self.seeds = replica_seeds(seed, b)
+        self.dt = positive_dt(dt)
         self.radius = per_replica(radius, b, "radius", low=0.0, strict_low=True, unit="m")
         self.max_speed = per_replica(max_speed, b, "max_speed", low=0.0, unit="m/s")
         self.loss = per_replica(loss, b, "loss", low=0.0, high=1.0)
@@ -139,18 +144,21 @@ class Simulation:
                 f"revised), got {actuation!r}"
             )
         self.actuation = actuation
-        self.rounds = Rounds.sync(1.0) if rounds is None else rounds
-        if not isinstance(self.rounds, Rounds):
+        self.schedule = Schedule.sync(1.0) if schedule is None else schedule
+        if not isinstance(self.schedule, Schedule):
             raise ValueError(
-                "rounds must be Rounds.sync(...), Rounds.periodic(...) or Rounds.poisson(...)"
+                "schedule must be a Schedule: Schedule.sync(...), .periodic(...), .poisson(...), "
+                f".bernoulli(p) or .explicit(mask); got {self.schedule!r}"
             )
-        self._rounds = self.rounds.resolve(b, n, self.dt)
+        self._schedule = self.schedule.resolve(b, n, self.dt)
         self.failures = faults.as_events(failures)
         if environment is not None and not isinstance(environment, Environment):
             raise ValueError("environment must be an Environment(...) or None")
         self.environment = environment
         self.backend = backend
         self.xp = _backend.get(backend)
+        if self.xp is not np:
+            ensure_registered()
         self.capacity = None if capacity is None else positive_int(capacity, "capacity")
         if neighbour_search not in (None, "dense", "cells"):
             raise ValueError(
@@ -166,8 +174,13 @@ class Simulation:
                 f"(B, N, 3) = ({b}, {n}, 3)"
             )
         self.planar = bool(np.all(self.initial_positions[..., 2] == 0.0))
-        self._compiled: dict[Any, Any] = {}
-        self._learned: topology.Plan | None = None
+        self._compiled = JitCache(4)
+        self._learned: search.Plan | None = None
+
+    @property
+    def rounds(self) -> Schedule:
+        """The schedule (the former name of :attr:`schedule`)."""
+        return self.schedule
 
     # -- configuration -----------------------------------------------------------------------
     def _consts(self, sensors: dict[str, Any], params: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -175,21 +188,7 @@ class Simulation:
         reserved = {"position", "velocity"} | set(
             self.environment.sensor_names if self.environment else ()
         )
-        out: dict[str, np.ndarray] = {}
-        for name, v in sensors.items():
-            if name in reserved:
-                raise ValueError(f"sensor name {name!r} is provided by the simulator; rename it")
-            a = np.asarray(v)
-            if a.shape[:2] == (b, n) and not (a.shape[:1] == (n,) and b != n):
-                pass
-            elif a.shape[:1] == (n,):
-                a = np.broadcast_to(a, (b,) + a.shape)
-            else:
-                raise ValueError(
-                    f"sensor {name!r} has shape {a.shape}; give one value per device (N, ...) = "
-                    f"({n}, ...) or per replica and device (B, N, ...) = ({b}, {n}, ...)"
-                )
-            out[name] = _widen(a)
+        out = device_sensors(sensors, b, n, reserved)
         for name, v in params.items():
             if name in reserved or name in out:
                 raise ValueError(f"parameter name {name!r} clashes with a sensor; rename it")
@@ -201,37 +200,37 @@ class Simulation:
                     f"parameter {name!r} must be a number or one value per replica ({b},), got "
                     f"shape {a.shape}"
                 )
-            out[name] = _widen(np.broadcast_to(a[:, None], (b, n) + a.shape[1:]))
+            out[name] = widen(np.broadcast_to(a[:, None], (b, n) + a.shape[1:]))
         return out
 
-    def _static(self, duration: float) -> dict[str, Any]:
+    def world(self, duration: float) -> World:
+        """The run's inputs (numpy arrays) for a run of ``duration`` seconds."""
         b, n = self.replicas, self.n
         seeds = self.seeds.astype(np.uint64)
         ids = np.broadcast_to(np.arange(n, dtype=np.int64), (b, n)).copy()
-        nxt, phase = rounds.first_round(np, self.rounds.kind, seeds, ids, self._rounds["period"])
-        st: dict[str, Any] = {
-            "ids": ids,
-            "seeds": seeds,
-            "radius": self.radius,
-            "max_speed": self.max_speed,
-            "loss": self.loss,
-            "noise": self.noise,
-            "max_age": np.floor(self.retention / self.dt + 1e-9).astype(np.int64),
-            "period": self._rounds["period"],
-            "until": self._rounds["until"],
-            "phase": phase,
-            "next0": nxt,
-            "axes": np.array([1.0, 1.0, 0.0 if self.planar else 1.0]),
-            "consts": self.consts,
-            "env": self.environment.resolve(seeds, n, duration) if self.environment else {},
-        }
-        if self._fail:
-            st["fail"] = faults.stack(self._fail)
-        return st
+        res = self._schedule
+        nxt, phase = _schedule.first_round(np, res.kind, seeds, ids, res.period)
+        return World(
+            ids=ids,
+            seeds=seeds,
+            radius=self.radius,
+            max_speed=self.max_speed,
+            loss=self.loss,
+            noise=self.noise,
+            max_age=np.floor(self.retention / self.dt + 1e-9).astype(np.int64),
+            period=res.period,
+            until=res.until,
+            phase=phase,
+            next0=nxt,
+            axes=np.array([1.0, 1.0, 0.0 if self.planar else 1.0]),
+            consts=self.consts,
+            env=self.environment.resolve(seeds, n, duration) if self.environment else {},
+            fail=faults.stack(self._fail) if self._fail else None,
+            mask=res.mask,
+        )
 
     def config(self, duration: float | None = None) -> dict[str, Any]:
-        """The fully resolved configuration (JSON-able)."""
-        prog = self.program
+        """The fully resolved configuration (JSON-able): what a run is asked to do."""
         env_static = (
             self.environment.resolve(self.seeds.astype(np.uint64), self.n, duration or 0.0)
             if self.environment
@@ -239,14 +238,15 @@ class Simulation:
         )
         return jsonable(
             {
-                "program": _name(prog),
+                "program": program_name(self.program),
+                "program_values": program_values(self.program),
                 "replicas": self.replicas,
                 "devices": self.n,
                 "seeds": self.seeds,
                 "deployment": self.deployment.config(),
                 "radius": self.radius,
                 "dt": self.dt,
-                "rounds": self.rounds.config(self._rounds),
+                "rounds": self.schedule.config(self._schedule),
                 "max_speed": self.max_speed,
                 "actuation": self.actuation,
                 "loss": self.loss,
@@ -263,46 +263,23 @@ class Simulation:
         )
 
     # -- structure discovery -----------------------------------------------------------------
-    def _discover(self, static: dict, k: int) -> dict[str, Any]:
-        """Evaluate the first round abstractly: state, export and output structure.
-
-        On JAX this is ``jax.eval_shape`` (nothing is computed); the arrays returned are numpy
-        zeros (state not alive, nothing exported).
-        """
+    def _discover(self, world: World, k: int) -> dict[str, Any]:
+        """The first round's structure: state, export, outputs and sensors (numpy zeros on
+        JAX, where it is evaluated abstractly)."""
         b, n = self.replicas, self.n
-        spec = self._spec(h=1, record=(), sensors_recorded=(), metrics={}, every=1, plan=None)
-        env_state0 = self.environment.init(np, static["env"]) if self.environment else {}
+        spec = self._spec(h=1, duration=0.0)
+        env_state0 = self.environment.init(np, world.env) if self.environment else {}
 
-        def first(xp: Any, st: dict, env_state: dict) -> Any:
+        def make(xp: Any, w: World, env_state: dict) -> tuple[Any, dict]:
             idx = xp.broadcast_to(xp.arange(n, dtype=np.int64)[None, :, None], (b, n, k))
             valid = xp.concatenate(
                 [xp.ones((b, n, 1), bool), xp.zeros((b, n, k - 1), bool)], axis=2
             )
-            carry = {
-                "i": xp.asarray(np.int64(0)),
-                "pos": xp.asarray(self.initial_positions),
-                "vel": xp.zeros((b, n, 3)),
-                "last": xp.full((b, n), -np.inf),
-                "env": env_state,
-            }
-            box = EmptyInbox(xp, k)
-            env, sensors = tick.make_env(
-                spec, xp, st, carry, xp.ones((b, n), bool), idx, valid, box
-            )
-            out, export, state = evaluate(self.program, env, {})
-            return out, export, state, sensors
+            s = _bare_state(xp, self.initial_positions, env_state)
+            box = inbox.EmptyInbox(xp, k)
+            return tick.make_env(spec, xp, w, s, xp.ones((b, n), bool), idx, valid, box)
 
-        if self.xp is np:
-            out, export, state, sensors = first(np, static, env_state0)
-            export, state = silence(np, export, state)
-        else:
-            import jax
-            import jax.numpy as jnp
-
-            shapes = jax.eval_shape(lambda st, es: first(jnp, st, es), static, env_state0)
-            out, export, state, sensors = jax.tree_util.tree_map(
-                lambda a: np.zeros(a.shape, a.dtype), shapes
-            )
+        state, export, out, sensors = discover(self.program, self.xp, make, world, env_state0)
         vel, acts, others = kinematics.split_outputs(out)
         if vel is not None:
             kinematics.check_velocity(vel, b, n)
@@ -317,26 +294,53 @@ class Simulation:
             "env_state": env_state0,
         }
 
-    def _spec(self, **kw: Any) -> tick.Spec:
+    def _spec(
+        self, *, h: int, duration: float, all_fire: bool | None = None, **kw: Any
+    ) -> tick.Spec:
+        if all_fire is None:
+            all_fire = not self._fail and self.schedule.all_fire(
+                self._schedule, self.dt, duration
+            )
         return tick.Spec(
             program=self.program,
             b=self.replicas,
             n=self.n,
             dt=self.dt,
-            rounds=self.rounds.kind,
+            rounds=self.schedule.kind,
+            p=float(self._schedule.p),
             actuation=self.actuation,
             noise=bool(np.any(self.noise > 0)),
             loss=bool(np.any(self.loss > 0)),
             failures=bool(self._fail),
             environment=self.environment,
+            h=h,
+            all_fire=all_fire,
             **kw,
         )
 
-    def _carry0(self, spec: tick.Spec, static: dict, disc: dict, k: int, h: int) -> dict[str, Any]:
-        """The carry before the first tick (numpy arrays; moved to the device for JAX), with
-        the first tick's network (the exact numpy search, padded to the capacity ``k``: the
-        same slots as the JAX search, which holds them in ascending id order too)."""
+    def _ring_length(self, world: World) -> int:
+        # one slot per tick of retention; one slot in all without loss
+        return int(np.max(world.max_age)) + 1 if np.any(self.loss > 0) else 1
+
+    def _first_plan(self) -> search.Plan:
+        if self.xp is np:
+            idx0, _ = search.unit_disk_neighbours(self.initial_positions, self.radius)
+            return search.Plan(max(idx0.shape[2], self.capacity or 1), "exact")
+        plan, _ = search.initial_plan(
+            self.initial_positions, self.radius, self.capacity, self.neighbour_search
+        )
+        # a later run of the same simulation starts from the capacities an earlier one grew
+        # to (no second overflow, and the compiled program is reused)
+        if self._learned is not None and self._learned.method == plan.method:
+            plan = self._learned
+        return plan
+
+    def _state0(self, spec: tick.Spec, world: World, disc: dict) -> SimState:
+        """The state before the first tick (numpy arrays), with the first tick's network (the
+        exact numpy search, padded to the capacity: the same slots as the JAX search, which
+        holds them in ascending id order too)."""
         b, n = self.replicas, self.n
+        k = spec.plan.capacity
 
         def zeros_like(a: Any) -> np.ndarray:
             return np.zeros(tuple(a.shape), a.dtype)
@@ -345,35 +349,244 @@ class Simulation:
         valid = np.zeros((b, n, k), bool)
         valid[:, :, 0] = True
         pos0 = self.initial_positions.copy()
-        carry = {
-            "i": np.int64(0),
-            "pos": pos0,
-            "vel": np.zeros((b, n, 3)),
-            "goal": np.zeros((b, n, 3)),
-            "acts": {kk: zeros_like(a) for kk, a in disc["acts"].items()},
-            "last": np.full((b, n), -np.inf),
-            "rounds": np.zeros((b, n), np.int64),
-            "next": static["next0"].copy(),
-            "state": tree_map(lambda a: np.array(a), disc["state"]),
-            "ring": inbox.empty_ring(np, disc["export"], h),
-            "out": {kk: zeros_like(a) for kk, a in disc["others"].items()},
-            "idx": idx,
-            "valid": valid,
-            "edge": np.full((b, n, k - 1), inbox.NEVER, np.int64),
-            "alive": np.ones((b, n), bool),
-            "env": tree_map(lambda a: np.array(a), disc["env_state"]),
-            "sent": np.zeros((b,), np.int64),
-            "delivered": np.zeros((b,), np.int64),
-        }
-        carry.update(tick.links(spec, np, static, carry, np.int64(0), pos0))
-        if carry["idx"].shape[2] != k:
+        p = pos0.reshape(-1, 3)
+        s = SimState(
+            tick=np.int64(0),
+            pos=pos0,
+            vel=np.zeros((b, n, 3)),
+            goal=np.zeros((b, n, 3)),
+            acts={kk: zeros_like(a) for kk, a in disc["acts"].items()},
+            last=np.full((b, n), -np.inf),
+            rounds=np.zeros((b, n), np.int64),
+            next=world.next0.copy(),
+            state=tree_map(lambda a: np.array(a), disc["state"]),
+            ring=inbox.empty_ring(np, disc["export"], spec.h),
+            out={kk: zeros_like(a) for kk, a in disc["others"].items()},
+            idx=idx,
+            valid=valid,
+            edge=np.full((b, n, k - 1), inbox.NEVER, np.int64),
+            flat=None,
+            fresh=None,
+            alive=np.ones((b, n), bool),
+            env=tree_map(lambda a: np.array(a), disc["env_state"]),
+            sent=np.zeros((b,), np.int64),
+            delivered=np.zeros((b,), np.int64),
+            nonfinite=np.zeros((b,), np.int64),
+            bad_tick=np.full((b,), -1, np.int64),
+            bad=np.zeros((b, n), bool),
+            overflow=np.zeros((b,), bool),
+            maxdeg=np.int64(0),
+            lo=p.min(axis=0),
+            hi=p.max(axis=0),
+        )
+        exact = _replace_plan(spec, search.Plan(k, "exact"))
+        s = replace(s, **tick.links(exact, np, world, s, np.int64(0), pos0))
+        if s.idx.shape[2] != k:
             raise RuntimeError(f"initial neighbour capacity {k} too small; please report this")
+        return replace(s, maxdeg=np.int64(s.valid.sum(axis=2).max() - 1))
+
+    # -- a user-owned loop -------------------------------------------------------------------
+    def init(self, duration: float = math.inf) -> tuple[World, SimState]:
+        """The inputs and the state before the first tick, for :meth:`step`.
+
+        Args:
+            duration: the run's length, s, if known (an environment may schedule events
+                within it; an ``until`` beyond it lets synchronous commits skip selection).
+        Returns:
+            ``(world, state)``: on JAX both are on the device.
+        """
+        world = self.world(0.0 if math.isinf(duration) else duration)
+        spec = self._step_spec(world, duration)
+        disc = self._discover(world, spec.plan.capacity)
+        state = self._state0(spec, world, disc)
         if self.xp is not np:
-            carry["overflow"] = np.zeros((b,), bool)
-            carry["maxdeg"] = np.int64(carry["valid"].sum(axis=2).max() - 1)
-            p = pos0.reshape(-1, 3)
-            carry["lo"], carry["hi"] = p.min(axis=0), p.max(axis=0)
-        return carry
+            import jax
+
+            ensure_registered()
+            world, state = jax.device_put((world, state))
+        return world, state
+
+    def step(self, world: World, state: SimState) -> SimState:
+        """One tick of ``dt`` seconds: the state after it (jitted on JAX).
+
+        Example:
+            >>> world, state = sim.init()                   # doctest: +SKIP
+            >>> for _ in range(100):                         # doctest: +SKIP
+            ...     state = sim.step(world, state)
+            >>> state.pos                                     # (B, N, 3), m  # doctest: +SKIP
+
+        On JAX the neighbour capacity is fixed; a step whose topology needs more slots sets
+        ``state.overflow`` (:meth:`run` regrows it and redoes the chunk).
+        """
+        spec = self._step_spec(world, math.inf, k=int(state.idx.shape[2]))
+        if self.xp is np:
+            return tick.step(spec, np, world, state)[0]
+        return chunks.step_jax(spec, self._compiled)(world, state)
+
+    def _step_spec(self, world: World, duration: float, k: int | None = None) -> tick.Spec:
+        plan = self._first_plan()
+        if k is not None and k != plan.capacity:
+            plan = _replace_plan_capacity(plan, k)
+        return self._spec(h=self._ring_length(world), duration=duration, plan=plan)
+
+    # -- running -----------------------------------------------------------------------------
+    def run(
+        self,
+        duration: float,
+        *,
+        record_every: float | None = None,
+        record: Sequence[str] = (),
+        metrics: dict[str, Callable[[Any, Any], Any]] | None = None,
+        out: str | Path | None = None,
+        progress: Callable[[float, float], None] | None = None,
+        chunk: int | None = None,
+        on_event: Event | None = None,
+    ) -> SimulationResult:
+        """Run for ``duration`` seconds, sampling every ``record_every`` seconds.
+
+        Args:
+            duration: simulated seconds (a whole number of ticks).
+            record_every: seconds between samples (a whole number of ticks dividing the
+                duration; default ``dt``). The first sample is at ``record_every``.
+            record: per-device values to sample: the program's named outputs and actuators,
+                ``velocity`` (applied, m/s), ``goal`` (the last velocity goal), ``fired``,
+                ``rounds`` (rounds run so far), ``neighbours`` (devices in range), ``alive``,
+                and any sensor (``position`` as perceived, environment sensors, constants).
+            metrics: name → ``fn(frame, xp) -> (B,)``, evaluated at each sample (see
+                :class:`~macroswarm.sim.recording.Frame`; must be jnp-traceable on JAX).
+            out: an empty (or new) folder: stream the samples to Parquet there (memory bounded
+                independently of the duration) and write the configuration, outcome, metrics
+                and initial positions next to them.
+            progress: called as ``progress(simulated_seconds_done, duration)`` after each
+                chunk. It does not change how the run is chunked (nor, then, its results).
+            chunk: samples per chunk (default: about 1/20 of the run; at most
+                ``CHUNK_BYTES`` of samples when streaming).
+            on_event: called with short messages for a person: ``"compiling ..."`` (JAX,
+                before the first chunk of a shape) and ``"neighbour capacity 21 → 33,
+                recompiling"`` when the neighbour capacity grows.
+        Returns:
+            A :class:`SimulationResult`.
+        """
+        wall0 = _time.perf_counter()
+        duration = finite_float(duration, "duration", low=0.0, strict=True)
+        ticks = ticks_of(duration, self.dt, "duration")
+        every_s = (
+            self.dt
+            if record_every is None
+            else finite_float(record_every, "record_every", low=0.0, strict=True)
+        )
+        every = ticks_of(every_s, self.dt, "record_every")
+        if every < 1 or ticks % every:
+            raise ValueError(
+                f"record_every = {every_s:g} s must be a multiple of dt = {self.dt:g} s that "
+                f"divides the duration {duration:g} s"
+            )
+        if self._schedule.mask is not None and self._schedule.mask.shape[0] < ticks:
+            raise ValueError(
+                f"the explicit schedule has {self._schedule.mask.shape[0]} ticks; this run needs "
+                f"{ticks} (duration / dt)"
+            )
+        n_samples = ticks // every
+        metrics = dict(metrics or {})
+        for name, fn in metrics.items():
+            if not callable(fn):
+                raise ValueError(f"metric {name!r} must be a function (frame, xp) -> (B,) values")
+        if chunk is not None:
+            chunk = positive_int(chunk, "chunk")
+        folder = None if out is None else _prepare_folder(out)
+        self._warn_resolution(self.initial_positions, "initial")
+
+        xp, b, n = self.xp, self.replicas, self.n
+        world = self.world(duration)
+        h = self._ring_length(world)
+        plan = self._first_plan()
+        disc = self._discover(world, plan.capacity)
+        names, sens, shapes = self._record_names(record, disc)
+        spec = self._spec(
+            h=h,
+            duration=duration,
+            record=names,
+            sensors_recorded=sens,
+            metrics=metrics,
+            every=every,
+            plan=plan,
+        )
+        state = self._state0(spec, world, disc)
+        if xp is not np:
+            import jax
+
+            ensure_registered()
+            world, state = jax.device_put((world, state))
+
+        per_sample = b * n * (48 + sum(8 * max(1, math.prod(s)) for s, _ in shapes.values()))
+        size_of = chunk_plan(n_samples, per_sample, folder is not None, chunk)
+        recorder = Recorder(folder, {k2: s for k2, (s, _) in shapes.items()}, b, n)
+        reallocs: list[dict] = []
+        try:
+            done = 0
+            while done < n_samples:
+                size = min(size_of, n_samples - done)
+                if xp is np:
+                    state, part = chunks.run_numpy(spec, world, state, size)
+                else:
+                    state, part, spec = chunks.run_jax(
+                        spec, world, state, size, self._compiled, n, reallocs, on_event
+                    )
+                    self._learned = spec.plan
+                part["times"] = (np.arange(done + 1, done + size + 1) * every) * self.dt
+                done += size
+                recorder.add(part)
+                if progress is not None:
+                    progress(done * every * self.dt, duration)
+            recorder.close()
+        except BaseException:
+            recorder.abort()
+            raise
+
+        final = state if xp is np else _host(state)
+        self._warn_nonfinite(final)
+        self._warn_resolution(final.pos, "final")
+        cfg = self.config(duration)
+        cfg["duration"] = duration
+        cfg["ticks"] = ticks
+        cfg["retention_ticks"] = int(np.max(world.max_age))
+        cfg["recording"] = {
+            "every": every * self.dt,
+            "every_ticks": every,
+            "samples": n_samples,
+            "outputs": {k2: {"shape": list(s), "dtype": str(d)} for k2, (s, d) in shapes.items()},
+            "metrics": list(metrics),
+        }
+        outcome = jsonable(
+            {
+                "neighbours": {
+                    "capacity": int(final.idx.shape[2]),
+                    "method": "cells (numpy, exact)",
+                }
+                if xp is np
+                else spec.plan.config(),
+                "stats": {
+                    "sent": final.sent.tolist(),
+                    "delivered": final.delivered.tolist(),
+                    "rounds": final.rounds.sum(axis=1).tolist(),
+                    "nonfinite_velocities": final.nonfinite.tolist(),
+                    "reallocations": reallocs,
+                    "wall_s": _time.perf_counter() - wall0,
+                },
+            }
+        )
+        result = SimulationResult(
+            times=(np.arange(1, n_samples + 1) * every) * self.dt,
+            metrics=recorder.metrics(list(metrics)),
+            config=cfg,
+            initial_positions=self.initial_positions.copy(),
+            outcome=outcome,
+            folder=folder,
+            samples=recorder.in_memory(),
+        )
+        if folder is not None:
+            write_side_files(folder, result)
+        return result
 
     def _record_names(self, record: Sequence[str], disc: dict) -> tuple[tuple, tuple, dict]:
         """(names, sensor names, name → (shape, dtype)) of the values to sample."""
@@ -406,332 +619,114 @@ class Simulation:
                     sens.append(name)
         return tuple(names), tuple(sens), {k: known[k] for k in names}
 
-    # -- running -----------------------------------------------------------------------------
-    def run(
-        self,
-        duration: float,
-        *,
-        record_every: float | None = None,
-        record: Sequence[str] = (),
-        metrics: dict[str, Callable[[Any, Any], Any]] | None = None,
-        out: str | Path | None = None,
-        progress: Callable[[float, float], None] | None = None,
-        chunk: int | None = None,
-    ) -> SimulationResult:
-        """Run for ``duration`` seconds, sampling every ``record_every`` seconds.
-
-        Args:
-            duration: simulated seconds (a whole number of ticks).
-            record_every: seconds between samples (a whole number of ticks dividing the
-                duration; default ``dt``). The first sample is at ``record_every``.
-            record: per-device values to sample: the program's named outputs and actuators,
-                ``velocity`` (applied, m/s), ``goal`` (the last velocity goal), ``fired``,
-                ``rounds`` (rounds run so far), ``neighbours`` (devices in range), ``alive``,
-                and any sensor (``position`` as perceived, environment sensors, constants).
-            metrics: name → ``fn(frame, xp) -> (B,)``, evaluated at each sample (see
-                :class:`~macroswarm.sim.recording.Frame`; must be jnp-traceable on JAX).
-            out: a folder: stream the samples to Parquet there (bounded memory) and write the
-                resolved configuration, metrics and initial positions next to them.
-            progress: called as ``progress(simulated_seconds_done, duration)`` after each
-                chunk (with a progress callback, a run has at least 20 chunks on JAX, 100 on
-                numpy).
-            chunk: samples per chunk (default: the whole run in memory; bounded by
-                ``CHUNK_BYTES`` when streaming).
-        Returns:
-            A :class:`SimulationResult`.
-        """
-        wall0 = _time.perf_counter()
-        duration = finite_float(duration, "duration", low=0.0, strict=True)
-        ticks = ticks_of(duration, self.dt, "duration")
-        every_s = (
-            self.dt
-            if record_every is None
-            else finite_float(record_every, "record_every", low=0.0, strict=True)
+    # -- warnings ----------------------------------------------------------------------------
+    def _warn_nonfinite(self, final: SimState) -> None:
+        total = int(final.nonfinite.sum())
+        if total == 0:
+            return
+        bt = np.where(final.bad_tick >= 0, final.bad_tick, np.iinfo(np.int64).max)
+        r = int(np.argmin(bt))
+        t = int(final.bad_tick[r])
+        ids = np.flatnonzero(final.bad[r]).tolist()
+        shown = ", ".join(map(str, ids[:10])) + (", ..." if len(ids) > 10 else "")
+        warnings.warn(
+            f"{total} velocity goal(s) were NaN or infinite and were not applied (the devices "
+            f"stood still for those rounds); the first at tick {t} (t = {t * self.dt:g} s), "
+            f"replica {r}, device(s) {shown}. Per replica: stats['nonfinite_velocities'].",
+            RuntimeWarning,
+            stacklevel=3,
         )
-        every = ticks_of(every_s, self.dt, "record_every")
-        if every < 1 or ticks % every:
-            raise ValueError(
-                f"record_every = {every_s:g} s must be a multiple of dt = {self.dt:g} s that "
-                f"divides the duration {duration:g} s"
+
+    def _warn_resolution(self, positions: np.ndarray, when: str) -> None:
+        step = self.max_speed * self.dt
+        mag = np.abs(positions).reshape(self.replicas, -1).max(axis=1)
+        bad = (step > 0) & (mag * np.finfo(np.float64).eps > step / 10)
+        if bad.any():
+            r = int(np.argmax(bad))
+            warnings.warn(
+                f"{when} positions reach |x| = {mag[r]:.3g} m (replica {r}), where float64 "
+                f"resolves only {mag[r] * np.finfo(np.float64).eps:.3g} m: a step of max_speed·dt "
+                f"= {step[r]:.3g} m is not representable there (motion is lost or rounded). "
+                "Move the origin closer to the swarm.",
+                RuntimeWarning,
+                stacklevel=3,
             )
-        n_samples = ticks // every
-        metrics = dict(metrics or {})
-        for name, fn in metrics.items():
-            if not callable(fn):
-                raise ValueError(f"metric {name!r} must be a function (frame, xp) -> (B,) values")
-        folder = None if out is None else _prepare_folder(out)
-
-        xp, b, n = self.xp, self.replicas, self.n
-        static = self._static(duration)
-        # ring of exports: one slot per tick of retention; one slot in all without loss
-        h = int(np.max(static["max_age"])) + 1 if np.any(self.loss > 0) else 1
-        if xp is np:
-            idx0, _valid0 = topology.unit_disk_neighbours(self.initial_positions, self.radius)
-            k = max(idx0.shape[2], self.capacity or 1)
-            plan = None
-        else:
-            plan, _ = topology.initial_plan(
-                self.initial_positions, self.radius, self.capacity, self.neighbour_search
-            )
-            # a later run of the same simulation starts from the capacities an earlier one grew
-            # to (no second overflow, and the compiled program is reused)
-            if self._learned is not None and self._learned.method == plan.method:
-                plan = self._learned
-            k = plan.capacity
-        disc = self._discover(static, k)
-        names, sens, shapes = self._record_names(record, disc)
-        # every device fires in every tick (synchronous rounds at the tick rate, nobody removed,
-        # nobody silenced before the end): the commits need no per-device selection
-        all_fire = (
-            self.rounds.kind == "sync"
-            and not self._fail
-            and bool(np.all(self._rounds["period"] <= self.dt * (1 + 1e-9)))
-            and bool(np.all(self._rounds["until"] >= duration))
-        )
-        spec = self._spec(
-            h=h,
-            record=names,
-            sensors_recorded=sens,
-            metrics=metrics,
-            every=every,
-            plan=plan,
-            all_fire=all_fire,
-        )
-        carry = self._carry0(spec, static, disc, k, h)
-        if xp is not np:
-            import jax
-
-            static, carry = jax.device_put((static, carry))
-
-        per_sample = b * n * (48 + sum(8 * max(1, math.prod(s)) for s, _ in shapes.values()))
-        if chunk is not None:
-            chunk = positive_int(chunk, "chunk")
-        elif folder is not None:
-            chunk = max(1, CHUNK_BYTES // per_sample)
-        else:
-            chunk = max(1, n_samples)
-        if progress is not None and chunk >= n_samples:
-            chunk = max(1, math.ceil(n_samples / (20 if xp is not np else 100)))
-        chunk = max(1, min(chunk, max(1, n_samples)))
-
-        sink = ParquetSink(folder, {k2: s for k2, (s, _) in shapes.items()}) if folder else None
-        kept: list[dict] = []
-        metric_parts: list[dict] = []
-        reallocs: list[dict] = []
-        try:
-            done = 0
-            while done < n_samples:
-                size = min(chunk, n_samples - done)
-                if xp is np:
-                    carry, part = self._chunk_numpy(spec, static, carry, size)
-                else:
-                    carry, part, spec = self._chunk_jax(spec, static, carry, size, reallocs)
-                part["times"] = (np.arange(done + 1, done + size + 1) * every) * self.dt
-                done += size
-                metric_parts.append(part["metrics"])
-                if sink is not None:
-                    sink.write(part)
-                else:
-                    kept.append(part)
-                if progress is not None:
-                    progress(done * every * self.dt, duration)
-            if sink is not None:
-                sink.close()
-        except BaseException:
-            if sink is not None:
-                sink.abort()
-            raise
-
-        times = (np.arange(1, n_samples + 1) * every) * self.dt
-        mets = {
-            name: np.concatenate([np.asarray(p[name]).reshape(-1, b) for p in metric_parts])
-            if metric_parts
-            else np.zeros((0, b))
-            for name in metrics
-        }
-        cfg = self.config(duration)
-        cfg["duration"] = duration
-        cfg["ticks"] = ticks
-        cfg["retention_ticks"] = int(np.max(static["max_age"]))
-        cfg["neighbours"] = (
-            {"capacity": int(carry["idx"].shape[2]), "method": "cells (numpy, exact)"}
-            if xp is np
-            else spec.plan.config()
-        )
-        cfg["recording"] = {
-            "every": every * self.dt,
-            "every_ticks": every,
-            "samples": n_samples,
-            "outputs": {k2: {"shape": list(s), "dtype": str(d)} for k2, (s, d) in shapes.items()},
-            "metrics": list(metrics),
-        }
-        stats = {
-            "sent": np.asarray(carry["sent"]).tolist(),
-            "delivered": np.asarray(carry["delivered"]).tolist(),
-            "rounds": np.asarray(carry["rounds"]).sum(axis=1).tolist(),
-            "reallocations": reallocs,
-            "wall_s": _time.perf_counter() - wall0,
-        }
-        result = SimulationResult(
-            times=times,
-            metrics=mets,
-            config=cfg,
-            initial_positions=self.initial_positions.copy(),
-            stats=stats,
-            folder=folder,
-        )
-        if folder is None:
-            result._positions = _cat([p["positions"] for p in kept], (0, b, n, 3))
-            result._alive = _cat([p["alive"] for p in kept], (0, b, n))
-            result._outputs = {
-                k2: _cat([p["outputs"][k2] for p in kept], (0, b, n) + s)
-                for k2, (s, _) in shapes.items()
-            }
-        else:
-            write_side_files(folder, result)
-        return result
-
-    # numpy: a Python loop of whole-swarm ticks -----------------------------------------------
-    def _chunk_numpy(self, spec: tick.Spec, static: dict, carry: dict, size: int):
-        samples = []
-        for _ in range(size):
-            for _ in range(spec.every):
-                carry, rec = tick.step(spec, np, static, carry)
-            samples.append(tick.sample(spec, np, static, carry, rec))
-        part = _stack_samples(samples)
-        return carry, part
-
-    # jax: one jitted scan per chunk, redone with larger capacities on overflow ----------------
-    def _chunk_jax(self, spec: tick.Spec, static: dict, carry: dict, size: int, reallocs: list):
-        import jax
-
-        while True:
-            key = (spec.plan, size, spec.record, tuple(spec.metrics.items()), spec.every, spec.h)
-            fn = self._compiled.get(key)
-            if fn is None:
-                fn = jax.jit(_make_chunk(spec, size))
-                # keep a few compiled programs per simulation: the last chunk of a run is often
-                # shorter, and must not evict the one the next run starts with
-                while len(self._compiled) >= 4:
-                    self._compiled.pop(next(iter(self._compiled)))
-                self._compiled[key] = fn
-            start = {**carry, "overflow": carry["overflow"] & False}
-            new, part = fn(static, start)
-            if not bool(np.any(np.asarray(new["overflow"]))):
-                part = jax.tree_util.tree_map(np.asarray, part)
-                self._learned = spec.plan
-                return new, part, spec
-            needed = int(np.asarray(new["maxdeg"])) + 1
-            plan = spec.plan.grown(
-                self.n,
-                needed,
-                np.asarray(new.get("lo", carry["lo"])),
-                np.asarray(new.get("hi", carry["hi"])),
-            )
-            reallocs.append(
-                {
-                    "at_tick": int(np.asarray(carry["i"])),
-                    "from": spec.plan.config(),
-                    "to": plan.config(),
-                }
-            )
-            if plan == spec.plan:
-                raise RuntimeError(
-                    f"neighbour search overflow that larger capacities cannot fix ({plan}); "
-                    "please report this"
-                )
-            carry = _pad_carry(carry, plan.capacity)
-            spec = _replace_plan(spec, plan)
 
 
 # -- helpers ------------------------------------------------------------------------------------
 
 
-def _make_chunk(spec: tick.Spec, size: int) -> Callable[[dict, dict], Any]:
+def _host(tree: Any) -> Any:
     import jax
-    import jax.numpy as jnp
 
-    def chunk(static: dict, carry: dict) -> Any:
-        def one_tick(c: Any) -> Any:
-            return tick.step(spec, jnp, static, c)
-
-        rec_shape = jax.eval_shape(lambda c: one_tick(c)[1], carry)
-        rec0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), rec_shape)
-
-        def sample_body(c: Any, _: Any) -> Any:
-            if spec.every == 1:
-                c2, rec = one_tick(c)
-            else:
-
-                def tick_body(cr: Any, _: Any) -> Any:
-                    c3, r3 = one_tick(cr[0])
-                    return (c3, r3), None
-
-                (c2, rec), _ = jax.lax.scan(tick_body, (c, rec0), None, length=spec.every)
-            return c2, tick.sample(spec, jnp, static, c2, rec)
-
-        return jax.lax.scan(sample_body, carry, None, length=size)
-
-    return chunk
+    return jax.tree_util.tree_map(np.asarray, tree)
 
 
-def _replace_plan(spec: tick.Spec, plan: topology.Plan) -> tick.Spec:
-    from dataclasses import replace
-
-    return replace(spec, plan=plan)
-
-
-def _pad_carry(carry: dict, k: int) -> dict:
-    import jax.numpy as jnp
-
-    idx, valid, edge = carry["idx"], carry["valid"], carry["edge"]
-    kk = idx.shape[2]
-    if kk >= k:
-        return carry
-    idx, valid = topology.pad_slots(jnp, idx, valid, k)
-    b, n = edge.shape[:2]
-
-    def pad(a: Any, value: Any) -> Any:
-        return jnp.concatenate([a, jnp.full((b, n, k - kk), value, a.dtype)], axis=2)
-
-    return {
-        **carry,
-        "idx": idx,
-        "valid": valid,
-        "edge": pad(edge, inbox.NEVER),
-        "flat": pad(carry["flat"], 0),  # (index 0 is a valid ring entry; never fresh)
-        "fresh": pad(carry["fresh"], False),
-    }
+def _bare_state(xp: Any, positions: np.ndarray, env_state: dict) -> SimState:
+    """What the first round's environment reads of a state (discovery)."""
+    b, n, _ = positions.shape
+    blank: dict[str, Any] = {f: None for f in SimState.__dataclass_fields__}
+    blank.update(
+        tick=xp.asarray(np.int64(0)),
+        pos=xp.asarray(positions),
+        vel=xp.zeros((b, n, 3)),
+        last=xp.full((b, n), -np.inf),
+        env=env_state,
+    )
+    return SimState(**blank)
 
 
-def _stack_samples(samples: list[dict]) -> dict[str, Any]:
-    return {
-        "positions": np.stack([s["positions"] for s in samples]),
-        "alive": np.stack([s["alive"] for s in samples]),
-        "outputs": {k: np.stack([s["outputs"][k] for s in samples]) for k in samples[0]["outputs"]},
-        "metrics": {
-            k: np.stack([np.asarray(s["metrics"][k]) for s in samples])
-            for k in samples[0]["metrics"]
-        },
-    }
+def _replace_plan(spec: tick.Spec, plan: search.Plan) -> tick.Spec:
+    from dataclasses import replace as dc_replace
+
+    return dc_replace(spec, plan=plan)
 
 
-def _cat(parts: list, empty_shape: tuple) -> np.ndarray:
-    if not parts:
-        return np.zeros(empty_shape)
-    return np.concatenate([np.asarray(p) for p in parts])
+def _replace_plan_capacity(plan: search.Plan, k: int) -> search.Plan:
+    from dataclasses import replace as dc_replace
+
+    return dc_replace(plan, capacity=k)
 
 
-def _name(fn: Any) -> str:
-    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', repr(fn))}"
+def program_name(fn: Any) -> str:
+    """``module:qualname`` of a program (``<locals>`` scopes dropped; a partial names its
+    function)."""
+    import functools
+
+    if isinstance(fn, functools.partial):
+        return program_name(fn.func)
+    mod = getattr(fn, "__module__", None) or "?"
+    qual = getattr(fn, "__qualname__", None) or type(fn).__qualname__
+    return f"{mod}:{qual.replace('<locals>.', '')}"
 
 
-def _widen(a: np.ndarray) -> np.ndarray:
-    if a.dtype == np.float32:
-        return a.astype(np.float64)
-    if a.dtype == np.int32:
-        return a.astype(np.int64)
-    return np.ascontiguousarray(a)
+def program_values(fn: Any) -> dict[str, Any]:
+    """The plain values a program closes over (numbers, strings, booleans: the parameters a
+    scenario bakes into its program), by name."""
+    import functools
+
+    out: dict[str, Any] = {}
+    if isinstance(fn, functools.partial):
+        out.update({f"arg{i}": a for i, a in enumerate(fn.args) if _plain(a)})
+        out.update({k: v for k, v in fn.keywords.items() if _plain(v)})
+        fn = fn.func
+    code = getattr(fn, "__code__", None)
+    cells = getattr(fn, "__closure__", None) or ()
+    if code is not None:
+        for name, cell in zip(code.co_freevars, cells, strict=False):
+            try:
+                v = cell.cell_contents
+            except ValueError:
+                continue
+            if _plain(v):
+                out[name] = v
+    return out
+
+
+def _plain(v: Any) -> bool:
+    return isinstance(v, bool | int | float | str) and not (
+        isinstance(v, float) and not math.isfinite(v)
+    )
 
 
 def _describe(a: np.ndarray) -> dict[str, Any]:
@@ -754,13 +749,22 @@ def _check_leaf(name: str, leaf: Any, b: int, n: int) -> None:
 
 def _prepare_folder(out: str | Path) -> Path:
     folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"the output {str(folder)!r} exists and is not a folder")
+    if folder.is_dir() and any(folder.iterdir()):
+        raise ValueError(
+            f"the output folder {str(folder)!r} is not empty (a run there would mix with what "
+            "it holds); choose an empty or new folder"
+        )
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ValueError(f"cannot create the output folder {str(folder)!r}: {e.strerror}") from None
-    if not folder.is_dir() or not os.access(folder, os.W_OK):
+    import os
+
+    if not os.access(folder, os.W_OK):
         raise ValueError(f"the output folder {str(folder)!r} is not a writable folder")
     return folder
 
 
-__all__ = ["Simulation"]
+__all__ = ["CHUNK_BYTES", "Simulation", "program_name", "program_values"]

@@ -80,7 +80,7 @@ def test_alarm_spawn_processes_are_per_replica_and_batch_independent() -> None:
             return frame.env["alarms_spawned"].sum(axis=1)
 
         r = sim.run(100.0, record_every=10.0, metrics={"spawned": spawned})
-        static = sim._static(100.0)["env"]["alarms"]
+        static = sim.world(100.0).env["alarms"]
         assert np.array_equal(r.metrics["spawned"][:, 0], [2, 3, 4, 5, 6, 6, 6, 6, 6, 6])
         return static["positions"]
 

@@ -1,4 +1,4 @@
-"""Tests for macroswarm.sim.neighbours."""
+"""Tests for macroswarm.sim.search: every method against the all-pairs reference."""
 
 from __future__ import annotations
 
@@ -14,15 +14,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from macroswarm.sim.neighbours import (
-    brute_force_neighbours,
-    grid_positions,
-    neighbours_jax,
-    random_positions,
-    unit_disk_neighbours,
-)
+from macroswarm.sim import search
+from macroswarm.sim.deployments import grid_positions, random_positions
+from macroswarm.sim.search import Plan, unit_disk_neighbours
 
-MODULE_PATH = Path(__file__).resolve().parents[2] / "macroswarm" / "sim" / "neighbours.py"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reference import brute_force_neighbours  # noqa: E402
+
+MODULE_PATH = (
+    Path(__file__).resolve().parents[2] / "macroswarm" / "sim" / "search" / "cells_numpy.py"
+)
 
 
 def assert_same(got: tuple[np.ndarray, np.ndarray], want: tuple[np.ndarray, np.ndarray]) -> None:
@@ -318,7 +319,7 @@ def test_module_does_not_import_jax() -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# JAX
+# JAX: the "dense" and "cells" methods behind the one search interface
 # --------------------------------------------------------------------------------------------
 
 
@@ -331,129 +332,66 @@ def _x64():
     jax.config.update("jax_enable_x64", old)
 
 
-STATIC = ("capacity", "cell_capacity", "box_min", "box_max", "cell_size")
-jit_neighbours = jax.jit(neighbours_jax, static_argnames=STATIC)
+def jax_plan(method: str, k: int, pos: np.ndarray, radius: float, cell_capacity: int = 64) -> Plan:
+    if method == "dense":
+        return Plan(k)
+    lo, hi = pos.reshape(-1, 3).min(axis=0), pos.reshape(-1, 3).max(axis=0)
+    return Plan(k, "cells", cell_capacity, (lo[0], lo[1]), (hi[0], hi[1]), float(radius))
 
 
-def run_jax(positions, radius, capacity, cell_capacity, box_min, box_max, active=None):
-    """jit with radius baked in as a static (closure) value."""
-    fn = jax.jit(
-        functools.partial(
-            neighbours_jax,
-            radius=radius,
-            capacity=capacity,
-            cell_capacity=cell_capacity,
-            box_min=box_min,
-            box_max=box_max,
-        )
-    )
-    return fn(jnp.asarray(positions), active=None if active is None else jnp.asarray(active))
+def run_jax(pos, radius, plan, alive=None):
+    b, n, _ = pos.shape
+    alive = np.ones((b, n), bool) if alive is None else alive
+    r = np.broadcast_to(np.asarray(radius, float), (b,))
+    fn = jax.jit(lambda p, r, a: search.search(p, r, a, plan))
+    return [np.asarray(x) for x in fn(jnp.asarray(pos), jnp.asarray(r), jnp.asarray(alive))]
 
 
-def test_jax_matches_numpy_random() -> None:
-    pos = random_positions(500, box=(40.0, 40.0), replicas=2, seed=9)
-    pos[1, :, 2] = np.random.default_rng(1).uniform(0.0, 2.0, 500)  # z varies in replica 1
-    want = unit_disk_neighbours(pos, 2.0)
+@pytest.mark.parametrize("method", ["dense", "cells"])
+def test_jax_matches_reference_random_3d_and_padding(method: str) -> None:
+    pos = random_positions(300, box=(30.0, 30.0), replicas=2, seed=9)
+    pos[1, :, 2] = np.random.default_rng(1).uniform(0.0, 2.0, 300)  # z varies in replica 1
+    want = brute_force_neighbours(pos, 2.0)
     k = want[0].shape[-1]
-    idx, valid, overflow = run_jax(pos, 2.0, k, 16, (0.0, 0.0, 0.0), (40.0, 40.0, 0.0))
-    assert not np.asarray(overflow).any()
+    for cap in (k, k + 5):
+        idx, valid, overflow, degree = run_jax(pos, 2.0, jax_plan(method, cap, pos, 2.0))
+        assert not overflow.any() and int(degree) == k - 1
+        assert_same((idx, valid), unit_disk_neighbours(pos, 2.0, capacity=cap))
+    assert_same(unit_disk_neighbours(pos, 2.0), want)
+
+
+@pytest.mark.parametrize("method", ["dense", "cells"])
+def test_jax_per_replica_radius_alive_and_ties(method: str) -> None:
+    pos = np.stack([grid_positions(12, 12, 1.0)] * 3)  # ties at distance == radius exactly
+    radius = np.array([1.0, 1.5, 2.0])
+    alive = np.random.default_rng(3).random((3, 144)) < 0.7
+    want = brute_force_neighbours(pos, radius, active=alive)
+    k = want[0].shape[-1]
+    plan = jax_plan(method, k, pos, 2.0)
+    idx, valid, overflow, _ = run_jax(pos, radius, plan, alive)
+    assert not overflow.any()
     assert_same((idx, valid), want)
-    # Larger capacity: same lists, padded.
-    idx, valid, overflow = run_jax(pos, 2.0, k + 5, 16, (0.0, 0.0, 0.0), (40.0, 40.0, 0.0))
-    assert not np.asarray(overflow).any()
-    assert_same((idx, valid), unit_disk_neighbours(pos, 2.0, capacity=k + 5))
+    assert_slot_convention(idx, valid)
 
 
-def test_jax_matches_numpy_grid_ties_and_clamping() -> None:
-    # Grid extends far outside the box on every side: border cells are clamped but exact.
-    pos = grid_positions(30, 30, 1.0, origin=(-10.0, -10.0))
-    want = unit_disk_neighbours(pos, 1.0)  # ties at distance == radius exactly
-    idx, valid, overflow = run_jax(pos, 1.0, 5, 192, (0.0, 0.0), (8.0, 8.0))
-    assert not np.asarray(overflow).any()
-    assert idx.shape == (1, 900, 5)
-    assert_same((idx, valid), want)
-
-
-def test_jax_traced_per_replica_radius_and_active() -> None:
-    pos = random_positions(300, box=(20.0, 20.0), replicas=3, seed=2)
-    radius = np.array([0.8, 1.5, 2.0])
-    active = np.random.default_rng(3).random((3, 300)) < 0.7
-    want = unit_disk_neighbours(pos, radius, active=active, capacity=40)
-    idx, valid, overflow = jit_neighbours(
-        jnp.asarray(pos),
-        jnp.asarray(radius),
-        capacity=40,
-        cell_capacity=32,
-        box_min=(0.0, 0.0, 0.0),
-        box_max=(20.0, 20.0, 0.0),
-        active=jnp.asarray(active),
-        cell_size=2.0,
-    )
-    assert not np.asarray(overflow).any()
-    assert_same((idx, valid), want)
-    assert_slot_convention(np.asarray(idx), np.asarray(valid))
-    with pytest.raises(ValueError, match="cell_size"):
-        jax.jit(neighbours_jax, static_argnames=STATIC[:-1])(
-            jnp.asarray(pos), jnp.asarray(radius), 40, 32, (0.0, 0.0), (20.0, 20.0)
-        )
-
-
-def test_jax_overflow_flags() -> None:
+@pytest.mark.parametrize("method", ["dense", "cells"])
+def test_jax_overflow_flags(method: str) -> None:
     pos = np.stack([grid_positions(10, 10, 1.0), grid_positions(10, 10, 3.0)])
-    box = ((0.0, 0.0), (30.0, 30.0))
     # Replica 0 has degree 8 at radius 1.5, replica 1 has no neighbours at all.
-    _, _, overflow = run_jax(pos, 1.5, 6, 16, *box)
-    np.testing.assert_array_equal(np.asarray(overflow), [True, False])
-    idx, valid, overflow = run_jax(pos, 1.5, 9, 16, *box)
-    np.testing.assert_array_equal(np.asarray(overflow), [False, False])
-    assert_same((idx, valid), unit_disk_neighbours(pos, 1.5))
-    # Cell capacity too small: cells of side ~1.5 hold up to 4 points of replica 0.
-    _, _, overflow = run_jax(pos, 1.5, 9, 2, *box)
-    np.testing.assert_array_equal(np.asarray(overflow), [True, False])
-    # Radius larger than the static cell size.
-    _, _, overflow = jit_neighbours(
-        jnp.asarray(pos),
-        jnp.asarray([1.5, 2.5]),
-        capacity=9,
-        cell_capacity=16,
-        box_min=box[0],
-        box_max=box[1],
-        cell_size=2.0,
-    )
-    np.testing.assert_array_equal(np.asarray(overflow), [False, True])
+    _, _, overflow, degree = run_jax(pos, 1.5, jax_plan(method, 6, pos, 1.5))
+    np.testing.assert_array_equal(overflow, [True, False])
+    idx, valid, overflow, degree = run_jax(pos, 1.5, jax_plan(method, 9, pos, 1.5))
+    np.testing.assert_array_equal(overflow, [False, False])
+    assert int(degree) == 8
+    assert_same((idx, valid), brute_force_neighbours(pos, 1.5))
+    if method == "cells":  # cell capacity too small: 3 cells of a column hold up to 6 points
+        _, _, overflow, _ = run_jax(pos, 1.5, jax_plan(method, 9, pos, 1.5, cell_capacity=2))
+        np.testing.assert_array_equal(overflow, [True, False])
 
 
-def test_jax_inside_scan() -> None:
-    rng = np.random.default_rng(6)
-    start = random_positions(120, box=(10.0, 10.0), seed=6)
-    steps = rng.normal(0.0, 0.3, (4, 1, 120, 3))
-    steps[..., 2] = 0.0
-    box = ((0.0, 0.0, 0.0), (10.0, 10.0, 0.0))
-
-    def body(p, dp):
-        p = p + dp
-        idx, valid, overflow = neighbours_jax(p, 1.2, 24, 32, *box)
-        return p, (idx, valid, overflow)
-
-    _, (idx, valid, overflow) = jax.jit(lambda p, d: jax.lax.scan(body, p, d))(
-        jnp.asarray(start), jnp.asarray(steps)
-    )
-    assert not np.asarray(overflow).any()
-    p = start
-    for t in range(4):
-        p = p + steps[t]
-        assert_same((idx[t], valid[t]), unit_disk_neighbours(p, 1.2, capacity=24))
-
-
-def test_jax_validation() -> None:
-    pos = jnp.zeros((1, 4, 3))
-    with pytest.raises(ValueError, match=r"\(B, N, 3\) or \(N, 3\)"):
-        neighbours_jax(jnp.zeros((4, 2)), 1.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
-    with pytest.raises(ValueError, match="capacity"):
-        neighbours_jax(pos, 1.0, 0, 4, (0.0, 0.0), (1.0, 1.0))
-    with pytest.raises(ValueError, match="box_max"):
-        neighbours_jax(pos, 1.0, 4, 4, (0.0, 0.0), (-1.0, 1.0))
-    with pytest.raises(ValueError, match="radius"):
-        neighbours_jax(pos, 0.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
-    idx, valid, overflow = run_jax(jnp.zeros((4, 3)), 1.0, 4, 4, (0.0, 0.0), (1.0, 1.0))
-    assert idx.shape == (1, 4, 4) and bool(valid.all()) and not bool(overflow.any())
+def test_exact_method_pads_and_never_overflows() -> None:
+    pos = random_positions(80, box=(10.0, 10.0), replicas=2, seed=4)
+    idx, valid, overflow, degree = search.search(pos, np.array([2.0, 2.0]), None, Plan(50, "exact"))
+    assert idx.shape[2] == 50 and not overflow.any()
+    assert_same((idx, valid), unit_disk_neighbours(pos, 2.0, capacity=50))
+    assert degree == int(valid.sum(axis=2).max()) - 1

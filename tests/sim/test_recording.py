@@ -34,7 +34,7 @@ def make() -> Simulation:
         replicas=3,
         seed=7,
         radius=12.0,
-        rounds=Rounds.periodic(1.0),
+        schedule=Rounds.periodic(1.0),
         loss=0.2,
         noise=0.5,
         failures=Failures(0.25, at=6.0),
@@ -70,7 +70,13 @@ def test_streamed_parquet_equals_the_in_memory_run_and_loads_back(tmp_path) -> N
     out = tmp_path / "run"
     streamed = make().run(12.0, record_every=2.0, record=RECORD, metrics=METRICS, out=out, chunk=4)
     files = sorted(os.listdir(out))
-    assert files == ["config.json", "initial.parquet", "metrics.parquet", "samples.parquet"]
+    assert files == [
+        "config.json",
+        "initial.parquet",
+        "metrics.parquet",
+        "outcome.json",
+        "samples.parquet",
+    ]
     assert pq.ParquetFile(out / "samples.parquet").num_row_groups == 2  # chunks of 4 + 2
     same(mem, streamed)  # the streamed result reads its arrays from the Parquet file
     same(mem, SimulationResult.load(out))
@@ -88,7 +94,10 @@ def test_save_writes_the_resolved_configuration_next_to_the_results(tmp_path) ->
     assert cfg["deployment"]["kind"] == "grid" and cfg["deployment"]["jitter"] == [1.0, 1.0]
     assert cfg["failures"][0]["count"] == [4, 4, 4] and cfg["duration"] == 4.0
     assert cfg["recording"]["outputs"]["d"] == {"shape": [], "dtype": "float64"}
-    assert cfg["program"].endswith("program") and "stats" in cfg
+    assert cfg["program"] == "test_recording:program" and "stats" not in cfg
+    outcome = json.loads((folder / "outcome.json").read_text())
+    assert outcome["stats"]["rounds"] == r.stats["rounds"] and "neighbours" in outcome
+    assert SimulationResult.load(folder).outcome == outcome
     same(r, SimulationResult.load(folder))
     assert not any(p.name.endswith(".partial") for p in folder.iterdir())
 

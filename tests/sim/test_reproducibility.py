@@ -33,7 +33,7 @@ def build(replicas: int, seed: int, pick: slice, backend: str = "numpy", **kw) -
         replicas=replicas,
         seed=seed,
         radius=np.linspace(12.0, 19.0, 8)[pick],
-        rounds=Rounds.poisson(0.8),
+        schedule=Rounds.poisson(0.8),
         dt=0.5,
         max_speed=np.linspace(0.5, 2.0, 8)[pick],
         loss=grid[pick],
@@ -102,8 +102,8 @@ def test_jax_overflow_grows_the_capacity_and_cells_match_numpy() -> None:
     realloc = jx.stats["reallocations"]
     assert realloc, "expected the neighbour capacity to overflow and be re-allocated"
     assert realloc[-1]["to"]["capacity"] > realloc[0]["from"]["capacity"]
-    assert jx.config["neighbours"]["capacity"] >= ref.outputs["neighbours"].max() + 1
-    assert jx.config["neighbours"]["method"] == "cells"
+    assert jx.outcome["neighbours"]["capacity"] >= ref.outputs["neighbours"].max() + 1
+    assert jx.outcome["neighbours"]["method"] == "cells"
     assert np.array_equal(jx.outputs["neighbours"], ref.outputs["neighbours"])
     assert np.allclose(jx.positions, ref.positions, atol=1e-9)
     assert np.allclose(jx.outputs["d"], ref.outputs["d"], rtol=1e-12)
@@ -136,8 +136,9 @@ def test_commit_shortcut_when_everyone_fires_changes_nothing(
     seen: list[bool] = []
 
     def spy(self: Simulation, **kw) -> object:
-        seen.append(kw.get("all_fire", False))
-        return original(self, **kw)
+        spec = original(self, **kw)
+        seen.append(spec.all_fire)
+        return spec
 
     def no_shortcut(self: Simulation, **kw) -> object:
         return original(self, **{**kw, "all_fire": False})

@@ -1,4 +1,9 @@
-"""A lossy inbox with retention, for moving devices (implements :class:`core.context.Inbox`).
+"""The inboxes a round reads its neighbours' exports from (:class:`core.context.Inbox`).
+
+* :class:`~macroswarm.core.context.EmptyInbox`: nothing received (the first round, discovery);
+* :class:`GatherInbox`: every neighbour's last committed export, gathered through a fixed
+  neighbour table (a static network, no loss);
+* :class:`RingInbox`: a lossy inbox with retention, for moving devices (below).
 
 Messages: when a device fires in tick ``i`` its export is broadcast to the devices in range
 (the neighbour slots of tick ``i``); each delivery is lost with probability D (a counter-based
@@ -28,11 +33,47 @@ from typing import Any
 import numpy as np
 
 from ..core.backend import namespace_of, take_rows
+from ..core.context import EmptyInbox
 from ..core.random import hash_counters, stable_hash, to_uniform
-from .engine import check_structure, missing_export
+from .commit import check_structure, missing_export
 
 NEVER = -(2**62)  # arrival tick of an edge that never received anything
 _LOSS = stable_hash("inbox.loss")
+
+__all__ = [
+    "NEVER",
+    "EmptyInbox",
+    "GatherInbox",
+    "RingInbox",
+    "carry_edges",
+    "deliver",
+    "empty_ring",
+    "reading",
+    "write_ring",
+]
+
+
+class GatherInbox:
+    """Neighbours' last exports, gathered through a neighbour table.
+
+    Args:
+        export: path → (value leaves ``(B, N, ...)``, domain mask ``(B, N)``) of every device.
+        flat: ``(B, N, K-1)`` flat indices ``b * N + j`` of the neighbour in each slot.
+    """
+
+    def __init__(self, export: dict[str, Any], flat: Any) -> None:
+        self.export = export
+        self.flat = flat
+        self.xp = namespace_of(flat)
+
+    def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        """Neighbours' last export at ``path``: ``(values (B,N,K-1,...), mask)``."""
+        if path not in self.export:
+            raise missing_export(path)
+        vals, mask = self.export[path]
+        b, n = mask.shape
+        out = [take_rows(self.xp, v.reshape((b * n,) + v.shape[2:]), self.flat) for v in vals]
+        return out, take_rows(self.xp, mask.reshape(b * n), self.flat)
 
 
 class RingInbox:

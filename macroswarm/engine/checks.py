@@ -1,4 +1,9 @@
-"""Input checks shared by the simulator's configuration objects (clear ValueErrors)."""
+"""Input checks shared by every runner (clear ValueErrors that say what would be right).
+
+:class:`~macroswarm.sim.Network`, :class:`~macroswarm.sim.Simulation` and the configuration
+objects they take (schedules, deployments, faults, environments) validate their inputs here, so
+a value is refused the same way whichever runner it is given to.
+"""
 
 from __future__ import annotations
 
@@ -104,3 +109,72 @@ def per_device(value: Any, b: int, n: int, name: str) -> np.ndarray:
         f"{name} must be a number, one per device (N,) = ({n},) or (B, N) = ({b}, {n}); "
         f"got shape {a.shape}"
     )
+
+
+SEED_LIMIT = 2**63
+"""Replica seeds are int64 counters: ``seed + replicas`` must stay below this."""
+
+
+def replica_seeds(seed: Any, b: int) -> np.ndarray:
+    """The ``(B,)`` int64 seeds of ``b`` replicas: ``seed + arange(b)`` for one integer, or
+    ``b`` integers; every seed in ``[0, 2**63)``."""
+    what = f"seed must be a non-negative integer or {b} of them (one per replica)"
+    if isinstance(seed, bool):
+        raise ValueError(f"{what}, got {seed!r}")
+    if isinstance(seed, int | np.integer):
+        s = int(seed)
+        if s < 0 or s + b > SEED_LIMIT:
+            raise ValueError(
+                f"{what}, with seed + replicas <= 2**63 (seeds are 64-bit counters); got "
+                f"seed={s} for {b} replicas"
+            )
+        return s + np.arange(b, dtype=np.int64)
+    try:
+        vals = [operator.index(v) for v in np.asarray(seed, dtype=object).ravel()]
+        shape = np.shape(seed)
+    except TypeError:
+        raise ValueError(f"{what}, got {seed!r}") from None
+    if shape != (b,) or any(v < 0 or v >= SEED_LIMIT for v in vals):
+        raise ValueError(f"{what}, each in [0, 2**63); got {seed!r}")
+    return np.asarray(vals, dtype=np.int64)
+
+
+def positive_dt(dt: Any) -> float:
+    """The tick ``dt`` in seconds: a finite number > 0."""
+    return finite_float(dt, "dt", low=0.0, strict=True)
+
+
+def widen(a: np.ndarray) -> np.ndarray:
+    """float32 → float64 and int32 → int64 (the runners compute in 64 bits), contiguous."""
+    if a.dtype == np.float32:
+        return a.astype(np.float64)
+    if a.dtype == np.int32:
+        return a.astype(np.int64)
+    return np.ascontiguousarray(a)
+
+
+def device_sensors(
+    sensors: dict[str, Any], b: int, n: int, reserved: set[str] | frozenset[str] = frozenset()
+) -> dict[str, np.ndarray]:
+    """Per-device sensor arrays ``(B, N, ...)`` from ``(N, ...)`` or ``(B, N, ...)`` values.
+
+    An array whose first two axes are ``(B, N)`` is read per replica and device, unless it is
+    also ``(N, ...)`` with ``B != N``. Names in ``reserved`` (the runner's own sensors) are
+    refused.
+    """
+    out: dict[str, np.ndarray] = {}
+    for name, v in sensors.items():
+        if name in reserved:
+            raise ValueError(f"sensor name {name!r} is provided by the simulator; rename it")
+        a = np.asarray(v)
+        if a.shape[:2] == (b, n) and not (a.shape[:1] == (n,) and b != n):
+            pass
+        elif a.shape[:1] == (n,):
+            a = np.broadcast_to(a, (b,) + a.shape)
+        else:
+            raise ValueError(
+                f"sensor {name!r} has shape {a.shape}; give one value per device (N, ...) = "
+                f"({n}, ...) or per replica and device (B, N, ...) = ({b}, {n}, ...)"
+            )
+        out[name] = widen(a)
+    return out

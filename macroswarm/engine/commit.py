@@ -1,0 +1,55 @@
+"""Committing a round: the devices that fire take the new state, export and outputs.
+
+A tick evaluates the program for every device; only the devices that fire keep the results
+(the others keep theirs, as a device that did not run a round). :func:`tree_where` selects per
+device; :func:`tree_replace` is the same when everyone fires, without the selection (the
+all-fire shortcut of synchronous runs).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..core.context import ContextError
+
+
+def missing_export(path: str) -> ContextError:
+    """The error for a read of a path no neighbour ever exported."""
+    return ContextError(
+        f"no export for {path}: the program's structure changed since the first round "
+        "(a construct called only in some rounds?). Call every construct in every round; "
+        "choose results with mux/branch instead of Python if."
+    )
+
+
+def check_structure(new: dict, old: dict) -> None:
+    """Raise if a round produced other paths than the first one."""
+    if new.keys() != old.keys():
+        extra = sorted(set(new) ^ set(old))
+        raise ContextError(
+            f"the program's structure changed between rounds (paths {extra[:4]}). A program "
+            "must call the same constructs in every round; use mux/branch to choose values."
+        )
+
+
+def tree_where(xp: Any, cond: Any, new: Any, old: Any) -> Any:
+    """Leaf-wise ``where(cond, new, old)`` with ``cond`` ``(B, N)`` broadcast over values."""
+    if isinstance(new, dict):
+        check_structure(new, old)
+        return {k: tree_where(xp, cond, new[k], old[k]) for k in new}
+    if isinstance(new, tuple | list):
+        return type(new)(tree_where(xp, cond, a, b) for a, b in zip(new, old, strict=True))
+    c = cond.reshape(cond.shape + (1,) * (new.ndim - 2))
+    return xp.where(c, new, old)
+
+
+def tree_replace(xp: Any, new: Any, old: Any) -> Any:
+    """``new`` in place of ``old``, leaf by leaf, with ``old``'s dtypes and shapes: what
+    :func:`tree_where` gives when ``cond`` is true everywhere, without the selection."""
+    if isinstance(new, dict):
+        check_structure(new, old)
+        return {k: tree_replace(xp, new[k], old[k]) for k in new}
+    if isinstance(new, tuple | list):
+        return type(new)(tree_replace(xp, a, b) for a, b in zip(new, old, strict=True))
+    a = xp.asarray(new, dtype=old.dtype)
+    return a if a.shape == old.shape else xp.broadcast_to(a, old.shape)

@@ -1,0 +1,158 @@
+"""Advancing a run by a chunk of samples: a Python loop on numpy, one jitted scan on JAX.
+
+A chunk is ``size`` samples of ``spec.every`` ticks each. On JAX the chunk is one
+``lax.scan`` compiled once per (plan, size, record, metrics, every, ring length) and cached
+(:class:`~macroswarm.engine.JitCache`); an overflow of the fixed neighbour capacity is
+detected inside the scan and the chunk is redone with larger capacities (never truncated).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace as _replace
+from typing import Any
+
+import numpy as np
+
+from ..engine import inbox
+from ..engine.jit import JitCache
+from ..engine.pytree import replace
+from . import tick
+from .search import Plan, pad_slots
+from .state import SimState, World
+
+
+def run_numpy(spec: tick.Spec, w: World, s: SimState, size: int) -> tuple[SimState, dict]:
+    """``size`` samples on numpy: ``(state', part)`` with the samples stacked ``(S, ...)``."""
+    samples = []
+    for _ in range(size):
+        rec: dict = {}
+        for _ in range(spec.every):
+            s, rec = tick.step(spec, np, w, s)
+        samples.append(tick.sample(spec, np, w, s, rec))
+    return s, _stack(samples)
+
+
+def run_jax(
+    spec: tick.Spec,
+    w: World,
+    s: SimState,
+    size: int,
+    cache: JitCache,
+    n: int,
+    reallocs: list[dict],
+    on_event: Callable[[str], None] | None = None,
+) -> tuple[SimState, dict, tick.Spec]:
+    """``size`` samples as one jitted scan, redone with larger capacities on overflow.
+
+    Returns ``(state', part, spec')``: ``spec'`` holds the plan the chunk ran with.
+    """
+    import jax
+
+    while True:
+        key = (spec.plan, size, spec.record, tuple(spec.metrics.items()), spec.every, spec.h)
+        key = (spec.program, spec.all_fire, spec.rounds, spec.p, *key)
+
+        def compiling(spec: tick.Spec = spec) -> None:
+            if on_event is not None:
+                on_event(
+                    f"compiling the run for JAX ({size} samples of {spec.every} ticks per chunk, "
+                    f"neighbour capacity {spec.plan.capacity})"
+                )
+
+        fn = cache.get(key, lambda spec=spec: _chunk(spec, size), compiling)
+        new, part = fn(w, replace(s, overflow=s.overflow & False))
+        if not bool(np.any(np.asarray(new.overflow))):
+            return new, jax.tree_util.tree_map(np.asarray, part), spec
+        needed = int(np.asarray(new.maxdeg)) + 1
+        lo = np.asarray(new.lo if spec.plan.method == "cells" else s.lo)
+        hi = np.asarray(new.hi if spec.plan.method == "cells" else s.hi)
+        plan = spec.plan.grown(n, needed, lo, hi)
+        reallocs.append(
+            {"at_tick": int(np.asarray(s.tick)), "from": spec.plan.config(), "to": plan.config()}
+        )
+        if plan == spec.plan:
+            raise RuntimeError(
+                f"neighbour search overflow that larger capacities cannot fix ({plan}); "
+                "please report this"
+            )
+        if on_event is not None:
+            on_event(f"neighbour capacity {spec.plan.capacity} → {plan.capacity}, recompiling")
+        s = pad_state(s, plan.capacity)
+        spec = _replace(spec, plan=plan)
+
+
+def _chunk(spec: tick.Spec, size: int) -> Callable[[World, SimState], Any]:
+    import jax
+    import jax.numpy as jnp
+
+    def chunk(w: World, s: SimState) -> Any:
+        def one_tick(c: SimState) -> Any:
+            return tick.step(spec, jnp, w, c)
+
+        rec_shape = jax.eval_shape(lambda c: one_tick(c)[1], s)
+        rec0 = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), rec_shape)
+
+        def sample_body(c: SimState, _: Any) -> Any:
+            if spec.every == 1:
+                c2, rec = one_tick(c)
+            else:
+
+                def tick_body(cr: Any, _: Any) -> Any:
+                    c3, r3 = one_tick(cr[0])
+                    return (c3, r3), None
+
+                (c2, rec), _ = jax.lax.scan(tick_body, (c, rec0), None, length=spec.every)
+            return c2, tick.sample(spec, jnp, w, c2, rec)
+
+        return jax.lax.scan(sample_body, s, None, length=size)
+
+    return chunk
+
+
+def step_jax(spec: tick.Spec, cache: JitCache) -> Callable[[World, SimState], SimState]:
+    """One tick, jitted (for a user-owned loop of :meth:`Simulation.step`)."""
+    import jax.numpy as jnp
+
+    def one(w: World, s: SimState) -> SimState:
+        return tick.step(spec, jnp, w, s)[0]
+
+    return cache.get(("step", spec.program, spec.plan, spec.h, spec.all_fire), lambda: one)
+
+
+def pad_state(s: SimState, k: int) -> SimState:
+    """``s`` with its neighbour slots padded to ``k`` (after a capacity growth)."""
+    import jax.numpy as jnp
+
+    kk = s.idx.shape[2]
+    if kk >= k:
+        return s
+    idx, valid = pad_slots(jnp, s.idx, s.valid, k)
+    b, n = s.edge.shape[:2]
+
+    def pad(a: Any, value: Any) -> Any:
+        return jnp.concatenate([a, jnp.full((b, n, k - kk), value, a.dtype)], axis=2)
+
+    return replace(
+        s,
+        idx=idx,
+        valid=valid,
+        edge=pad(s.edge, inbox.NEVER),
+        flat=pad(s.flat, 0),  # (index 0 is a valid ring entry; never fresh)
+        fresh=pad(s.fresh, False),
+    )
+
+
+def _stack(samples: list[dict]) -> dict[str, Any]:
+    return {
+        "positions": np.stack([s["positions"] for s in samples]),
+        "alive": np.stack([s["alive"] for s in samples]),
+        "outputs": {k: np.stack([s["outputs"][k] for s in samples]) for k in samples[0]["outputs"]},
+        "metrics": {
+            k: np.stack([np.asarray(s["metrics"][k]) for s in samples])
+            for k in samples[0]["metrics"]
+        },
+    }
+
+
+__all__ = ["Plan", "pad_state", "run_jax", "run_numpy", "step_jax"]

@@ -1,0 +1,74 @@
+"""Neighbour search: one interface, one module per method.
+
+Every method maps positions to the slot layout of :mod:`.slots` — ``idx``, ``valid``
+``(B, N, K)``, slot 0 the device itself, then its unit-disk neighbours (distance ``<= radius``,
+both alive) by ascending id — plus an overflow flag per replica and the largest degree seen:
+
+* ``"exact"`` (:mod:`.cells_numpy`): numpy, a vectorised cell list; ``K`` is at least the
+  plan's capacity and grows as needed (never truncated, never overflows);
+* ``"dense"`` (:mod:`.dense_jax`): JAX, all pairs of a replica, fixed ``K``;
+* ``"cells"`` (:mod:`.cells_jax`): JAX, a static cell grid, fixed ``K`` and cell capacity.
+
+A :class:`Plan` (:mod:`.plan`) holds the method and its static capacities; under JAX an
+overflow makes the runner redo the chunk with :meth:`Plan.grown`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+from . import cells_jax, dense_jax
+from .cells_numpy import unit_disk_neighbours
+from .plan import DENSE_MAX_N, METHODS, Plan, initial_plan
+from .slots import pad_slots
+
+
+class Search(Protocol):
+    """One neighbour-search method."""
+
+    def __call__(self, pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, ...]:
+        """Neighbours of every device.
+
+        Args:
+            pos: ``(B, N, 3)`` positions, m. radius: ``(B,)`` communication range, m.
+            alive: ``(B, N)`` devices that take part (the others have no neighbours).
+            plan: the method's static parameters.
+        Returns:
+            ``(idx (B, N, K) int64, valid (B, N, K) bool, overflow (B,) bool, max_degree)``.
+        """
+        ...
+
+
+def exact(pos: np.ndarray, radius: np.ndarray, alive: np.ndarray, plan: Plan) -> tuple:
+    """The ``"exact"`` method: the numpy cell list, padded to at least ``plan.capacity``."""
+    idx, valid = unit_disk_neighbours(pos, radius, active=alive)
+    idx, valid = pad_slots(np, idx, valid, plan.capacity)
+    degree = int(valid.sum(axis=2).max()) - 1 if valid.size else 0
+    return idx, valid, np.zeros(pos.shape[0], bool), degree
+
+
+SEARCHES: dict[str, Search] = {
+    "exact": exact,
+    "dense": dense_jax.search,
+    "cells": cells_jax.search,
+}
+
+
+def search(pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, Any, Any, Any]:
+    """Run the plan's method (see :class:`Search`)."""
+    return SEARCHES[plan.method](pos, radius, alive, plan)
+
+
+__all__ = [
+    "DENSE_MAX_N",
+    "METHODS",
+    "Plan",
+    "SEARCHES",
+    "Search",
+    "initial_plan",
+    "pad_slots",
+    "search",
+    "unit_disk_neighbours",
+]

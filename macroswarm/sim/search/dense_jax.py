@@ -1,0 +1,77 @@
+"""JAX all-pairs search (``"dense"``): every pair of a replica, for swarms up to a few hundred.
+
+The ``K - 1`` lowest neighbour ids are picked by counting bits (:func:`lowest_ids`), not by
+sorting. A degree above ``K - 1`` sets the replica's overflow flag.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .plan import Plan
+
+
+def search(pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, Any, Any, Any]:
+    """``(idx (B,N,K) int64, valid, overflow (B,), max_degree ())`` inside jit."""
+    import jax.numpy as jnp
+
+    b, n, _ = pos.shape
+    d = pos[:, None, :, :] - pos[:, :, None, :]  # (B, N, N, 3): p_j - p_i at [i, j]
+    d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+    ids = jnp.arange(n, dtype=jnp.int64)
+    ok = (
+        (d2 <= (radius * radius)[:, None, None])
+        & (ids[None, :] != ids[:, None])[None]
+        & alive[:, :, None]
+        & alive[:, None, :]
+    )
+    slots = plan.capacity - 1
+    best, degree = lowest_ids(jnp, ok, slots)
+    selfs = jnp.broadcast_to(ids[None, :, None], (b, n, 1))
+    nv = best < n
+    idx = jnp.concatenate([selfs, jnp.where(nv, best, selfs)], axis=2)
+    valid = jnp.concatenate([jnp.ones((b, n, 1), bool), nv], axis=2)
+    overflow = jnp.any(degree > slots, axis=1)
+    return idx, valid, overflow, jnp.max(degree)
+
+
+def lowest_ids(jnp: Any, ok: Any, slots: int) -> tuple[Any, Any]:
+    """The ``slots`` smallest ``j`` with ``ok[b, i, j]`` (``C = ok.shape[2]`` where fewer), and
+    the counts of true values per row.
+
+    ``ok`` is packed into 64-bit words; the ``s``-th set bit is found by counting set bits
+    (a popcount per word, then a 6-step binary search inside the word) — no sort, no loop:
+    several times faster on CPU than sorting the candidate ids.
+    """
+    import jax
+
+    b, n, c = ok.shape
+    words = -(-c // 64)
+    one = jnp.uint64(1)
+    okp = jnp.pad(ok, ((0, 0), (0, 0), (0, words * 64 - c))).reshape(b, n, words, 64)
+    w = okp.astype(jnp.uint64) << jnp.arange(64, dtype=jnp.uint64)
+    for half in (32, 16, 8, 4, 2, 1):  # OR the 64 disjoint bits together (a tree of 6 steps)
+        w = w[..., :half] | w[..., half : 2 * half]
+    w = w[..., 0]  # (B, N, W)
+    pc = jax.lax.population_count(w).astype(jnp.int64)
+    degree = pc.sum(axis=2)
+    s = jnp.arange(slots, dtype=jnp.int64)  # the slot: the s-th smallest neighbour id
+    if words == 1:
+        word, rest = w, s[None, None, :] + jnp.zeros((b, n, 1), jnp.int64)
+        base = 0
+        w_s = jnp.broadcast_to(word, (b, n, slots))
+    else:
+        cum = jnp.cumsum(pc, axis=2)  # set bits in words 0..w
+        k = (cum[:, :, None, :] <= s[None, None, :, None]).sum(axis=3)  # the word holding s
+        k = jnp.minimum(k, words - 1)
+        before = jnp.take_along_axis(cum - pc, k, axis=2)
+        w_s = jnp.take_along_axis(w, k, axis=2)
+        rest = s[None, None, :] - before
+        base = k * 64
+    lo = jnp.zeros((b, n, slots), jnp.uint64)
+    for step in (32, 16, 8, 4, 2, 1):
+        mid = lo + jnp.uint64(step)
+        below = jax.lax.population_count(w_s & ((one << mid) - one)).astype(jnp.int64)
+        lo = jnp.where(below <= rest, mid, lo)
+    j = base + lo.astype(jnp.int64)
+    return jnp.where(s[None, None, :] < degree[..., None], j, c), degree

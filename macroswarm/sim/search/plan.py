@@ -1,0 +1,112 @@
+"""The static parameters of a neighbour search (a JAX program is compiled for one plan).
+
+A :class:`Plan` names the method and its capacities: ``"exact"`` (numpy: the cell list of
+:mod:`.cells_numpy`, width grown as needed), ``"dense"`` (JAX, all pairs: :mod:`.dense_jax`) or
+``"cells"`` (JAX, a static cell grid: :mod:`.cells_jax`). Under JAX the capacities are fixed
+and an overflow makes the runner redo the chunk with :meth:`Plan.grown`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from .cells_numpy import unit_disk_neighbours
+
+METHODS = ("exact", "dense", "cells")
+DENSE_MAX_N = 512  # JAX: all-pairs search up to this many devices per replica
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Static (compile-time) neighbour-search parameters.
+
+    Attributes:
+        capacity: slots K per device, self included.
+        method: ``"exact"`` (numpy), ``"dense"`` or ``"cells"`` (JAX).
+        cell_capacity: devices in 3 adjacent cells of a column (``"cells"``).
+        box_min, box_max: ``(x, y)`` corners of the cell grid, m (``"cells"``).
+        cell_size: the cells' side, m (``>=`` every replica's radius).
+    """
+
+    capacity: int
+    method: str = "dense"
+    cell_capacity: int = 0
+    box_min: tuple[float, float] = (0.0, 0.0)
+    box_max: tuple[float, float] = (0.0, 0.0)
+    cell_size: float = 1.0
+
+    def grown(self, n: int, needed: int | None, lo: Any = None, hi: Any = None) -> Plan:
+        """A plan with larger capacities after an overflow (capped at ``n`` devices).
+
+        Args:
+            n: devices per replica.
+            needed: the largest ``degree + 1`` seen (dense search), or None if unknown.
+            lo, hi: ``(3,)`` range of the positions seen (to refit the cell grid's box).
+        """
+        if self.method == "dense":
+            # generous steps: every re-allocation costs a recompilation and a redone chunk
+            # (a swarm forming a V from a lattice grew 12 -> 18 -> 24 -> 32 in steps of 1.25x,
+            # and grows 12 -> 21 -> 33 in steps of 1.5x)
+            need = max(needed or 0, self.capacity + 1)
+            return replace(self, capacity=min(n, max(need + 8, int(np.ceil(need * 1.5)))))
+        box_min, box_max = self.box_min, self.box_max
+        if lo is not None:
+            box_min, box_max = _box(np.asarray(lo), np.asarray(hi), self.cell_size)
+        return replace(
+            self,
+            capacity=min(n, int(np.ceil(self.capacity * 1.5))),
+            cell_capacity=min(n, 2 * self.cell_capacity),
+            box_min=box_min,
+            box_max=box_max,
+        )
+
+    def config(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"capacity": self.capacity, "method": self.method}
+        if self.method == "cells":
+            out.update(
+                cell_capacity=self.cell_capacity,
+                box_min=list(self.box_min),
+                box_max=list(self.box_max),
+                cell_size=self.cell_size,
+            )
+        return out
+
+
+def _box(lo: np.ndarray, hi: np.ndarray, cell: float) -> tuple[tuple, tuple]:
+    margin = 2.0 * cell
+    return (
+        (float(lo[0] - margin), float(lo[1] - margin)),
+        (float(hi[0] + margin), float(hi[1] + margin)),
+    )
+
+
+def initial_plan(
+    positions: np.ndarray, radius: np.ndarray, capacity: int | None, method: str | None
+) -> tuple[Plan, int]:
+    """A JAX plan with headroom from the initial positions; also the initial max degree."""
+    b, n, _ = positions.shape
+    idx, valid = unit_disk_neighbours(positions, radius)
+    need = int(valid.sum(axis=2).max())  # max degree + 1
+    if capacity is None:
+        k = min(n, max(need + 4, int(np.ceil(need * 1.5))))
+    else:
+        k = min(n, max(int(capacity), need))
+    if method is None:
+        method = "dense" if n <= DENSE_MAX_N else "cells"
+    if method not in ("dense", "cells"):
+        raise ValueError(
+            f"the JAX neighbour search method must be 'dense' or 'cells', got {method!r}"
+        )
+    if method == "dense":
+        return Plan(k), need
+    cell = float(radius.max())
+    lo, hi = positions.reshape(-1, 3).min(axis=0), positions.reshape(-1, 3).max(axis=0)
+    box_min, box_max = _box(lo, hi, cell)
+    plan = Plan(k, "cells", 1, box_min, box_max, cell)
+    from .cells_jax import column_counts
+
+    occ = column_counts(positions, None, plan)
+    return replace(plan, cell_capacity=min(n, max(8, int(np.ceil(occ * 1.5)) + 4))), need
