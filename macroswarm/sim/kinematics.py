@@ -60,6 +60,11 @@ def clamp_checked(xp: Any, v: Any, max_speed: Any) -> tuple[Any, Any]:
     above ~1e154) it is computed from the components divided by the largest one, so a goal of
     ``1e160`` m/s moves at the maximum speed, in its direction.
     """
+    with np.errstate(over="ignore", invalid="ignore"):  # (numpy: overflow handled below)
+        return _clamp(xp, v, max_speed)
+
+
+def _clamp(xp: Any, v: Any, max_speed: Any) -> tuple[Any, Any]:
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     finite = xp.isfinite(x) & xp.isfinite(y) & xp.isfinite(z)
     s2 = x**2 + y**2 + z**2

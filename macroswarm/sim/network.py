@@ -234,7 +234,7 @@ class Network:
         st = NetworkState(
             state=state,
             export=export,
-            outputs=out,
+            outputs=tree_map(lambda a: np.zeros(a.shape, a.dtype), out),  # nothing committed
             last_time=np.full(self.shape, -np.inf, dtype=np.float64),
             tick=np.int64(0),
             next_time=np.full(self.shape, -np.inf, dtype=np.float64),

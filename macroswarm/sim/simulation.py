@@ -298,9 +298,7 @@ class Simulation:
         self, *, h: int, duration: float, all_fire: bool | None = None, **kw: Any
     ) -> tick.Spec:
         if all_fire is None:
-            all_fire = not self._fail and self.schedule.all_fire(
-                self._schedule, self.dt, duration
-            )
+            all_fire = not self._fail and self.schedule.all_fire(self._schedule, self.dt, duration)
         return tick.Spec(
             program=self.program,
             b=self.replicas,

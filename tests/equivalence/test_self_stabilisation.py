@@ -24,6 +24,7 @@ two leaders are at least ``grain / 2`` apart (both as shortest-path distances).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import interpreter as itp
 import numpy as np
@@ -33,6 +34,7 @@ from hypothesis import strategies as st
 
 import macroswarm.core as mc
 from macroswarm import lib
+from macroswarm.sim import NetworkState
 
 B = 4  # graphs per example (replicas of one batch)
 RADIUS = 2.0
@@ -73,9 +75,9 @@ def make_program(grain: float):
 NAMES = ["gradient", "broadcast", "G vector", "C sum", "C max", "S"]
 
 
-def corrupt(carry: tuple, rng: np.random.Generator, scale: float, n: int) -> tuple:
+def corrupt(carry: NetworkState, rng: np.random.Generator, scale: float, n: int) -> NetworkState:
     """Everything alive and visible, every value junk."""
-    state, export, out, last_t, counter = carry
+    state, export = carry.state, carry.export
 
     def junk(a):
         a = np.asarray(a)
@@ -102,7 +104,7 @@ def corrupt(carry: tuple, rng: np.random.Generator, scale: float, n: int) -> tup
         p: (tuple(junk(x) for x in vals), np.ones_like(np.asarray(m)))
         for p, (vals, m) in export.items()
     }
-    return (st2, ex2, out, last_t, counter)
+    return replace(carry, state=st2, export=ex2)
 
 
 def graph_facts(positions: np.ndarray, src: np.ndarray) -> dict:
@@ -222,7 +224,8 @@ def test_s_recovers_from_a_dead_leader() -> None:
     grain = 2.5 * RADIUS
     program = lambda: lib.S(grain, uid=mc.sense("uid"))  # noqa: E731
     net = itp.make_network(pos, [RADIUS])
-    state, export, out, last_t, counter = net.initial_state(program, sensors=sens)
+    s0 = net.initial_state(program, sensors=sens)
+    state, export = s0.state, s0.export
     (rep_path,) = [p for p in state if p.startswith("rep")]
     st2 = {}
     for p, e in state.items():
@@ -232,5 +235,5 @@ def test_s_recovers_from_a_dead_leader() -> None:
         p: (tuple(np.full_like(np.asarray(x), np.inf) for x in v), np.ones_like(np.asarray(m)))
         for p, (v, m) in export.items()
     }
-    res = net.run(program, 80, sensors=sens, state=(st2, ex2, out, last_t, counter))
+    res = net.run(program, 80, sensors=sens, state=replace(s0, state=st2, export=ex2))
     check_s(res.outputs[0], itp.Interpreter(pos[0].tolist(), RADIUS), grain, "dead leader")
