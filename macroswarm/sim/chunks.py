@@ -51,7 +51,7 @@ def run_jax(
 
     while True:
         key = (spec.plan, size, spec.record, tuple(spec.metrics.items()), spec.every, spec.h)
-        key = (spec.program, spec.all_fire, spec.rounds, spec.p, *key)
+        key = (spec.program, spec.all_fire, spec.schedule, spec.p, *key)
 
         def compiling(spec: tick.Spec = spec) -> None:
             if on_event is not None:

@@ -177,11 +177,6 @@ class Simulation:
         self._compiled = JitCache(4)
         self._learned: search.Plan | None = None
 
-    @property
-    def rounds(self) -> Schedule:
-        """The schedule (the former name of :attr:`schedule`)."""
-        return self.schedule
-
     # -- configuration -----------------------------------------------------------------------
     def _consts(self, sensors: dict[str, Any], params: dict[str, Any]) -> dict[str, np.ndarray]:
         b, n = self.replicas, self.n
@@ -246,7 +241,7 @@ class Simulation:
                 "deployment": self.deployment.config(),
                 "radius": self.radius,
                 "dt": self.dt,
-                "rounds": self.schedule.config(self._schedule),
+                "schedule": self.schedule.config(self._schedule),
                 "max_speed": self.max_speed,
                 "actuation": self.actuation,
                 "loss": self.loss,
@@ -304,7 +299,7 @@ class Simulation:
             b=self.replicas,
             n=self.n,
             dt=self.dt,
-            rounds=self.schedule.kind,
+            schedule=self.schedule.kind,
             p=float(self._schedule.p),
             actuation=self.actuation,
             noise=bool(np.any(self.noise > 0)),

@@ -48,7 +48,7 @@ class Spec:
     Attributes:
         program: the aggregate program.
         b, n: replicas and devices. h: ring length in ticks. dt: the tick, s.
-        rounds: the schedule's kind. p: its firing probability (bernoulli).
+        schedule: the schedule's kind. p: its firing probability (bernoulli).
         actuation: ``"round"`` or ``"long"``.
         noise, loss, failures: whether each model is on (off: skipped entirely).
         environment: the environment (or None).
@@ -66,7 +66,7 @@ class Spec:
     n: int
     h: int
     dt: float
-    rounds: str
+    schedule: str
     actuation: str
     noise: bool
     loss: bool
@@ -166,7 +166,7 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
 
     # 2. rounds
     due, nxt = _schedule.advance(
-        xp, spec.rounds, s.next, w.phase, i, spec.dt, w.seeds, w.ids, w.period,
+        xp, spec.schedule, s.next, w.phase, i, spec.dt, w.seeds, w.ids, w.period,
         p=spec.p, mask=w.mask,
     )  # fmt: skip
     fire = due & alive & (s.next < w.until)

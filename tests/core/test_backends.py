@@ -189,16 +189,16 @@ def test_history_shapes_for_every_kind_of_output():
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
-def test_zero_rounds_give_empty_history(backend):
+def test_zero_rounds_are_refused_and_the_initial_state_is_explicit(backend):
     net = Network.grid(2, 2, replicas=3)
 
     def program():
         return mid(), rep(vec(), lambda v: v + vec(1, 0))
 
-    r = net.run(program, 0, history=True, backend=backend)
-    assert r.history[0].shape == (0, 3, 4) and r.history[0].dtype == np.int64
-    assert r.history[1].shape == (0, 3, 4, 3) and r.history[1].dtype == np.float64
-    assert r.outputs[1].shape == (3, 4, 3)
+    with pytest.raises(ValueError, match="rounds must be an integer >= 1.*initial_state"):
+        net.run(program, 0, history=True, backend=backend)
+    s0 = net.initial_state(program, backend=backend)
+    assert np.asarray(s0.outputs[1]).shape == (3, 4, 3) and int(s0.tick) == 0
 
 
 def test_a_reused_program_sees_new_inputs_on_jax(ref):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from macroswarm.core import delta_time, mid, mux, nbr, rep, vec
-from macroswarm.sim import Rounds, Simulation, deployments
+from macroswarm.sim import Schedule, Simulation, deployments
 
 
 def line(n: int, step: float = 1.0) -> np.ndarray:
@@ -23,7 +23,7 @@ def test_max_speed_is_respected_and_direction_kept() -> None:
         replicas=2,
         radius=1.0,
         dt=0.5,
-        schedule=Rounds.sync(2.0),
+        schedule=Schedule.sync(2.0),
         max_speed=[2.0, 0.25],
     )
     r = sim.run(5.0, record_every=0.5, record=("velocity",))
@@ -42,7 +42,7 @@ def test_round_goals_stop_with_the_rounds_long_goals_keep(mode: str, distance: f
         line(3, 10.0),
         radius=1.0,
         dt=0.5,
-        schedule=Rounds.sync(1.0, until=4.5),  # rounds at 0, 1, 2, 3, 4 s, then none
+        schedule=Schedule.sync(1.0, until=4.5),  # rounds at 0, 1, 2, 3, 4 s, then none
         actuation=mode,
         max_speed=5.0,
     )
@@ -64,7 +64,7 @@ def test_periodic_rounds_fire_at_the_rate_with_a_phase_each() -> None:
         replicas=2,
         radius=1.0,
         dt=0.1,
-        schedule=Rounds.periodic(0.5),
+        schedule=Schedule.periodic(0.5),
     )
     r = sim.run(20.0, record_every=0.1, record=("fired", "dt"))
     fired = r.outputs["fired"]  # (T, B, N)
@@ -81,7 +81,7 @@ def test_periodic_rounds_fire_at_the_rate_with_a_phase_each() -> None:
 
 def test_poisson_rounds_have_the_mean_rate() -> None:
     sim = Simulation(
-        lambda: vec(), line(200), replicas=2, radius=1.0, dt=0.1, schedule=Rounds.poisson(1.0)
+        lambda: vec(), line(200), replicas=2, radius=1.0, dt=0.1, schedule=Schedule.poisson(1.0)
     )
     r = sim.run(50.0, record_every=50.0, record=("rounds",))
     per = r.outputs["rounds"][-1]
@@ -100,7 +100,7 @@ def test_devices_that_do_not_fire_keep_state_goal_and_export() -> None:
         line(2),
         radius=1000.0,
         dt=0.1,
-        schedule=Rounds.poisson(0.5),
+        schedule=Schedule.poisson(0.5),
         actuation="long",
         retention=1000.0,
     )
@@ -120,11 +120,11 @@ def test_devices_that_do_not_fire_keep_state_goal_and_export() -> None:
 
 def test_schedule_errors() -> None:
     with pytest.raises(ValueError, match="above one round per tick"):
-        Simulation(lambda: vec(), line(2), radius=1.0, dt=1.0, schedule=Rounds.sync(2.0))
+        Simulation(lambda: vec(), line(2), radius=1.0, dt=1.0, schedule=Schedule.sync(2.0))
     with pytest.raises(ValueError, match="kind must be one of"):
-        Rounds("sometimes")
+        Schedule("sometimes")
     with pytest.raises(ValueError, match="rate must be > 0"):
-        Simulation(lambda: vec(), line(2), radius=1.0, schedule=Rounds.sync(0.0))
+        Simulation(lambda: vec(), line(2), radius=1.0, schedule=Schedule.sync(0.0))
     with pytest.raises(ValueError, match="actuation must be"):
         Simulation(lambda: vec(), line(2), radius=1.0, actuation="forever")
     with pytest.raises(ValueError, match="velocity must be a vector field"):

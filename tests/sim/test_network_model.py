@@ -7,7 +7,7 @@ import pytest
 
 from macroswarm.core import mid, mux, nbr, sense, vec
 from macroswarm.lib import C, gradient
-from macroswarm.sim import Network, Rounds, Simulation, deployments
+from macroswarm.sim import Network, Schedule, Simulation, deployments
 
 
 def heard() -> dict:
@@ -60,7 +60,9 @@ def test_a_silent_neighbour_disappears_after_the_retention_not_before() -> None:
     # device 1 stops its rounds at 10 s; retention 5 s; device 0 keeps hearing it until 15 s
     pos = np.array([[0.0, 0, 0], [5.0, 0, 0], [0.0, 5, 0]])
     until = np.array([np.inf, 9.5, np.inf])  # device 1's last round: 9 s
-    sim = Simulation(heard, pos, radius=10.0, schedule=Rounds.sync(1.0, until=until), retention=5.0)
+    sim = Simulation(
+        heard, pos, radius=10.0, schedule=Schedule.sync(1.0, until=until), retention=5.0
+    )
     r = sim.run(20.0, record=("ids",))
     ids0 = r.outputs["ids"][:, 0, 0]  # sum of the ids device 0 hears: 1 + 2 while both
     t = r.times - 1.0  # the round of each sample
@@ -92,7 +94,7 @@ def test_edge_state_is_carried_over_when_the_slots_shift() -> None:
 
     until = np.array([np.inf, np.inf, np.inf, np.inf, np.inf, 3.5])
     sim = Simulation(
-        program, pos, radius=12.0, schedule=Rounds.sync(1.0, until=until), max_speed=5.0
+        program, pos, radius=12.0, schedule=Schedule.sync(1.0, until=until), max_speed=5.0
     )
     r = sim.run(12.0, record=("ids", "count", "neighbours"))
     t = r.times - 1.0

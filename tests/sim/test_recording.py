@@ -11,7 +11,7 @@ import pytest
 
 from macroswarm.core import mid, nbr_range, random_direction, rep, vec
 from macroswarm.lib import gradient
-from macroswarm.sim import Failures, Rounds, Simulation, SimulationResult, deployments
+from macroswarm.sim import Failures, Schedule, Simulation, SimulationResult, deployments
 
 
 def program():
@@ -34,7 +34,7 @@ def make() -> Simulation:
         replicas=3,
         seed=7,
         radius=12.0,
-        schedule=Rounds.periodic(1.0),
+        schedule=Schedule.periodic(1.0),
         loss=0.2,
         noise=0.5,
         failures=Failures(0.25, at=6.0),
@@ -90,7 +90,7 @@ def test_save_writes_the_resolved_configuration_next_to_the_results(tmp_path) ->
     folder = r.save(tmp_path / "saved")
     cfg = json.loads((folder / "config.json").read_text())
     assert cfg["replicas"] == 3 and cfg["devices"] == 16 and cfg["seeds"] == [7, 8, 9]
-    assert cfg["loss"] == [0.2] * 3 and cfg["rounds"]["kind"] == "periodic"
+    assert cfg["loss"] == [0.2] * 3 and cfg["schedule"]["kind"] == "periodic"
     assert cfg["deployment"]["kind"] == "grid" and cfg["deployment"]["jitter"] == [1.0, 1.0]
     assert cfg["failures"][0]["count"] == [4, 4, 4] and cfg["duration"] == 4.0
     assert cfg["recording"]["outputs"]["d"] == {"shape": [], "dtype": "float64"}

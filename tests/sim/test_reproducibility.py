@@ -8,7 +8,7 @@ import pytest
 
 from macroswarm.core import mid, mux, nbr, normalize, random_direction, random_uniform, sense
 from macroswarm.lib import C, gradient
-from macroswarm.sim import Alarms, Environment, Failures, Rounds, Simulation, deployments
+from macroswarm.sim import Alarms, Environment, Failures, Schedule, Simulation, deployments
 
 
 def program():
@@ -33,7 +33,7 @@ def build(replicas: int, seed: int, pick: slice, backend: str = "numpy", **kw) -
         replicas=replicas,
         seed=seed,
         radius=np.linspace(12.0, 19.0, 8)[pick],
-        schedule=Rounds.poisson(0.8),
+        schedule=Schedule.poisson(0.8),
         dt=0.5,
         max_speed=np.linspace(0.5, 2.0, 8)[pick],
         loss=grid[pick],
