@@ -344,11 +344,11 @@ def test_bad_positions():
 
 def test_bad_seeds_rounds_backend_and_sensors(net):
     prog = lambda: mid()  # noqa: E731
-    with pytest.raises(ValueError, match="seed must be an int or 1 ints"):
+    with pytest.raises(ValueError, match="seed must be a non-negative integer or 1 of them"):
         net.run(prog, 2, seed=[1, 2])
-    with pytest.raises(ValueError, match="rounds must be a non-negative integer"):
+    with pytest.raises(ValueError, match="rounds must be an integer >= 1"):
         net.run(prog, -1)
-    with pytest.raises(ValueError, match="rounds must be a non-negative integer"):
+    with pytest.raises(ValueError, match="rounds must be an integer >= 1"):
         net.run(prog, 2.5)
     with pytest.raises(ValueError, match="unknown backend"):
         net.run(prog, 2, backend="torch")
