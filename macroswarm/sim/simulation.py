@@ -34,6 +34,7 @@ import math
 import time as _time
 import warnings
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,26 @@ from .recording import CHUNK_BYTES, Recorder, SimulationResult, chunk_plan, writ
 from .state import SimState, World
 
 Event = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What the first round says about a program (numpy arrays, nothing alive).
+
+    Attributes:
+        state: the program's state (path → ``{"alive", "v"[, "sig"]}``, ``(B, N, ...)``).
+        export: path → (value leaves ``(B, N, ...)``, mask ``(B, N)``).
+        acts: actuator name → ``(B, N, ...)``. others: named output → ``(B, N, ...)``.
+        sensors: sensor name → (shape, dtype) of what a round senses.
+        env_state: the environment's initial state.
+    """
+
+    state: Any
+    export: Any
+    acts: dict[str, Any]
+    others: dict[str, Any]
+    sensors: dict[str, tuple[tuple[int, ...], Any]]
+    env_state: dict[str, Any]
 
 
 class Simulation:
@@ -258,7 +279,7 @@ class Simulation:
         )
 
     # -- structure discovery -----------------------------------------------------------------
-    def _discover(self, world: World, k: int) -> dict[str, Any]:
+    def _discover(self, world: World, k: int) -> Structure:
         """The first round's structure: state, export, outputs and sensors (numpy zeros on
         JAX, where it is evaluated abstractly)."""
         b, n = self.replicas, self.n
@@ -280,14 +301,14 @@ class Simulation:
             kinematics.check_velocity(vel, b, n)
         for name, leaf in [*acts.items(), *others.items()]:
             _check_leaf(name, leaf, b, n)
-        return {
-            "state": state,
-            "export": export,
-            "acts": acts,
-            "others": others,
-            "sensors": {k2: (tuple(v.shape), np.dtype(v.dtype)) for k2, v in sensors.items()},
-            "env_state": env_state0,
-        }
+        return Structure(
+            state=state,
+            export=export,
+            acts=acts,
+            others=others,
+            sensors={k2: (tuple(v.shape), np.dtype(v.dtype)) for k2, v in sensors.items()},
+            env_state=env_state0,
+        )
 
     def _spec(
         self, *, h: int, duration: float, all_fire: bool | None = None, **kw: Any
@@ -328,7 +349,7 @@ class Simulation:
             plan = self._learned
         return plan
 
-    def _state0(self, spec: tick.Spec, world: World, disc: dict) -> SimState:
+    def _state0(self, spec: tick.Spec, world: World, disc: Structure) -> SimState:
         """The state before the first tick (numpy arrays), with the first tick's network (the
         exact numpy search, padded to the capacity: the same slots as the JAX search, which
         holds them in ascending id order too)."""
@@ -348,20 +369,20 @@ class Simulation:
             pos=pos0,
             vel=np.zeros((b, n, 3)),
             goal=np.zeros((b, n, 3)),
-            acts={kk: zeros_like(a) for kk, a in disc["acts"].items()},
+            acts={kk: zeros_like(a) for kk, a in disc.acts.items()},
             last=np.full((b, n), -np.inf),
             rounds=np.zeros((b, n), np.int64),
             next=world.next0.copy(),
-            state=tree_map(lambda a: np.array(a), disc["state"]),
-            ring=inbox.empty_ring(np, disc["export"], spec.h),
-            out={kk: zeros_like(a) for kk, a in disc["others"].items()},
+            state=tree_map(lambda a: np.array(a), disc.state),
+            ring=inbox.empty_ring(np, disc.export, spec.h),
+            out={kk: zeros_like(a) for kk, a in disc.others.items()},
             idx=idx,
             valid=valid,
             edge=np.full((b, n, k - 1), inbox.NEVER, np.int64),
             flat=None,
             fresh=None,
             alive=np.ones((b, n), bool),
-            env=tree_map(lambda a: np.array(a), disc["env_state"]),
+            env=tree_map(lambda a: np.array(a), disc.env_state),
             sent=np.zeros((b,), np.int64),
             delivered=np.zeros((b,), np.int64),
             nonfinite=np.zeros((b,), np.int64),
@@ -581,7 +602,7 @@ class Simulation:
             write_side_files(folder, result)
         return result
 
-    def _record_names(self, record: Sequence[str], disc: dict) -> tuple[tuple, tuple, dict]:
+    def _record_names(self, record: Sequence[str], disc: Structure) -> tuple[tuple, tuple, dict]:
         """(names, sensor names, name → (shape, dtype)) of the values to sample."""
         if isinstance(record, str):
             record = (record,)
@@ -593,10 +614,10 @@ class Simulation:
         known["alive"] = ((), np.dtype(bool))
         known["rounds"] = ((), np.dtype(np.int64))
         known["neighbours"] = ((), np.dtype(np.int64))
-        for name, a in [*disc["acts"].items(), *disc["others"].items()]:
+        for name, a in [*disc.acts.items(), *disc.others.items()]:
             known[name] = (tuple(a.shape[2:]), np.dtype(a.dtype))
         sensors = {}
-        for name, (shape, dtype) in disc["sensors"].items():
+        for name, (shape, dtype) in disc.sensors.items():
             if name not in known and shape[:2] == (b, n):
                 known[name] = (shape[2:], dtype)
                 sensors[name] = True
