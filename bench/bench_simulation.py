@@ -117,7 +117,7 @@ def bench_v(backend: str, replicas: int, duration: float, steady: float) -> dict
         "wall_4000s_s": wall if duration >= 4000 else 4000 * per_tick,
         "extrapolated": duration < 4000,
         "compile_s": max(0.0, wall - ticks * per_tick) if backend == "jax" else 0.0,
-        "capacity": second.config["neighbours"]["capacity"],
+        "capacity": second.outcome["neighbours"]["capacity"],
         "reallocations": len(first.stats["reallocations"]),
         "slot_error_end_m": float(np.nanmean(first.outputs["slot_distance"][-1])),
     }
@@ -150,7 +150,7 @@ def bench_library_v(backend: str, replicas: int, duration: float, steady: float)
         "wall_4000s_s": wall if duration >= 4000 else 4000 * per_tick,
         "extrapolated": duration < 4000,
         "compile_s": max(0.0, wall - duration * per_tick) if backend == "jax" else 0.0,
-        "capacity": first.config["neighbours"]["capacity"],
+        "capacity": first.outcome["neighbours"]["capacity"],
         "reallocations": len(first.stats["reallocations"]),
         "in_slot_end": float(np.mean(np.asarray(in_slot)[-1])),
     }
@@ -213,7 +213,7 @@ def bench_gradient(backend: str, n: int, ticks: int, steady: int) -> dict[str, A
         "wall_4000s_s": 4000 * per_tick,
         "extrapolated": True,
         "compile_s": max(0.0, wall - ticks * per_tick) if backend == "jax" else 0.0,
-        "capacity": second.config["neighbours"]["capacity"],
+        "capacity": second.outcome["neighbours"]["capacity"],
         "reallocations": len(first.stats["reallocations"]),
     }
 

@@ -9,7 +9,8 @@ from . import deployments
 from .environment import Alarms, Environment, Obstacles
 from .faults import Failures
 from .network import Network, NetworkState, RunResult
-from .recording import Frame, ResultError, Samples, SimulationResult
+from .recording import Frame, Samples
+from .result import ResultError, SimulationResult
 from .simulation import Simulation
 from .state import SimState, World
 

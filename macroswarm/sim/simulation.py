@@ -29,7 +29,6 @@ Example:
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time as _time
 import warnings
@@ -61,9 +60,11 @@ from ..engine.schedule import Schedule
 from ..files import jsonable
 from . import chunks, faults, kinematics, search, tick
 from . import deployments as _deployments
+from .describe import describe_array, program_name, program_values
 from .environment import Environment
 from .faults import Failures
-from .recording import CHUNK_BYTES, Recorder, SimulationResult, chunk_plan, write_side_files
+from .recording import CHUNK_BYTES, Recorder, chunk_plan
+from .result import SimulationResult, write_side_files
 from .state import SimState, World
 
 Event = Callable[[str], None]
@@ -270,7 +271,7 @@ class Simulation:
                 "noise": self.noise,
                 "failures": [f.config(r) for f, r in zip(self.failures, self._fail, strict=True)],
                 "environment": self.environment.config(env_static) if self.environment else None,
-                "sensors": {k: _describe(v) for k, v in self.consts.items()},
+                "sensors": {k: describe_array(v) for k, v in self.consts.items()},
                 "backend": self.backend,
                 "capacity": self.capacity,
                 "neighbour_search": self.neighbour_search,
@@ -400,23 +401,23 @@ class Simulation:
         return replace(s, maxdeg=np.int64(s.valid.sum(axis=2).max() - 1))
 
     # -- a user-owned loop -------------------------------------------------------------------
-    def init(self, duration: float = math.inf) -> tuple[World, SimState]:
+    def init(self, duration: float) -> tuple[World, SimState]:
         """The inputs and the state before the first tick, for :meth:`step`.
 
         Args:
-            duration: the run's length, s, if known (an environment may schedule events
-                within it; an ``until`` beyond it lets synchronous commits skip selection).
+            duration: the run's length, s (an environment schedules its events within it;
+                devices whose ``until`` is beyond it fire in every tick).
         Returns:
             ``(world, state)``: on JAX both are on the device.
         """
-        world = self.world(0.0 if math.isinf(duration) else duration)
+        duration = finite_float(duration, "duration", low=0.0, strict=True)
+        world = self.world(duration)
         spec = self._step_spec(world, duration)
         disc = self._discover(world, spec.plan.capacity)
         state = self._state0(spec, world, disc)
         if self.xp is not np:
             import jax
 
-            ensure_registered()
             world, state = jax.device_put((world, state))
         return world, state
 
@@ -424,7 +425,7 @@ class Simulation:
         """One tick of ``dt`` seconds: the state after it (jitted on JAX).
 
         Example:
-            >>> world, state = sim.init()                   # doctest: +SKIP
+            >>> world, state = sim.init(duration=100.0)     # doctest: +SKIP
             >>> for _ in range(100):                         # doctest: +SKIP
             ...     state = sim.step(world, state)
             >>> state.pos                                     # (B, N, 3), m  # doctest: +SKIP
@@ -702,56 +703,6 @@ def _replace_plan_capacity(plan: search.Plan, k: int) -> search.Plan:
     return dc_replace(plan, capacity=k)
 
 
-def program_name(fn: Any) -> str:
-    """``module:qualname`` of a program (``<locals>`` scopes dropped; a partial names its
-    function)."""
-    import functools
-
-    if isinstance(fn, functools.partial):
-        return program_name(fn.func)
-    mod = getattr(fn, "__module__", None) or "?"
-    qual = getattr(fn, "__qualname__", None) or type(fn).__qualname__
-    return f"{mod}:{qual.replace('<locals>.', '')}"
-
-
-def program_values(fn: Any) -> dict[str, Any]:
-    """The plain values a program closes over (numbers, strings, booleans: the parameters a
-    scenario bakes into its program), by name."""
-    import functools
-
-    out: dict[str, Any] = {}
-    if isinstance(fn, functools.partial):
-        out.update({f"arg{i}": a for i, a in enumerate(fn.args) if _plain(a)})
-        out.update({k: v for k, v in fn.keywords.items() if _plain(v)})
-        fn = fn.func
-    code = getattr(fn, "__code__", None)
-    cells = getattr(fn, "__closure__", None) or ()
-    if code is not None:
-        for name, cell in zip(code.co_freevars, cells, strict=False):
-            try:
-                v = cell.cell_contents
-            except ValueError:
-                continue
-            if _plain(v):
-                out[name] = v
-    return out
-
-
-def _plain(v: Any) -> bool:
-    return isinstance(v, bool | int | float | str) and not (
-        isinstance(v, float) and not math.isfinite(v)
-    )
-
-
-def _describe(a: np.ndarray) -> dict[str, Any]:
-    d: dict[str, Any] = {"shape": list(a.shape), "dtype": str(a.dtype)}
-    if a.size <= 10_000:
-        d["values"] = a.tolist()
-    else:
-        d["sha256"] = hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
-    return d
-
-
 def _check_leaf(name: str, leaf: Any, b: int, n: int) -> None:
     shape = tuple(getattr(leaf, "shape", ()))
     if shape[:2] != (b, n):
@@ -781,4 +732,4 @@ def _prepare_folder(out: str | Path) -> Path:
     return folder
 
 
-__all__ = ["CHUNK_BYTES", "Simulation", "program_name", "program_values"]
+__all__ = ["CHUNK_BYTES", "Simulation", "Structure"]
