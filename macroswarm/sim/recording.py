@@ -9,7 +9,9 @@ end. Every file is written under a temporary name and renamed when complete.
 
 Files of a result folder:
 
-* ``config.json`` — the fully resolved configuration;
+* ``config.json`` — the fully resolved configuration (what was asked for: enough to repeat it);
+* ``outcome.json`` — what the run came to: ``stats`` (messages, rounds, NaN/inf velocity goals,
+  capacity re-allocations, wall time) and the neighbour capacity it grew to;
 * ``samples.parquet`` — one row per (time, replica, device): ``time``, ``replica``, ``device``,
   ``alive``, ``x``, ``y``, ``z`` and one column per recorded value (vectors as ``name_x``,
   ``name_y``, ``name_z``; other shapes flattened as ``name[i]``, ``name[i,j]``, ...);
@@ -19,16 +21,15 @@ Files of a result folder:
 
 from __future__ import annotations
 
-import json
+import math
 import os
-import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..files import atomic, write_json
+from ..files import atomic
 
 
 @dataclass
@@ -94,6 +95,101 @@ def _sample_columns(
     return cols
 
 
+CHUNK_BYTES = 4 * 2**20
+"""Streamed runs: samples per chunk so that a chunk stays below this many bytes."""
+CHUNKS = 20
+"""Default chunks per run (progress is reported after each; JAX compiles one scan per size)."""
+
+
+def chunk_plan(n_samples: int, per_sample: int, streamed: bool, chunk: int | None) -> int:
+    """Samples per chunk: ``chunk`` if given, else about ``n_samples / CHUNKS`` (a divisor of
+    ``n_samples`` when one is near, so that every chunk has the same size and JAX compiles one
+    scan), at most ``CHUNK_BYTES`` of samples when streamed.
+
+    The plan depends on the run only — never on whether progress is reported — so a run gives
+    the same results with and without a progress callback.
+    """
+    if n_samples <= 0:
+        return 1
+    if chunk is not None:
+        return max(1, min(int(chunk), n_samples))
+    target = max(1, math.ceil(n_samples / CHUNKS))
+    if streamed:
+        target = min(target, max(1, CHUNK_BYTES // max(1, per_sample)))
+    for c in range(target, max(1, target // 2) - 1, -1):  # a divisor close below the target
+        if n_samples % c == 0:
+            return c
+    return target
+
+
+class Recorder:
+    """Collects the samples of a run, chunk by chunk: in memory, or streamed to Parquet.
+
+    Args:
+        folder: stream ``samples.parquet`` there (bounded memory), or None to keep the
+            samples in memory.
+        shapes: recorded name → per-device shape.
+        b, n: replicas and devices.
+    """
+
+    def __init__(
+        self, folder: Path | None, shapes: dict[str, tuple[int, ...]], b: int, n: int
+    ) -> None:
+        self.shapes, self.b, self.n = shapes, b, n
+        self.sink = ParquetSink(folder, shapes) if folder is not None else None
+        self.kept: list[dict] = []
+        self.metric_parts: list[dict] = []
+        self.samples = 0
+
+    def add(self, part: dict[str, Any]) -> None:
+        """One chunk: ``times`` ``(S,)``, ``positions`` ``(S, B, N, 3)``, ``alive``,
+        ``outputs`` and ``metrics`` (name → ``(S, B)``)."""
+        self.metric_parts.append(part["metrics"])
+        self.samples += len(part["times"])
+        if self.sink is not None:
+            self.sink.write(part)
+        else:
+            self.kept.append(part)
+
+    def close(self) -> None:
+        if self.sink is not None:
+            self.sink.close()
+
+    def abort(self) -> None:
+        if self.sink is not None:
+            self.sink.abort()
+
+    def metrics(self, names: list[str]) -> dict[str, np.ndarray]:
+        """name → ``(T, B)``."""
+        b = self.b
+        return {
+            k: np.concatenate([np.asarray(p[k]).reshape(-1, b) for p in self.metric_parts])
+            if self.metric_parts
+            else np.zeros((0, b))
+            for k in names
+        }
+
+    def in_memory(self) -> Samples | None:
+        """The samples kept in memory (None when streamed)."""
+        if self.sink is not None:
+            return None
+        b, n = self.b, self.n
+        return Samples(
+            positions=_cat([p["positions"] for p in self.kept], (0, b, n, 3)),
+            alive=_cat([p["alive"] for p in self.kept], (0, b, n)),
+            outputs={
+                k: _cat([p["outputs"][k] for p in self.kept], (0, b, n) + s)
+                for k, s in self.shapes.items()
+            },
+        )
+
+
+def _cat(parts: list, empty_shape: tuple) -> np.ndarray:
+    if not parts:
+        return np.zeros(empty_shape)
+    return np.concatenate([np.asarray(p) for p in parts])
+
+
 class ParquetSink:
     """Streams chunks of samples to ``folder/samples.parquet`` (one row group per chunk)."""
 
@@ -141,160 +237,32 @@ class ParquetSink:
             self.tmp.unlink()
 
 
-# -- the result -----------------------------------------------------------------------------
-
-
-@dataclass
-class SimulationResult:
-    """What :meth:`Simulation.run` returns.
+@dataclass(frozen=True)
+class Samples:
+    """The per-device samples of a run, in memory.
 
     Attributes:
-        times: ``(T,)`` sample times, s (the first is ``record_every``).
-        metrics: name → ``(T, B)``.
-        config: the fully resolved configuration (JSON-able).
-        initial_positions: ``(B, N, 3)`` positions at time 0, m.
-        stats: counters of the run (``sent`` / ``delivered`` messages per replica,
-            ``rounds`` per replica, capacity re-allocations, wall time).
-        folder: where the run was streamed to (None for an in-memory run).
-
-    ``positions`` ``(T, B, N, 3)``, ``alive`` ``(T, B, N)`` and ``outputs[name]``
-    ``(T, B, N, ...)`` are arrays; for a streamed run they are read from the folder's Parquet
-    file on first access.
+        positions: ``(T, B, N, 3)`` true positions, m.
+        alive: ``(T, B, N)`` devices not removed.
+        outputs: name → ``(T, B, N, ...)`` the recorded values.
     """
 
-    times: np.ndarray
-    metrics: dict[str, np.ndarray]
-    config: dict[str, Any]
-    initial_positions: np.ndarray
-    stats: dict[str, Any] = field(default_factory=dict)
-    folder: Path | None = None
-    _positions: np.ndarray | None = None
-    _alive: np.ndarray | None = None
-    _outputs: dict[str, np.ndarray] | None = None
-
-    # lazily loaded arrays -------------------------------------------------------------------
-    @property
-    def positions(self) -> np.ndarray:
-        self._ensure()
-        return self._positions  # type: ignore[return-value]
-
-    @property
-    def alive(self) -> np.ndarray:
-        self._ensure()
-        return self._alive  # type: ignore[return-value]
-
-    @property
-    def outputs(self) -> dict[str, np.ndarray]:
-        self._ensure()
-        return self._outputs  # type: ignore[return-value]
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """``(B, N)``."""
-        return tuple(self.initial_positions.shape[:2])  # type: ignore[return-value]
-
-    def _shapes(self) -> dict[str, tuple[int, ...]]:
-        rec = self.config.get("recording", {}).get("outputs", {})
-        return {k: tuple(v["shape"]) for k, v in rec.items()}
-
-    def _dtypes(self) -> dict[str, str]:
-        rec = self.config.get("recording", {}).get("outputs", {})
-        return {k: v["dtype"] for k, v in rec.items()}
-
-    def _ensure(self) -> None:
-        if self._positions is not None:
-            return
-        if self.folder is None:
-            raise ValueError("this result holds no samples")
-        import pyarrow.parquet as pq
-
-        table = pq.read_table(self.folder / "samples.parquet")
-        t = len(self.times)
-        b, n = self.shape
-        col = {name: table.column(name).to_numpy() for name in table.column_names}
-        self._positions = np.stack([col["x"], col["y"], col["z"]], axis=-1).reshape(t, b, n, 3)
-        self._alive = col["alive"].reshape(t, b, n)
-        outs = {}
-        dtypes = self._dtypes()
-        for name, shape in self._shapes().items():
-            parts = [col[c] for c in columns_of(name, shape)]
-            v = np.stack(parts, axis=-1).reshape((t, b, n) + shape)
-            outs[name] = v.astype(dtypes.get(name, v.dtype), copy=False)
-        self._outputs = outs
-
-    # files --------------------------------------------------------------------------------
-    def save(self, folder: str | Path) -> Path:
-        """Write the configuration, samples, metrics and initial positions to ``folder``.
-
-        Every file goes to a temporary name first and is renamed when complete.
-        Returns:
-            The folder.
-        """
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        if not os.access(folder, os.W_OK):
-            raise ValueError(f"cannot write to {str(folder)!r}")
-        if self.folder is not None and Path(self.folder).resolve() != folder.resolve():
-            tmp = folder / "samples.parquet.partial"
-            shutil.copyfile(Path(self.folder) / "samples.parquet", tmp)
-            os.replace(tmp, folder / "samples.parquet")
-        elif self.folder is None:
-            chunk = {
-                "times": self.times,
-                "positions": self.positions,
-                "alive": self.alive,
-                "outputs": self.outputs,
-            }
-            _write_table(folder / "samples.parquet", _sample_columns(chunk, self._shapes()))
-        write_side_files(folder, self)
-        return folder
-
-    @classmethod
-    def load(cls, folder: str | Path) -> SimulationResult:
-        """Read back a result folder written by :meth:`save` or a streamed run."""
-        import pyarrow.parquet as pq
-
-        folder = Path(folder)
-        cfg_path = folder / "config.json"
-        if not cfg_path.is_file():
-            raise ValueError(f"{str(folder)!r} holds no config.json: not a simulation result")
-        config = json.loads(cfg_path.read_text())
-        init = pq.read_table(folder / "initial.parquet")
-        b, n = config["replicas"], config["devices"]
-        ini = np.stack([init.column(c).to_numpy() for c in "xyz"], axis=-1).reshape(b, n, 3)
-        mt = pq.read_table(folder / "metrics.parquet")
-        rec = config["recording"]
-        times = (np.arange(1, rec["samples"] + 1) * rec["every_ticks"]) * config["dt"]
-        metrics = {
-            c: mt.column(c).to_numpy().reshape(len(times), b)
-            for c in mt.column_names
-            if c not in ("time", "replica")
-        }
-        return cls(times, metrics, config, ini, dict(config.get("stats", {})), folder)
+    positions: np.ndarray
+    alive: np.ndarray
+    outputs: dict[str, np.ndarray]
 
 
-def write_side_files(folder: Path, result: SimulationResult) -> None:
-    """``metrics.parquet``, ``initial.parquet`` and ``config.json`` (written last)."""
-    b, n = result.shape
-    t = len(result.times)
-    mcols: dict[str, np.ndarray] = {
-        "time": np.repeat(result.times, b),
-        "replica": np.tile(np.arange(b, dtype=np.int32), t),
-    }
-    for k, v in result.metrics.items():
-        mcols[k] = np.asarray(v).reshape(-1)
-    _write_table(folder / "metrics.parquet", mcols)
-    ini = result.initial_positions
-    _write_table(
-        folder / "initial.parquet",
-        {
-            "replica": np.repeat(np.arange(b, dtype=np.int32), n),
-            "device": np.tile(np.arange(n, dtype=np.int32), b),
-            "x": ini[..., 0].reshape(-1),
-            "y": ini[..., 1].reshape(-1),
-            "z": ini[..., 2].reshape(-1),
-        },
-    )
-    cfg = dict(result.config)
-    cfg["stats"] = result.stats
-    write_json(folder / "config.json", cfg)
+from .result import ResultError, SimulationResult, write_side_files  # noqa: E402  (re-exported)
+
+__all__ = [
+    "CHUNK_BYTES",
+    "Frame",
+    "ParquetSink",
+    "Recorder",
+    "ResultError",
+    "Samples",
+    "SimulationResult",
+    "chunk_plan",
+    "columns_of",
+    "write_side_files",
+]
