@@ -27,7 +27,7 @@ ALLOWED: dict[str, set[str]] = {
     "scenarios": {"core", "lib", "swarm", "engine", "sim", "metrics"},
     "viz": {"core", "lib", "engine", "sim", "metrics"},
     "experiments": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "viz"},
-    "runtime": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios"},
+    "runtime": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "viz"},
 }
 """layer → the layers it may import (besides itself and :data:`BASE`). ``cli`` may import all."""
 

@@ -67,8 +67,8 @@ def summarise(
         metric: a metric column of ``timeseries/``.
         by: grouping columns (default: the grid's keys).
     Returns:
-        One dict per group: the ``by`` values, ``times`` ``(T,)``, ``mean``, ``std``, ``lo``,
-        ``hi`` ``(T,)`` and ``n`` (seeds).
+        One dict per group, sorted by the ``by`` values: the ``by`` values, ``times``
+        ``(T,)``, ``mean``, ``std``, ``lo``, ``hi`` ``(T,)`` and ``n`` (seeds).
     """
     ds = ds if isinstance(ds, Dataset) else Dataset(ds)
     table = ds.timeseries()
@@ -92,7 +92,8 @@ def summarise(
     for i, k in enumerate(keys):
         groups.setdefault(k, []).append(i)
     out = []
-    for k, rows in groups.items():
+    # groups in the order of their values (not of the rows: batches may finish in any order)
+    for k, rows in sorted(groups.items(), key=lambda kv: [(v is None, v) for v in kv[0]]):
         rows_a = np.asarray(rows)
         times = np.unique(cols["time"][rows_a])
         seeds = np.unique(cols["seed"][rows_a])

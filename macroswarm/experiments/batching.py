@@ -298,6 +298,8 @@ def _other_value(p: Any, v: Any) -> Any:
         return not v
     if p.type in (int, float):
         mid = (p.min + p.max) / 2 if p.min is not None and p.max is not None else v
+        if v is None:  # an optional parameter, unset by default (e.g. v-shape's sweep)
+            return mid if mid is not None else (p.min if p.min is not None else 1)
         for cand in (v * 1.5 + 1, v + 1, mid, v * 0.5, v - 1):
             cand = p.type(cand)
             if cand != v and (p.min is None or cand >= p.min) and (p.max is None or cand <= p.max):

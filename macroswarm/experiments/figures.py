@@ -252,14 +252,20 @@ def plot_trajectories(
 
 
 def plot_choices(ds: Dataset | str | Path, metric: str = "choices", cell: str | None = None) -> Any:
-    """A consensus metric (distinct choices) over time for one cell, one step line per seed."""
+    """A consensus metric (distinct choices) over time for one cell, one step line per seed.
+
+    ``cell``: a cell key; default the experiment's first grid cell that has results.
+    """
     plt = _plt()
     ds = _ds(ds)
     table = ds.timeseries()
     if metric not in table.column_names:
         raise DatasetError(f"no metric {metric!r} in the dataset")
     cells = table.column("cell").to_numpy(zero_copy_only=False)
-    cell = cell or str(cells[0])
+    if cell is None:  # the grid's order (cells.parquet), not the keys' (hashes)
+        have = set(cells.tolist())
+        grid = ds.cells().column("cell").to_pylist()
+        cell = next((str(c) for c in grid if c in have), str(cells[0]))
     m = cells == cell
     seeds = table.column("seed").to_numpy()[m]
     times = table.column("time").to_numpy()[m]

@@ -173,7 +173,7 @@ def build_device(args: argparse.Namespace) -> Any:
             pos = sim.initial_positions[0, args.id]
             radius, speed = float(sim.radius[0]), float(sim.max_speed[0])
             noise, retention = float(sim.noise[0]), None
-            period = float(sim.rounds.resolve(1, sim.n, sim.dt)["period"][0])
+            period = float(sim.schedule.resolve(1, sim.n, sim.dt).period[0])
             sensors = {k: v[0, args.id] for k, v in sim.consts.items()}
     except ProgramError as e:
         raise UsageError(str(e)) from None

@@ -30,6 +30,7 @@ import numpy as np
 from ..core.context import ContextError, RoundEnv
 from ..core.round import evaluate, initial
 from ..core.tree import flatten
+from ..engine import round_env
 from ..sim.kinematics import split_outputs
 from .body import Body
 from .codec import Layout
@@ -136,13 +137,13 @@ class Device:
         sens = {k2: np.asarray(v)[None, None] for k2, v in self.body.sensors().items()}
         sens["position"] = np.asarray(self._p, float).reshape(1, 1, 3)
         sens["velocity"] = np.asarray(self.body.velocity(), float).reshape(1, 1, 3)
-        return RoundEnv(
-            xp=np,
+        return round_env(  # the one RoundEnv builder, as the simulator's (B = N = 1)
+            np,
             ids=np.full((1, 1), self.id, np.int64),
-            seed=np.full(1, self.seed, np.uint64),
+            seeds=np.full(1, self.seed, np.uint64),
             tick=np.int64(self.rounds),
-            time=np.full((1, 1), now - self.origin),
-            dt=np.full((1, 1), dt if dt > 0 else self.period),
+            time=now - self.origin,
+            dt=dt if dt > 0 else self.period,
             sensors=sens,
             nbr_vector=nbr_vector,
             nbr_valid=np.ones((1, 1, k), bool),

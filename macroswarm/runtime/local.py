@@ -134,7 +134,7 @@ def swarm_local(
     duration = sc.duration if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > 0):
         raise LocalError(f"--duration {duration}: must be a positive number of seconds")
-    sim_period = float(sim.rounds.resolve(1, sim.n, sim.dt)["period"][0])
+    sim_period = float(sim.schedule.resolve(1, sim.n, sim.dt).period[0])
     period = sim_period if period is None else float(period)
     if not (math.isfinite(period) and period > 0):
         raise LocalError(f"--period {period}: must be a positive number of seconds")

@@ -177,7 +177,7 @@ def merge(
         metrics: name → ``fn(frame, xp) -> (B,)`` (a scenario's metrics), evaluated per sample.
         stale: seconds after its last round a device counts as no longer alive.
     """
-    from ..sim.recording import Frame, SimulationResult
+    from ..sim.recording import Frame, Samples, SimulationResult
 
     steps = max(1, int(math.floor(duration / record_every + 1e-9)))
     times = np.arange(1, steps + 1) * record_every
@@ -217,10 +217,7 @@ def merge(
         metrics=mets,
         config=cfg,
         initial_positions=np.asarray(initial, float).reshape(1, n, 3),
-        stats={},
-        _positions=s["positions"],
-        _alive=s["alive"],
-        _outputs=outs,
+        samples=Samples(positions=s["positions"], alive=s["alive"], outputs=outs),
     )
-    result.save(folder)
+    result.write_files(folder)  # folder: swarm-local's staging folder (renamed when done)
     return result

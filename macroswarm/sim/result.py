@@ -98,6 +98,24 @@ class SimulationResult:
         return self.samples
 
     # files --------------------------------------------------------------------------------
+    def write_files(self, folder: str | Path) -> None:
+        """Write the result's files into ``folder``, an existing folder the caller owns (e.g.
+        a staging folder that is renamed into place later): no atomicity of its own, and
+        files of the same names are replaced. :meth:`save` is the safe way for a user."""
+        folder = Path(folder)
+        source = None if self.folder is None else Path(self.folder).absolute()
+        if source is not None:
+            shutil.copyfile(source / "samples.parquet", folder / "samples.parquet")
+        else:
+            chunk = {
+                "times": self.times,
+                "positions": self.positions,
+                "alive": self.alive,
+                "outputs": self.outputs,
+            }
+            _write_table(folder / "samples.parquet", _sample_columns(chunk, self._shapes()))
+        write_side_files(folder, self)
+
     def save(self, folder: str | Path, *, overwrite: bool = False) -> Path:
         """Write the configuration, outcome, samples, metrics and initial positions to
         ``folder``.
@@ -128,17 +146,7 @@ class SimulationResult:
             raise ValueError(f"cannot write to {str(target.parent)!r}")
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
         try:
-            if source is not None:
-                shutil.copyfile(source / "samples.parquet", tmp / "samples.parquet")
-            else:
-                chunk = {
-                    "times": self.times,
-                    "positions": self.positions,
-                    "alive": self.alive,
-                    "outputs": self.outputs,
-                }
-                _write_table(tmp / "samples.parquet", _sample_columns(chunk, self._shapes()))
-            write_side_files(tmp, self)
+            self.write_files(tmp)
             if target.is_dir() and busy:
                 old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
                 os.replace(target, old / "x")

@@ -10,18 +10,18 @@ pytest.importorskip("jax")
 from macroswarm.experiments.dataset import Dataset  # noqa: E402
 from macroswarm.experiments.grid import Experiment  # noqa: E402
 from macroswarm.experiments.sweep import run_sweep  # noqa: E402
-from macroswarm.sim import simulation  # noqa: E402
+from macroswarm.sim import chunks  # noqa: E402
 
 
 def test_one_compilation_serves_many_cells_and_matches_numpy(tmp_path, monkeypatch):
     compiled = []
-    real = simulation._make_chunk
+    real = chunks._chunk  # builds the jitted chunk: called once per compilation (cache miss)
 
     def counting(spec, size):
         compiled.append(spec.b)
         return real(spec, size)
 
-    monkeypatch.setattr(simulation, "_make_chunk", counting)
+    monkeypatch.setattr(chunks, "_chunk", counting)
     grid = {"loss": [0.0, 0.2, 0.5], "noise": [0.0, 1.0]}
     base = {"rows": 3, "cols": 3, "record_every": 2.0}
     jx = Experiment("vicsek", grid=grid, seeds=2, duration=10.0, base=base, backend="jax")

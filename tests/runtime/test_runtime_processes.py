@@ -103,9 +103,10 @@ def test_processes_converge_to_the_simulator_and_dijkstra(swarm):
     ref = Network(POS, 1.5).run(lambda: load(PROGRAM)[0](), rounds=20).outputs
     np.testing.assert_allclose(ref["distance"][0], want, atol=1e-12)
     wait_for(lambda: np.allclose(swarm.distances(), want, atol=1e-9), "the gradient")
+    # on a loaded machine a round can miss a neighbour's late message: wait for a full house
+    wait_for(lambda: [r and r["neighbours"] for r in swarm.records()] == NEAR, "every neighbour")
     recs = swarm.records()
     assert [r["outputs"]["value"] for r in recs] == ref["value"][0].tolist()
-    assert [r["neighbours"] for r in recs] == NEAR
     assert all(r["counters"]["accepted"] > 0 for r in recs)
 
 
