@@ -7,7 +7,7 @@ Each ``make_*`` returns a metric ``fn(frame, xp) -> (B,)`` for ``Simulation.run(
 Functions over a whole series (:func:`time_to_formation`, :func:`time_to_heal`) take the
 sampled values.
 
-The public artifact computed some of them differently (../shared/REFERENCE.md); ``artifact=True``
+The public artifact computed some of them differently; ``artifact=True``
 reproduces its quirks — nearest-4 counting the drone itself, ε fixed at 5 m, the V angle
 extractor's split of the node list by id prefix — and is off by default.
 

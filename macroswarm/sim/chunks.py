@@ -18,7 +18,7 @@ from ..engine import inbox
 from ..engine.jit import JitCache
 from ..engine.pytree import replace
 from . import tick
-from .search import Plan, pad_slots
+from .search import SearchPlan, pad_slots
 from .state import SimState, World
 
 
@@ -155,4 +155,4 @@ def _stack(samples: list[dict]) -> dict[str, Any]:
     }
 
 
-__all__ = ["Plan", "pad_state", "run_jax", "run_numpy", "step_jax"]
+__all__ = ["SearchPlan", "pad_state", "run_jax", "run_numpy", "step_jax"]

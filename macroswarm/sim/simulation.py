@@ -197,7 +197,7 @@ class Simulation:
             )
         self.planar = bool(np.all(self.initial_positions[..., 2] == 0.0))
         self._compiled = JitCache(4)
-        self._learned: search.Plan | None = None
+        self._learned: search.SearchPlan | None = None
 
     # -- configuration -----------------------------------------------------------------------
     def _consts(self, sensors: dict[str, Any], params: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -337,10 +337,10 @@ class Simulation:
         # one slot per tick of retention; one slot in all without loss
         return int(np.max(world.max_age)) + 1 if np.any(self.loss > 0) else 1
 
-    def _first_plan(self) -> search.Plan:
+    def _first_plan(self) -> search.SearchPlan:
         if self.xp is np:
             idx0, _ = search.unit_disk_neighbours(self.initial_positions, self.radius)
-            return search.Plan(max(idx0.shape[2], self.capacity or 1), "exact")
+            return search.SearchPlan(max(idx0.shape[2], self.capacity or 1), "exact")
         plan, _ = search.initial_plan(
             self.initial_positions, self.radius, self.capacity, self.neighbour_search
         )
@@ -394,7 +394,7 @@ class Simulation:
             lo=p.min(axis=0),
             hi=p.max(axis=0),
         )
-        exact = _replace_plan(spec, search.Plan(k, "exact"))
+        exact = _replace_plan(spec, search.SearchPlan(k, "exact"))
         s = replace(s, **tick.links(exact, np, world, s, np.int64(0), pos0))
         if s.idx.shape[2] != k:
             raise RuntimeError(f"initial neighbour capacity {k} too small; please report this")
@@ -691,13 +691,13 @@ def _bare_state(xp: Any, positions: np.ndarray, env_state: dict) -> SimState:
     return SimState(**blank)
 
 
-def _replace_plan(spec: tick.Spec, plan: search.Plan) -> tick.Spec:
+def _replace_plan(spec: tick.Spec, plan: search.SearchPlan) -> tick.Spec:
     from dataclasses import replace as dc_replace
 
     return dc_replace(spec, plan=plan)
 
 
-def _replace_plan_capacity(plan: search.Plan, k: int) -> search.Plan:
+def _replace_plan_capacity(plan: search.SearchPlan, k: int) -> search.SearchPlan:
     from dataclasses import replace as dc_replace
 
     return dc_replace(plan, capacity=k)

@@ -37,7 +37,7 @@ from ..engine.pytree import replace
 from . import faults, kinematics, perception
 from .environment import Environment
 from .recording import Frame
-from .search import Plan, search
+from .search import SearchPlan, search
 from .state import SimState, World
 
 
@@ -76,7 +76,7 @@ class Spec:
     sensors_recorded: tuple[str, ...] = ()
     metrics: dict[str, Callable[..., Any]] = field(default_factory=dict)
     every: int = 1
-    plan: Plan = Plan(1, "exact")
+    plan: SearchPlan = SearchPlan(1, "exact")
     all_fire: bool = False
     p: float = 0.5
 

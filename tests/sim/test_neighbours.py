@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from macroswarm.sim import search
 from macroswarm.sim.deployments import grid_positions, random_positions
-from macroswarm.sim.search import Plan, unit_disk_neighbours
+from macroswarm.sim.search import SearchPlan, unit_disk_neighbours
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference import brute_force_neighbours  # noqa: E402
@@ -331,11 +331,13 @@ def _x64():
     jax.config.update("jax_enable_x64", old)
 
 
-def jax_plan(method: str, k: int, pos: np.ndarray, radius: float, cell_capacity: int = 64) -> Plan:
+def jax_plan(
+    method: str, k: int, pos: np.ndarray, radius: float, cell_capacity: int = 64
+) -> SearchPlan:
     if method == "dense":
-        return Plan(k)
+        return SearchPlan(k)
     lo, hi = pos.reshape(-1, 3).min(axis=0), pos.reshape(-1, 3).max(axis=0)
-    return Plan(k, "cells", cell_capacity, (lo[0], lo[1]), (hi[0], hi[1]), float(radius))
+    return SearchPlan(k, "cells", cell_capacity, (lo[0], lo[1]), (hi[0], hi[1]), float(radius))
 
 
 def run_jax(pos, radius, plan, alive=None):
@@ -390,7 +392,9 @@ def test_jax_overflow_flags(method: str) -> None:
 
 def test_exact_method_pads_and_never_overflows() -> None:
     pos = random_positions(80, box=(10.0, 10.0), replicas=2, seed=4)
-    idx, valid, overflow, degree = search.search(pos, np.array([2.0, 2.0]), None, Plan(50, "exact"))
+    idx, valid, overflow, degree = search.search(
+        pos, np.array([2.0, 2.0]), None, SearchPlan(50, "exact")
+    )
     assert idx.shape[2] == 50 and not overflow.any()
     assert_same((idx, valid), unit_disk_neighbours(pos, 2.0, capacity=50))
     assert degree == int(valid.sum(axis=2).max()) - 1

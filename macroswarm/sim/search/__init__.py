@@ -9,8 +9,8 @@ both alive) by ascending id — plus an overflow flag per replica and the larges
 * ``"dense"`` (:mod:`.dense_jax`): JAX, all pairs of a replica, fixed ``K``;
 * ``"cells"`` (:mod:`.cells_jax`): JAX, a static cell grid, fixed ``K`` and cell capacity.
 
-A :class:`Plan` (:mod:`.plan`) holds the method and its static capacities; under JAX an
-overflow makes the runner redo the chunk with :meth:`Plan.grown`.
+A :class:`SearchPlan` (:mod:`.plan`) holds the method and its static capacities; under JAX an
+overflow makes the runner redo the chunk with :meth:`SearchPlan.grown`.
 """
 
 from __future__ import annotations
@@ -21,14 +21,14 @@ import numpy as np
 
 from . import cells_jax, dense_jax
 from .cells_numpy import unit_disk_neighbours
-from .plan import DENSE_MAX_N, METHODS, Plan, initial_plan
+from .plan import DENSE_MAX_N, METHODS, SearchPlan, initial_plan
 from .slots import pad_slots
 
 
 class Search(Protocol):
     """One neighbour-search method."""
 
-    def __call__(self, pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, ...]:
+    def __call__(self, pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, ...]:
         """Neighbours of every device.
 
         Args:
@@ -41,7 +41,7 @@ class Search(Protocol):
         ...
 
 
-def exact(pos: np.ndarray, radius: np.ndarray, alive: np.ndarray, plan: Plan) -> tuple:
+def exact(pos: np.ndarray, radius: np.ndarray, alive: np.ndarray, plan: SearchPlan) -> tuple:
     """The ``"exact"`` method: the numpy cell list, padded to at least ``plan.capacity``."""
     idx, valid = unit_disk_neighbours(pos, radius, active=alive)
     idx, valid = pad_slots(np, idx, valid, plan.capacity)
@@ -56,7 +56,7 @@ SEARCHES: dict[str, Search] = {
 }
 
 
-def search(pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, Any, Any, Any]:
+def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
     """Run the plan's method (see :class:`Search`)."""
     return SEARCHES[plan.method](pos, radius, alive, plan)
 
@@ -64,7 +64,7 @@ def search(pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, Any, Any
 __all__ = [
     "DENSE_MAX_N",
     "METHODS",
-    "Plan",
+    "SearchPlan",
     "SEARCHES",
     "Search",
     "initial_plan",

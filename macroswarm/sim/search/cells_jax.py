@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 
 from .dense_jax import lowest_ids
-from .plan import Plan
+from .plan import SearchPlan
 
 
-def _grid(plan: Plan) -> tuple[float, int, int]:
+def _grid(plan: SearchPlan) -> tuple[float, int, int]:
     """(cell side, columns nx, rows ny) of a plan's static cell grid."""
     span = max(plan.box_max[0] - plan.box_min[0], plan.box_max[1] - plan.box_min[1])
     side = plan.cell_size * (1.0 + 1e-6) + 8.0 * float(np.finfo(np.float64).eps) * span
@@ -23,7 +23,7 @@ def _grid(plan: Plan) -> tuple[float, int, int]:
     return side, nx, ny
 
 
-def _cell_of(xp: Any, pos: Any, plan: Plan) -> tuple[Any, Any]:
+def _cell_of(xp: Any, pos: Any, plan: SearchPlan) -> tuple[Any, Any]:
     """Integer cell coordinates ``(cx, cy)`` ``(B, N)``, clamped into the grid."""
     side, nx, ny = _grid(plan)
 
@@ -35,7 +35,7 @@ def _cell_of(xp: Any, pos: Any, plan: Plan) -> tuple[Any, Any]:
     return coord(pos[..., 0], plan.box_min[0], nx), coord(pos[..., 1], plan.box_min[1], ny)
 
 
-def column_counts(positions: np.ndarray, alive: np.ndarray | None, plan: Plan) -> int:
+def column_counts(positions: np.ndarray, alive: np.ndarray | None, plan: SearchPlan) -> int:
     """The most devices in 3 vertically adjacent cells (what ``cell_capacity`` must hold)."""
     _, nx, ny = _grid(plan)
     cx, cy = _cell_of(np, positions, plan)
@@ -47,7 +47,7 @@ def column_counts(positions: np.ndarray, alive: np.ndarray | None, plan: Plan) -
     return int(three.max()) if three.size else 0
 
 
-def search(pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, Any, Any, Any]:
+def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
     """Cell-list search on a static grid (cells of side >= radius, numbered column by column).
 
     Devices are sorted by cell and processed in that order: the 3 cells of a column around a

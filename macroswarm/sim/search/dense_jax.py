@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from .plan import Plan
+from .plan import SearchPlan
 
 
-def search(pos: Any, radius: Any, alive: Any, plan: Plan) -> tuple[Any, Any, Any, Any]:
+def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
     """``(idx (B,N,K) int64, valid, overflow (B,), max_degree ())`` inside jit."""
     import jax.numpy as jnp
 

@@ -1,9 +1,9 @@
 """The static parameters of a neighbour search (a JAX program is compiled for one plan).
 
-A :class:`Plan` names the method and its capacities: ``"exact"`` (numpy: the cell list of
+A :class:`SearchPlan` names the method and its capacities: ``"exact"`` (numpy: the cell list of
 :mod:`.cells_numpy`, width grown as needed), ``"dense"`` (JAX, all pairs: :mod:`.dense_jax`) or
 ``"cells"`` (JAX, a static cell grid: :mod:`.cells_jax`). Under JAX the capacities are fixed
-and an overflow makes the runner redo the chunk with :meth:`Plan.grown`.
+and an overflow makes the runner redo the chunk with :meth:`SearchPlan.grown`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ DENSE_MAX_N = 512  # JAX: all-pairs search up to this many devices per replica
 
 
 @dataclass(frozen=True)
-class Plan:
+class SearchPlan:
     """Static (compile-time) neighbour-search parameters.
 
     Attributes:
@@ -38,7 +38,7 @@ class Plan:
     box_max: tuple[float, float] = (0.0, 0.0)
     cell_size: float = 1.0
 
-    def grown(self, n: int, needed: int | None, lo: Any = None, hi: Any = None) -> Plan:
+    def grown(self, n: int, needed: int | None, lo: Any = None, hi: Any = None) -> SearchPlan:
         """A plan with larger capacities after an overflow (capped at ``n`` devices).
 
         Args:
@@ -85,7 +85,7 @@ def _box(lo: np.ndarray, hi: np.ndarray, cell: float) -> tuple[tuple, tuple]:
 
 def initial_plan(
     positions: np.ndarray, radius: np.ndarray, capacity: int | None, method: str | None
-) -> tuple[Plan, int]:
+) -> tuple[SearchPlan, int]:
     """A JAX plan with headroom from the initial positions; also the initial max degree."""
     b, n, _ = positions.shape
     idx, valid = unit_disk_neighbours(positions, radius)
@@ -101,11 +101,11 @@ def initial_plan(
             f"the JAX neighbour search method must be 'dense' or 'cells', got {method!r}"
         )
     if method == "dense":
-        return Plan(k), need
+        return SearchPlan(k), need
     cell = float(radius.max())
     lo, hi = positions.reshape(-1, 3).min(axis=0), positions.reshape(-1, 3).max(axis=0)
     box_min, box_max = _box(lo, hi, cell)
-    plan = Plan(k, "cells", 1, box_min, box_max, cell)
+    plan = SearchPlan(k, "cells", 1, box_min, box_max, cell)
     from .cells_jax import column_counts
 
     occ = column_counts(positions, None, plan)
