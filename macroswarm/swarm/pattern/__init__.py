@@ -21,6 +21,7 @@ Paper / ScaFi name → Python:
                               ``radius`` is :meth:`VShape.from_sweep`'s ``sweep``)
 ``isCircleFormed``            :func:`is_circle_formed`
 id-based / distance-based     :data:`id_based`, :data:`distance_based` (:class:`Allocation`)
+(new) tree-ranked             :data:`tree_ranked` (:class:`TreeRanked`, O(K) per device)
 ============================  ==========================================================
 
 Where this differs from the reference, measured on the reference (ScaFi simulator, 7×7
@@ -66,6 +67,7 @@ from .formation import (
     formation_potential,
     slot_of,
 )
+from .ranking import TreeRanked, permutation_check, stable_ranks, tree_ranked, tree_ranks
 from .shapes import ARMS, DEFAULT_ARMS, Circle, Line, Shape, VShape
 
 __all__ = [
@@ -80,6 +82,7 @@ __all__ = [
     "LeaderNews",
     "Line",
     "Shape",
+    "TreeRanked",
     "VShape",
     "allocate_slots",
     "approach_velocity",
@@ -95,6 +98,10 @@ __all__ = [
     "id_based",
     "is_circle_formed",
     "line",
+    "permutation_check",
     "slot_of",
+    "stable_ranks",
+    "tree_ranked",
+    "tree_ranks",
     "v_shape",
 ]

@@ -402,24 +402,34 @@ def formation(
     relative = vector_to_leader(lead, metric, potential=potential)
     own_heading = last_heading(lv)
 
-    members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])
-    if allocation.needs_positions:
+    scalable = getattr(allocation, "scalable", False)
+    if scalable:  # O(K) ranks along the tree (ranking.TreeRanked): no id map at all
+        follower = ~lead & (potential < np.inf)
+        tree_rank, tree_n = allocation.ranks(potential, lead, follower, metric)
+        message: Any = Field(xp.zeros(me.data.shape, dtype=bool))
+    elif allocation.needs_positions:
+        members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])
         present, positions = collect_members(potential, members, relative, hold)
         message = allocate_slots(allocation, present, positions, shape, own_heading)
     else:
+        members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])
         # only who the followers are: send the membership in place of the ranks and let every
         # device rank it (8x less to send than the leader's ranks)
         message, _ = collect_members(potential, members, None, hold)
     news = broadcast_slots(potential, lead, own_heading, lv, message, metric)
     ranks = news.slots
-    if not allocation.needs_positions:
+    if not allocation.needs_positions and not scalable:
         ranks = Field(allocation(ranks.data, None, None, xp))
     heading = news.heading
     if old_velocity is not None:
         ov = as_field(old_velocity)
         heading = mux(norm(ov) > 0.0, normalize(ov), NORTH)
 
-    my_rank, size, offset = slot_of(ranks, shape, heading)
+    if scalable:
+        my_rank, size = tree_rank, tree_n
+        offset = Field(shape(my_rank.data, size.data, heading.data, xp))
+    else:
+        my_rank, size, offset = slot_of(ranks, shape, heading)
     is_leader = lead & (potential == 0.0)
     in_formation = (my_rank >= 0) & (potential < np.inf) & ~is_leader
     offset = mux(in_formation, offset, ZERO)
