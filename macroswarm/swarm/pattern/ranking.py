@@ -7,21 +7,24 @@ message (O(N) per device, O(K·N) work per round). :data:`tree_ranked` does not 
    neighbour (as in ``C``); ``C(sum)`` gives each device the number of followers in its
    subtree. A device whose own rank is ``s`` (the leader: none) numbers its subtree
    ``s, s+1, ...``: itself first, then its children's ranges one after the other in id order.
-   Each device exports, per neighbour slot, the id there and the start of that child's range
-   (two ``K``-vectors), and reads its own start in its parent's: a depth-first (pre-order)
-   numbering, distinct and exactly ``0 .. n−1`` once the tree is stable.
+   Each device exports, for its children, their ids and the starts of their ranges (two
+   ``W``-vectors of int32, W = ``width``, 16 by default), and reads its own
+   start in its parent's: a depth-first (pre-order) numbering, distinct and exactly
+   ``0 .. n−1`` once the tree is stable.
 2. **Freezing** (:func:`stable_ranks`): live ranks change whenever a subtree moves to another
    parent, which happens all the time in a moving swarm. The leader *freezes* an allocation
    once the live ranks it collects are a permutation of ``0 .. n−1`` (it checks ``C(sum)`` of
    ``1, r, r², r³`` against the closed forms), broadcasting an epoch; every follower latches
-   its live rank when it first hears the epoch frozen, and keeps it. The leader keeps checking
+   its live rank when it first hears the epoch frozen, and keeps it; followers hold still until
+   the leader has seen every latched rank (a "go" broadcast), so that nobody changes the tree
+   under those still latching. The leader keeps checking
    the latched ranks the same way; when they stop being a permutation of ``0 .. n−1`` (a
    membership change, a collision from latching while the tree changed, a corrupted state)
    for ``settle`` seconds, it opens a new epoch and the followers track the live ranks again
    until the next freeze. Hysteresis by time: a subtree missing for a few rounds does not
    re-rank anybody.
 
-Everything sent is O(K): two ``K``-vectors of ints and a dozen scalars per device, whatever
+Everything sent is O(W): two ``W``-vectors of int32 and a dozen scalars per device, whatever
 N is. Self-stabilising: from any state the gradient settles in D rounds (D = hop diameter), the
 sizes and live ranks in about 2·D more, and a bad frozen allocation is dropped ``settle``
 seconds after the checks see it.
@@ -38,52 +41,91 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...core import Field, mid, mux, nbr, rep, share, timestamp
-from ...lib import C, broadcast_along
+from ...core import Field, delta_time, mid, mux, nbr, rep, share, timestamp
+from ...lib import broadcast_along
 from ...lib.accumulation import find_parent
 from ...lib.distances import DistanceMetric, hops
 
-__all__ = ["TreeRanked", "permutation_check", "stable_ranks", "tree_ranked", "tree_ranks"]
+__all__ = [
+    "TreeRanked",
+    "permutation_check",
+    "stable_ranks",
+    "collect_sum",
+    "sticky_parent",
+    "tree_ranked",
+    "tree_ranks",
+]
 
 
-def tree_ranks(potential: Field, follower: Field) -> tuple[Field, Field]:
+def sticky_parent(potential: Field) -> Field:
+    """My parent in the tree, ``(B, N)`` int (−1 at the root and where none): the neighbour
+    with the smallest potential, but kept while it is still a neighbour with a smaller
+    potential than mine (hysteresis: a moving swarm changes parents only when a link breaks,
+    and every parent change re-numbers a subtree). Self-stabilising: a kept parent has a
+    strictly smaller potential, so the parent relation stays acyclic.
+    """
+    fresh = find_parent(potential)
+    pot, ids = nbr(potential), nbr(mid())
+
+    def step(prev: Field) -> Field:
+        here = ((ids == prev) & (pot < potential)).any(include_self=False)
+        return mux((prev >= 0) & here & (potential > 0.0), prev, fresh)
+
+    return rep(-1, step)
+
+
+def collect_sum(parent: Field, local: Field) -> Field:
+    """``C(sum)`` along an explicit parent relation: ``local`` plus the children's last
+    aggregates, ``(B, N, ...)`` like ``local``."""
+    me = mid()
+    return share(local, lambda v: local + mux(nbr(parent) == me, v, 0.0).sum(include_self=False))
+
+
+def tree_ranks(potential: Field, follower: Field, width: int = 16) -> tuple[Field, Field, Field]:
     """Live pre-order ranks along the tree of ``potential`` (no freezing).
 
     Args:
         potential: ``(B, N)`` the formation's potential (0 at the leader).
         follower: ``(B, N)`` bool, the devices that take a slot.
+        width: W, the most children a device numbers (its message holds W ids and W range
+            starts, int32); children beyond the W lowest ids get no rank while they are.
     Returns:
-        ``(rank, size)``: ``(B, N)`` int, my rank (−1 where unknown or not a follower), and
-        ``(B, N)`` float, the number of followers in my subtree (at the leader: all it reaches).
+        ``(rank, size, parent)``: ``(B, N)`` int, my rank (−1 where unknown or not a
+        follower); ``(B, N)`` float, the number of followers in my subtree (at the leader: all
+        it reaches); ``(B, N)`` int, my parent (:func:`sticky_parent`).
     """
     xp = follower.xp
     me = mid()
-    parent = find_parent(potential)
-    size = C(potential, "sum", mux(follower, 1.0, 0.0))
+    parent = sticky_parent(potential)
+    size = collect_sum(parent, mux(follower, 1.0, 0.0))
     nb_parent, nb_size, nb_id = nbr((parent, size, me))
     child = (nb_parent == me).data[:, :, 1:] & nb_parent.mask[:, :, 1:]  # (B, N, K-1)
-    child_size = xp.where(child, nb_size.data[:, :, 1:], 0.0).astype(np.int64)
+    child_size = xp.where(child, nb_size.data[:, :, 1:], 0.0).astype(np.int32)
     before = xp.cumsum(child_size, axis=-1) - child_size  # neighbour slots are in id order
-    slot_ids = xp.where(child, nb_id.data[:, :, 1:], -1)
+    # the j-th child (in id order) goes to entry j of the W-wide message
+    j = xp.where(child, xp.cumsum(child.astype(np.int32), axis=-1) - 1, -1)
+    at = j[..., None] == xp.arange(width, dtype=np.int32)  # (B, N, K-1, W)
+    has = at.any(axis=2)  # (B, N, W)
+    w_before = xp.where(at, before[..., None], 0).sum(axis=2)
+    w_ids = xp.where(has, xp.where(at, nb_id.data[:, :, 1:, None], 0).sum(axis=2), -1)
     root = potential == 0.0
-    k1 = slot_ids.shape[-1]
 
     def step(state: tuple) -> tuple:
-        offers, ids, _ = state  # neighbour fields: (B, N, K, K-1) each
+        offers, ids, _ = state  # neighbour fields: (B, N, K, W) each
         key = mux(nb_id == parent, 0, 1)  # 0 at my parent's slot
         p_offers, p_ids = key.min_select((offers, ids), include_self=False, default=-1)
         match = (p_ids.data == me.data[..., None]) & (p_offers.data >= 0)
         found = match.any(axis=-1) & (parent.data >= 0)
         start = xp.where(match, p_offers.data, 0).sum(axis=-1)
         rank = xp.where(found & follower.data & ~root.data, start, -1)
-        base = xp.where(root.data, 0, rank + 1)  # where my children's ranges begin
-        ok = (root.data | (rank >= 0))[..., None] & child
-        new_offers = xp.where(ok, base[..., None] + before, -1)
-        return Field(new_offers), Field(xp.where(ok, slot_ids, -1)), Field(rank)
+        base = xp.where(root.data, 0, rank + 1).astype(np.int32)  # my children's ranges begin
+        ok = (root.data | (rank >= 0))[..., None] & has
+        new_offers = xp.where(ok, base[..., None] + w_before, -1).astype(np.int32)
+        return Field(new_offers), Field(xp.where(ok, w_ids, -1).astype(np.int32)), Field(rank)
 
-    minus = Field(xp.full(follower.data.shape + (k1,), -1, dtype=np.int64))
+    minus = Field(xp.full(follower.data.shape + (width,), -1, dtype=np.int32))
     _, _, rank = share((minus, minus, -1), step)
-    return rank, size
+    return rank, size, parent
 
 
 def _power_sums(n: Any, xp: Any) -> tuple[Any, Any, Any]:
@@ -91,61 +133,83 @@ def _power_sums(n: Any, xp: Any) -> tuple[Any, Any, Any]:
     return s1, (n - 1) * n * (2 * n - 1) / 6.0, s1 * s1
 
 
-def permutation_check(potential: Field, valid: Field, rank: Field, n: Field) -> Field:
-    """At the root: whether the valid ranks it collects are exactly ``0 .. n−1``, ``(B, N)``.
+def permutation_check(parent: Field, valid: Field, rank: Field, n: Field) -> tuple[Field, Field]:
+    """At the root: whether the valid ranks it collects are exactly ``0 .. n−1``, ``(B, N)``,
+    and whether at least their number is ``n`` (``(B, N)``; the check means something only
+    then: while subtrees change parents the sums count some twice and miss others).
 
-    ``C(sum)`` of ``(1, r, r², r³)`` over the devices with ``valid`` compared with their
+    ``C(sum)`` along ``parent`` of ``(1, r, r², r³)`` over the devices with ``valid``, against their
     closed forms for ``n`` (exact in float64 up to n ≈ 70 000).
     """
     xp = rank.xp
     r = xp.where(valid.data, rank.data * 1.0, 0.0)
     one = xp.where(valid.data, 1.0, 0.0)
-    got = C(potential, "sum", Field(xp.stack([one, r, r * r, r * r * r], axis=-1))).data
+    got = collect_sum(parent, Field(xp.stack([one, r, r * r, r * r * r], axis=-1))).data
     nf = n.data * 1.0
     e1, e2, e3 = _power_sums(nf, xp)
     ok = (got[..., 0] == nf) & (got[..., 1] == e1) & (got[..., 2] == e2) & (got[..., 3] == e3)
-    return Field(ok)
+    return Field(ok), Field(got[..., 0] == nf)
 
 
 def stable_ranks(
     potential: Field,
     leader: Field,
     follower: Field,
-    settle: float = 10.0,
+    settle: float = 30.0,
     metric: DistanceMetric | None = hops,
+    width: int = 16,
+    recheck: float = 20.0,
 ) -> tuple[Field, Field]:
     """Ranks that are frozen once formed and re-allocated only when they stop being valid.
 
     Args:
         potential: ``(B, N)`` the formation's potential. leader: ``(B, N)`` bool.
         follower: ``(B, N)`` bool, the devices that take a slot.
-        settle: seconds the frozen ranks must fail the leader's check before a new epoch.
+        settle: seconds without a follower count at (or within) the frozen one after which the
+            membership has changed: a new epoch.
         metric: the potential's metric (for the broadcast).
+        width: the most children a device numbers (see :func:`tree_ranks`).
+        recheck: seconds without the frozen ranks passing :func:`permutation_check` after
+            which they are redone (collisions from latching while the tree changed, corrupted
+            state).
     Returns:
         ``(rank, n)``: ``(B, N)`` int, my rank (−1 if none), and ``(B, N)`` int, the number
         of followers the ranks are for.
     """
-    live, size = tree_ranks(potential, follower)
+    live, size, parent = tree_ranks(potential, follower, width)
     root = leader & (potential == 0.0)
     n_now = Field(size.data.astype(np.int64))
-    live_ok = permutation_check(potential, live >= 0, live, n_now)
+    live_ok, _ = permutation_check(parent, live >= 0, live, n_now)
+    dt = delta_time()
     now = timestamp()
 
     def step(state: tuple) -> tuple:
-        epoch, frozen, n_fz, good_at, lat_e, lat_r, _ = state
+        epoch, frozen, go, n_fz, bad_for, full_at, small_at, lat_e, lat_r, _ = state
         # what the leader says (its state of the previous round), along the potential
-        h_epoch, h_frozen, h_n, h_live_n = broadcast_along(
-            potential, (epoch, frozen, n_fz, n_now), metric
+        h_epoch, h_frozen, h_go, h_n, h_live_n = broadcast_along(
+            potential, (epoch, frozen, go, n_fz, n_now), metric
         )
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
-        frozen_ok = permutation_check(potential, latched, lat_r, h_n)
-        # the leader's step
-        still = frozen & frozen_ok & (n_now == n_fz)
-        good_at2 = mux(still | ~frozen, now, good_at)
-        expire = frozen & (now - good_at2 > settle)
+        frozen_ok, counted = permutation_check(parent, latched, lat_r, h_n)
+        # the leader's step: the counts it collects jump while subtrees change parents, so
+        # the membership has changed only if no count in `settle` s reached (or stayed
+        # within) the frozen one; a frozen allocation that fails the permutation check for
+        # `recheck` seconds of rounds where the counts are right (collisions, corrupted state)
+        # is redone as well
+        reset = ~frozen
+        told = (n_now == n_fz) & counted
+        bad_for2 = mux(reset | frozen_ok, 0.0, mux(told, bad_for + dt, bad_for))
+        full_at2 = mux(reset | (n_now >= n_fz), now, full_at)
+        small_at2 = mux(reset | (n_now <= n_fz), now, small_at)
+        expire = frozen & (
+            (now - full_at2 > settle) | (now - small_at2 > settle) | (bad_for2 > recheck)
+        )
         freeze = ~frozen & live_ok & (n_now > 0)
         l_epoch = mux(expire, epoch + 1, epoch)
         l_frozen = mux(expire, False, frozen | freeze)
+        # followers hold still until every one has latched (else the first to move change
+        # the tree under those still latching): "go" once the latched ranks pass the check
+        l_go = frozen & ~expire & (go | frozen_ok)
         l_n = mux(freeze, n_now, n_fz)
         # a follower latches its live rank on first hearing a frozen epoch
         take = follower & h_frozen & (lat_e != h_epoch) & (live >= 0)
@@ -155,17 +219,20 @@ def stable_ranks(
         return (
             mux(root, l_epoch, h_epoch),
             mux(root, l_frozen, False),
+            mux(root, l_go, False),
             mux(root, l_n, 0),
-            mux(root, good_at2, now),
+            mux(root, bad_for2, 0.0),
+            mux(root, full_at2, now),
+            mux(root, small_at2, now),
             f_e,
             f_r,
-            (mine, h_frozen, h_n, h_live_n),
+            (mine & h_go, h_frozen, h_n, h_live_n),
         )
 
-    init = (0, False, 0, 0.0, -1, -1, (False, False, 0, 0))
+    init = (0, False, False, 0, 0.0, 0.0, 0.0, -1, -1, (False, False, 0, 0))
     st = rep(init, step)
-    latched, h_frozen, h_n, h_live_n = st[6]
-    rank = mux(latched, st[5], mux(h_frozen, -1, live))
+    latched, h_frozen, h_n, h_live_n = st[9]
+    rank = mux(latched, st[8], -1)  # no slot until frozen: followers wait (or keep the last)
     n = mux(latched, h_n, h_live_n)
     return mux(follower, rank, -1), n
 
@@ -179,26 +246,38 @@ class TreeRanked:
     :meth:`ranks` instead of collecting the swarm at the leader.
 
     Args:
-        settle: seconds the frozen ranks must fail the leader's check before re-ranking.
+        settle: seconds the counts must say the membership changed before re-ranking.
+        width: the most children a device numbers (message: 2 × width int32).
+        recheck: seconds the frozen ranks may fail the permutation check before re-ranking.
 
     Example:
         >>> v = v_shape(mid() == 0, 30.0, np.pi / 2, 1.0, allocation=tree_ranked)
         >>> st = formation(mid() == 0, Line(20.0), 1.0, allocation=TreeRanked(settle=5.0))
     """
 
-    settle: float = 10.0
+    settle: float = 30.0
+    width: int = 16
+    recheck: float = 20.0
     needs_positions: ClassVar[bool] = False
     scalable: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
-        if not self.settle >= 0:
-            raise ValueError(f"settle must be >= 0 seconds, got {self.settle}")
+        if not (self.settle >= 0 and self.recheck >= 0):
+            raise ValueError(
+                f"settle and recheck must be >= 0 seconds, got {self.settle}, {self.recheck}"
+            )
+        if not (isinstance(self.width, int) and self.width >= 1):
+            raise ValueError(
+                f"width must be a positive int (children per device), got {self.width!r}"
+            )
 
     def ranks(
         self, potential: Field, leader: Field, follower: Field, metric: DistanceMetric | None
     ) -> tuple[Field, Field]:
         """``(rank, n)`` per device, ``(B, N)`` int each (see :func:`stable_ranks`)."""
-        return stable_ranks(potential, leader, follower, self.settle, metric)
+        return stable_ranks(
+            potential, leader, follower, self.settle, metric, self.width, self.recheck
+        )
 
     def __call__(self, present: Any, positions: Any, slots: Any, xp: Any) -> Any:
         raise TypeError("tree_ranked does not rank an id map; formation() calls its ranks() method")

@@ -1,0 +1,160 @@
+"""What the large formation scenarios (``v-shape-large``, ``line-large``, ``circle-large``) share.
+
+``n`` drones (``--set n=10000``) start on a square jittered lattice whose step and
+communication range keep the paper's ratio (range = 4/3 × step: 150 m / 200 m in the paper),
+so the network is connected however large ``n`` is. The defaults are the paper's (150 m step,
+±12.5 m jitter, 200 m range, 20 km/h, 1 m confidence, ε = 2 m). Scaling every length down does
+not shorten the formation: the paper's ratio of a round's flight to the range (5.5 m / 200 m)
+must stay small for the trees to follow the motion, so a V of ``n`` followers, whose arms are
+``n/2 × spacing`` long, takes about ``n/2 × spacing / 5.5`` simulated seconds (≈ 45 min for
+1 000 drones at 30 m). The leader is the device nearest the lattice centre. The default
+allocation is the scalable :data:`~macroswarm.swarm.pattern.tree_ranked` (O(K) messages; ``--set
+allocation=id`` ships the whole swarm's membership in every message, O(N)).
+
+Metrics: ``in_slot``, ``slot_error``, ``lost`` as in :mod:`._formation`, with the leader's id
+taken from the recorded ``leader`` column. Recorded: ``offset``, ``lost``, ``leader``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..core import ZERO, mid, mux
+from ._formation import leader_velocity
+from .registry import Param
+
+ALLOCATIONS = ("tree", "id", "distance")
+
+
+def lattice(n: int, step: float, jitter: float, seed: int) -> tuple[np.ndarray, int]:
+    """``(n, 3)`` positions on a square lattice (row-major, ``ceil(√n)`` columns) jittered by
+    ``± jitter`` metres, and the id of the device nearest its centre."""
+    cols = math.ceil(math.sqrt(n))
+    i = np.arange(n)
+    xy = np.stack([(i % cols) * step, (i // cols) * step], axis=-1).astype(float)
+    rng = np.random.default_rng(seed)
+    xy = xy + rng.uniform(-jitter, jitter, size=xy.shape)
+    centre = xy.mean(axis=0)
+    leader = int(np.argmin(((xy - centre) ** 2).sum(axis=-1)))
+    return np.concatenate([xy, np.zeros((n, 1))], axis=-1), leader
+
+
+def large_params(**extra: Param) -> dict[str, Param]:
+    """The parameters every large formation scenario takes (plus ``extra``)."""
+    params = {
+        "n": Param(1000, "number of drones (leader included)", int, min=2),
+        "step": Param(150.0, "lattice step, m", float, min=0.01),
+        "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
+        "radius": Param(
+            None, "communication range, m (default: 4/3 x step, the paper's ratio)", float, min=0
+        ),
+        "max_speed": Param(5.5, "drones' top speed, m/s", float, min=0.0),
+        "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
+        "eps": Param(2.0, "in_slot counts followers within eps of their slot, m", float, min=0),
+        "gain": Param(0.5, "proportional gain, 1/s", float, min=0.0),
+        "allocation": Param(
+            "tree",
+            "slot allocation: 'tree' (O(K) messages), 'id' or 'distance' (O(N))",
+            str,
+            choices=ALLOCATIONS,
+        ),
+        "settle": Param(10.0, "tree allocation: seconds before a bad freeze is redone", float),
+        "capacity": Param(32, "neighbour slots per device, self included", int, min=2),
+        "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),
+        "leader_heading": Param(90.0, "the leader's heading, degrees from +x", float),
+        "failure_fraction": Param(
+            0.0, "fraction of the devices removed (the leader never)", float, min=0.0, max=0.9
+        ),
+        "failure_at": Param(600.0, "when they are removed, s", float, min=0.0),
+        "record_every": Param(10.0, "seconds between recorded samples", float, min=0.01),
+    }
+    params.update(extra)
+    return params
+
+
+def allocation_of(p: dict[str, Any]) -> Any:
+    """The allocation object named by ``p["allocation"]``."""
+    from ..swarm.pattern import TreeRanked, distance_based, id_based
+
+    return {"tree": TreeRanked(p["settle"]), "id": id_based, "distance": distance_based}[
+        p["allocation"]
+    ]
+
+
+def _metrics(eps: float) -> dict[str, Callable]:
+    def errors(frame: Any, xp: Any) -> tuple[Any, Any]:
+        lead = frame.outputs["leader"]
+        pos = frame.positions
+        lp = (pos * lead[..., None]).sum(axis=1, keepdims=True)
+        d = pos - lp - frame.outputs["offset"]
+        follower = frame.alive & ~lead
+        return xp.sqrt((d * d).sum(axis=-1)), follower
+
+    def mean(v: Any, m: Any, xp: Any) -> Any:
+        return xp.where(m, v, 0.0).sum(axis=-1) / xp.maximum(m.sum(axis=-1), 1)
+
+    def in_slot(frame: Any, xp: Any) -> Any:
+        e, f = errors(frame, xp)
+        return mean((e <= eps) * 1.0, f, xp)
+
+    def slot_error(frame: Any, xp: Any) -> Any:
+        e, f = errors(frame, xp)
+        return mean(e, f, xp)
+
+    def lost(frame: Any, xp: Any) -> Any:
+        return (frame.outputs["lost"] & frame.alive).sum(axis=-1) * 1.0
+
+    return {"in_slot": in_slot, "slot_error": slot_error, "lost": lost}
+
+
+def build_large(p: dict[str, Any], shape: Any) -> tuple[Any, dict[str, Any]]:
+    """The ``Simulation`` and run options of a large formation scenario."""
+    from ..sim import Failures, Simulation
+    from ..swarm.pattern import formation
+
+    positions, leader_id = lattice(p["n"], p["step"], p["jitter"], p["seed"])
+    radius = p["radius"] if p["radius"] is not None else 4.0 / 3.0 * p["step"]
+    lv = leader_velocity(p)
+    allocation = allocation_of(p)
+
+    def program() -> dict[str, Any]:
+        leader = mid() == leader_id
+        st = formation(
+            leader,
+            shape,
+            p["confidence"],
+            mux(leader, lv, ZERO),
+            allocation=allocation,
+            max_speed=p["max_speed"],
+            gain=p["gain"],
+        )
+        return {"velocity": st.velocity, "offset": st.offset, "lost": st.lost, "leader": leader}
+
+    failures = None
+    if p["failure_fraction"] > 0:
+        failures = Failures(
+            fraction=p["failure_fraction"], at=p["failure_at"], protected=[leader_id]
+        )
+    sim = Simulation(
+        program,
+        positions,
+        replicas=p["replicas"],
+        seed=p["seed"],
+        radius=radius,
+        dt=1.0,
+        max_speed=p["max_speed"],
+        failures=failures,
+        backend=p["backend"],
+        capacity=p["capacity"],
+        neighbour_search="cells" if p["backend"] == "jax" and p["n"] > 512 else None,
+    )
+    run = {
+        "record_every": p["record_every"],
+        "record": ("offset", "lost", "leader"),
+        "metrics": _metrics(p["eps"]),
+    }
+    return sim, run

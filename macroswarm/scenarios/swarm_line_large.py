@@ -1,0 +1,33 @@
+"""``line-large``: ``n`` drones (``--set n=10000``) line up through the leader.
+
+The large counterpart of ``line`` (see :mod:`._formation_large`): followers fill the two halves
+of a line along x, ``spacing`` metres apart, with the scalable ``tree`` allocation by default.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ._formation_large import build_large, large_params
+from .registry import Param, Scenario, register
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    from ..swarm.pattern import Line
+
+    return build_large(p, Line(p["spacing"]))
+
+
+params = large_params(spacing=Param(20.0, "distance between neighbours on the line, m", float))
+
+SCENARIO = register(
+    Scenario(
+        name="line-large",
+        summary="n drones (default 1000) line up, O(K) slot allocation (pattern formation)",
+        params=params,
+        build=build,
+        duration=600.0,
+        tags=("pattern", "large"),
+    )
+)

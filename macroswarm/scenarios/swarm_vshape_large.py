@@ -1,0 +1,44 @@
+"""``v-shape-large``: ``n`` drones (``--set n=10000``) form a V behind the leader.
+
+The large counterpart of ``v-shape`` (see :mod:`._formation_large` for the lattice, its
+density and the defaults): a V of ``spacing`` metres per slot, ``opening`` degrees between the
+arms, oriented by the leader's heading, with the scalable ``tree`` allocation by default.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ._formation_large import build_large, large_params
+from .registry import Param, Scenario, register
+
+
+def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Simulation and run options from the resolved parameters."""
+    from ..swarm.pattern import VShape
+
+    return build_large(p, VShape(p["spacing"], math.radians(p["opening"]), p["arms"]))
+
+
+params = large_params(
+    spacing=Param(30.0, "distance between slots of an arm, m", float, min=0.0),
+    opening=Param(90.0, "angle between the arms, degrees", float, min=0.0, max=180.0),
+    arms=Param(
+        "halves",
+        "'halves' (reference) or 'alternating' ranks",
+        str,
+        choices=("halves", "alternating"),
+    ),
+)
+
+SCENARIO = register(
+    Scenario(
+        name="v-shape-large",
+        summary="n drones (default 1000) form a V, O(K) slot allocation (pattern formation)",
+        params=params,
+        build=build,
+        duration=600.0,
+        tags=("pattern", "large"),
+    )
+)
