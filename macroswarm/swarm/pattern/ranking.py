@@ -184,7 +184,7 @@ def stable_ranks(
     now = timestamp()
 
     def step(state: tuple) -> tuple:
-        epoch, frozen, go, n_fz, bad_for, full_at, small_at, lat_e, lat_r, _ = state
+        epoch, frozen, go, n_fz, bad_for, full_at, small_at, lat_e, lat_r, (o_r, o_n) = state
         # what the leader says (its state of the previous round), along the potential
         h_epoch, h_frozen, h_go, h_n, h_live_n = broadcast_along(
             potential, (epoch, frozen, go, n_fz, n_now), metric
@@ -215,7 +215,11 @@ def stable_ranks(
         take = follower & h_frozen & (lat_e != h_epoch) & (live >= 0)
         f_e = mux(take, h_epoch, mux(h_frozen, lat_e, -1))
         f_r = mux(take, live, mux(h_frozen, lat_r, -1))
-        mine = follower & h_frozen & (f_e == h_epoch) & (f_r >= 0) & (f_r < h_n)
+        mine = follower & h_frozen & h_go & (f_e == h_epoch) & (f_r >= 0) & (f_r < h_n)
+        # the slot a follower flies to: its latched rank once the leader says go; until the
+        # next go after a new epoch, the last one (a spurious re-epoch costs nothing)
+        out_r = mux(mine, f_r, mux(follower, o_r, -1))
+        out_n = mux(mine, h_n, mux(follower, o_n, 0))
         return (
             mux(root, l_epoch, h_epoch),
             mux(root, l_frozen, False),
@@ -226,15 +230,13 @@ def stable_ranks(
             mux(root, small_at2, now),
             f_e,
             f_r,
-            (mine & h_go, h_frozen, h_n, h_live_n),
+            (out_r, out_n),
         )
 
-    init = (0, False, False, 0, 0.0, 0.0, 0.0, -1, -1, (False, False, 0, 0))
+    init = (0, False, False, 0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
     st = rep(init, step)
-    latched, h_frozen, h_n, h_live_n = st[9]
-    rank = mux(latched, st[8], -1)  # no slot until frozen: followers wait (or keep the last)
-    n = mux(latched, h_n, h_live_n)
-    return mux(follower, rank, -1), n
+    rank, n = st[9]
+    return rank, n
 
 
 @dataclass(frozen=True)
