@@ -8,7 +8,7 @@ message (O(N) per device, O(K·N) work per round). :data:`tree_ranked` does not 
    subtree. A device whose own rank is ``s`` (the leader: none) numbers its subtree
    ``s, s+1, ...``: itself first, then its children's ranges one after the other in id order.
    Each device exports, for its children, their ids and the starts of their ranges (two
-   ``W``-vectors of int32, W = ``width``, 16 by default), and reads its own
+   ``W``-vectors of int32, W = ``width``, 32 by default), and reads its own
    start in its parent's: a depth-first (pre-order) numbering, distinct and exactly
    ``0 .. n−1`` once the tree is stable.
 2. **Freezing** (:func:`stable_ranks`): live ranks change whenever a subtree moves to another
@@ -81,7 +81,7 @@ def collect_sum(parent: Field, local: Field) -> Field:
     return share(local, lambda v: local + mux(nbr(parent) == me, v, 0.0).sum(include_self=False))
 
 
-def tree_ranks(potential: Field, follower: Field, width: int = 16) -> tuple[Field, Field, Field]:
+def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Field, Field, Field]:
     """Live pre-order ranks along the tree of ``potential`` (no freezing).
 
     Args:
@@ -157,7 +157,7 @@ def stable_ranks(
     follower: Field,
     settle: float = 30.0,
     metric: DistanceMetric | None = hops,
-    width: int = 16,
+    width: int = 32,
     recheck: float = 20.0,
 ) -> tuple[Field, Field]:
     """Ranks that are frozen once formed and re-allocated only when they stop being valid.
@@ -169,7 +169,8 @@ def stable_ranks(
             membership has changed: a new epoch.
         metric: the potential's metric (for the broadcast).
         width: the most children a device numbers (see :func:`tree_ranks`).
-        recheck: seconds without the frozen ranks passing :func:`permutation_check` after
+        recheck: seconds (plus four round trips along the tree's height, the time latching
+            and checking take) without the frozen ranks passing :func:`permutation_check` after
             which they are redone (collisions from latching while the tree changed, corrupted
             state).
     Returns:
@@ -181,6 +182,17 @@ def stable_ranks(
     n_now = Field(size.data.astype(np.int64))
     live_ok, _ = permutation_check(parent, live >= 0, live, n_now)
     dt = delta_time()
+    # the tree's height (at the root): latching and checking take a few trips along it
+    me = mid()
+    height = share(
+        potential,
+        lambda v: mux(
+            (nbr(parent) == me).any(include_self=False),
+            mux(nbr(parent) == me, v, -np.inf).max(include_self=False),
+            potential,
+        ),
+    )
+    height = mux(height < np.inf, height, 0.0)
     now = timestamp()
 
     def step(state: tuple) -> tuple:
@@ -190,19 +202,22 @@ def stable_ranks(
             potential, (epoch, frozen, go, n_fz, n_now), metric
         )
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
-        frozen_ok, counted = permutation_check(parent, latched, lat_r, h_n)
+        frozen_ok, _ = permutation_check(parent, latched, lat_r, h_n)
         # the leader's step: the counts it collects jump while subtrees change parents, so
         # the membership has changed only if no count in `settle` s reached (or stayed
         # within) the frozen one; a frozen allocation that fails the permutation check for
-        # `recheck` seconds of rounds where the counts are right (collisions, corrupted state)
+        # `recheck` seconds of rounds where the tree's count is right (collisions, corrupted
+        # state, followers that could not latch)
         # is redone as well
         reset = ~frozen
-        told = (n_now == n_fz) & counted
+        told = n_now == n_fz  # the tree's count is right: the check means something
         bad_for2 = mux(reset | frozen_ok, 0.0, mux(told, bad_for + dt, bad_for))
         full_at2 = mux(reset | (n_now >= n_fz), now, full_at)
         small_at2 = mux(reset | (n_now <= n_fz), now, small_at)
         expire = frozen & (
-            (now - full_at2 > settle) | (now - small_at2 > settle) | (bad_for2 > recheck)
+            (now - full_at2 > settle)
+            | (now - small_at2 > settle)
+            | (bad_for2 > recheck + 4.0 * height * dt)
         )
         freeze = ~frozen & live_ok & (n_now > 0)
         l_epoch = mux(expire, epoch + 1, epoch)
@@ -258,7 +273,7 @@ class TreeRanked:
     """
 
     settle: float = 30.0
-    width: int = 16
+    width: int = 32
     recheck: float = 20.0
     needs_positions: ClassVar[bool] = False
     scalable: ClassVar[bool] = True

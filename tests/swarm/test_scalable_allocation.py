@@ -1,0 +1,204 @@
+"""The scalable slot allocation (``tree_ranked``): distinct slots, backends, self-stabilisation,
+re-forming after failures, and rank stability on a moving swarm."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from macroswarm.core import ZERO, mid, mux
+from macroswarm.scenarios import get
+from macroswarm.sim import Network, Simulation
+from macroswarm.swarm.pattern import (
+    TreeRanked,
+    VShape,
+    formation,
+    formation_potential,
+    stable_ranks,
+    tree_ranked,
+    tree_ranks,
+)
+
+SETTLE, RECHECK = 5.0, 5.0
+
+
+def ranking_program(leader_id: int = 0):
+    def program():
+        lead = mid() == leader_id
+        pot = formation_potential(lead)
+        follower = ~lead & (pot < np.inf)
+        live, _, _ = tree_ranks(pot, follower)
+        rank, n = stable_ranks(pot, lead, follower, SETTLE, recheck=RECHECK)
+        return {"rank": rank, "n": n, "live": live, "hops": pot}
+
+    return program
+
+
+def connected_network(n: int, seed: int, radius: float = 30.0, replicas: int = 1) -> Network:
+    """A random connected unit-disk graph: device i lands within 0.9·radius of an earlier one."""
+    rng = np.random.default_rng(seed)
+    pos = np.zeros((n, 2))
+    for i in range(1, n):
+        j = rng.integers(0, i)
+        a, r = rng.uniform(0, 2 * np.pi), rng.uniform(0.2, 0.9) * radius
+        pos[i] = pos[j] + r * np.array([np.cos(a), np.sin(a)])
+    return Network(np.broadcast_to(pos, (replicas, n, 2)), radius)
+
+
+def hop_diameter(net: Network) -> float:
+    """Largest finite hop distance from device 0 (BFS on the unit-disk graph); inf if split."""
+    idx, valid = net.idx[0], net.valid[0]
+    n = idx.shape[0]
+    d = np.full(n, np.inf)
+    d[0] = 0
+    frontier = [0]
+    while frontier:
+        nxt = []
+        for u in frontier:
+            for v in idx[u, 1:][valid[u, 1:]]:
+                if d[v] == np.inf:
+                    d[v] = d[u] + 1
+                    nxt.append(int(v))
+        frontier = nxt
+    return float(d.max())
+
+
+def assert_permutation(rank: np.ndarray, n: np.ndarray, followers: np.ndarray) -> None:
+    """Every follower holds a distinct rank of 0..m-1 (m = number of followers), n = m."""
+    m = int(followers.sum())
+    assert sorted(rank[followers].tolist()) == list(range(m))
+    assert (n[followers] == m).all()
+    assert (rank[~followers] == -1).all()
+
+
+@settings(max_examples=12, deadline=None)
+@given(n=st.integers(2, 16), seed=st.integers(0, 10_000))
+def test_distinct_slots_on_random_connected_graphs(n: int, seed: int) -> None:
+    net = connected_network(n, seed)
+    d = hop_diameter(net)
+    assert np.isfinite(d)
+    rounds = int(10 * d + 10)
+    out = net.run(ranking_program(0), rounds).outputs
+    followers = np.arange(n) != 0
+    assert_permutation(out["rank"][0], out["n"][0], followers)
+    # the live pre-order ranks, before freezing, are a permutation as well
+    assert sorted(out["live"][0][followers].tolist()) == list(range(n - 1))
+
+
+def test_numpy_equals_jax() -> None:
+    net = connected_network(30, 3, replicas=2)
+    prog = ranking_program(5)
+    a = net.run(prog, 60, backend="numpy").outputs
+    b = net.run(prog, 60, backend="jax").outputs
+    for k in ("rank", "n", "live"):
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def _corrupt(state, rng: np.random.Generator, n: int):
+    """Random values of the right dtype in every stored and exported leaf."""
+
+    def garble(a: np.ndarray) -> np.ndarray:
+        a = np.asarray(a)
+        if a.dtype == bool:
+            return rng.random(a.shape) < 0.5
+        if np.issubdtype(a.dtype, np.integer):
+            return rng.integers(-3, n + 3, size=a.shape).astype(a.dtype)
+        return rng.uniform(-5.0, 60.0, size=a.shape).astype(a.dtype)
+
+    stored, export, out, last, tick = state
+    stored = {p: {**e, "v": tuple(garble(v) for v in e["v"])} for p, e in stored.items()}
+    export = {p: (tuple(garble(v) for v in leaves), dom) for p, (leaves, dom) in export.items()}
+    return stored, export, out, last, tick
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_converges_from_corrupted_state_within_a_diameter_bound(seed: int) -> None:
+    net = connected_network(25, seed + 20)
+    d = hop_diameter(net)
+    assert np.isfinite(d)
+    prog = ranking_program(0)
+    first = net.run(prog, int(10 * d + 10))
+    rng = np.random.default_rng(seed)
+    state = _corrupt(first.state, rng, 25)
+    # the bound: the gradient (D), sizes and live ranks (2D), the freeze check and broadcast
+    # (2D), latching and the go (2D), plus the hysteresis a corrupted freeze may hold
+    # (settle + recheck, at most twice: a corrupted epoch, then its redo)
+    bound = int(10 * d + 2 * (SETTLE + RECHECK) + 10)
+    out = net.run(prog, bound, state=state).outputs
+    assert_permutation(out["rank"][0], out["n"][0], np.arange(25) != 0)
+
+
+def _v_run(n_alive_fraction: float, duration: float, **over):
+    sc = get("v-shape-large")
+    p = sc.resolve({"n": 49, "record_every": 10.0, "settle": 20.0, **over})
+    p.update(seed=0, replicas=1, backend="numpy")
+    if n_alive_fraction < 1:
+        p.update(failure_fraction=1 - n_alive_fraction)
+    sim, run = sc.build(p)
+    return p, sim.run(duration, **run)
+
+
+def test_v_reforms_after_30_percent_failures() -> None:
+    p, res = _v_run(0.7, 1200.0, failure_at=500.0)
+    in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
+    times = np.asarray(res.times)
+    assert in_slot[times == 490.0][0] >= 0.95  # formed before the failures
+    assert in_slot[-1] >= 0.95  # re-formed after
+    # the slots are those of the V for the number of alive followers
+    alive = np.asarray(res.alive)[-1, 0]
+    lead = np.asarray(res.outputs["leader"])[-1, 0]
+    off = np.asarray(res.outputs["offset"])[-1, 0][alive & ~lead]
+    m = off.shape[0]
+    assert abs(m - 0.7 * 48) <= 1
+    v = VShape(p["spacing"], math.radians(p["opening"]), p["arms"])
+    want = v(np.arange(m), m, np.array([0.0, 1.0, 0.0]), np)
+    key = lambda a: np.lexsort((np.round(a[:, 1], 3), np.round(a[:, 0], 3)))  # noqa: E731
+    np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
+
+
+def test_ranks_settle_on_a_moving_swarm() -> None:
+    """The leader flies at 2 m/s while the V forms: count every follower's slot changes once
+    it has its first slot."""
+    from macroswarm.scenarios._formation_large import lattice
+
+    pos, lid = lattice(49, 150.0, 12.5, 0)
+
+    def program():
+        lead = mid() == lid
+        vel = mux(lead, np.array([0.0, 2.0, 0.0]), ZERO)
+        s = formation(
+            lead, VShape(30.0, math.pi / 2), 1.0, vel, allocation=tree_ranked, max_speed=5.5
+        )
+        return {"velocity": s.velocity, "rank": s.rank, "offset": s.offset, "leader": lead}
+
+    sim = Simulation(program, pos, radius=200.0, max_speed=5.5)
+    res = sim.run(900.0, record_every=1.0, record=("rank", "offset", "leader"))
+    rank = np.asarray(res.outputs["rank"])[:, 0]  # (T, N)
+    followers = np.arange(49) != lid
+    r = rank[:, followers]
+    changes = []
+    for j in range(r.shape[1]):
+        got = r[:, j][r[:, j] >= 0]
+        changes.append(int((np.diff(got) != 0).sum()) if got.size else 99)
+    changes = np.array(changes)
+    assert (rank[-1, followers] >= 0).all()
+    assert sorted(rank[-1, followers].tolist()) == list(range(48))
+    assert changes.max() <= 1, changes
+    # and the V formed around the moving leader
+    p = np.asarray(res.positions)[-1, 0]
+    off = np.asarray(res.outputs["offset"])[-1, 0]
+    err = np.linalg.norm(p - p[lid] - off, axis=-1)[followers]
+    assert (err <= 2.0).mean() >= 0.95
+
+
+def test_tree_ranked_validates_its_arguments() -> None:
+    with pytest.raises(ValueError, match="settle"):
+        TreeRanked(settle=-1.0)
+    with pytest.raises(ValueError, match="width"):
+        TreeRanked(width=0)
+    with pytest.raises(TypeError, match="ranks"):
+        tree_ranked(None, None, None, np)
