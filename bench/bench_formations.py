@@ -1,0 +1,222 @@
+"""Formations at scale: the ``tree`` allocation (O(K) messages) against ``id`` (O(N)).
+
+Cases (each in its own subprocess, so that peak RSS is the case's own):
+
+* ``v-shape-large`` (paper geometry: 150 m lattice, 200 m range, 30 m slots, 20 km/h) at
+  N = 1 000 (JAX and numpy) and N = 10 000 (JAX): time to form (first sample with ≥ 95 % of the
+  followers within ε = 2 × confidence), wall time per simulated second (steady: a second,
+  identical run after the compiling one on JAX), device-rounds per second, bytes per export
+  (the exported leaves' bytes per device, from one evaluated round), peak RSS;
+* the paper's 49-drone V at B = 80 (JAX), ``tree`` vs ``id``: µs per device-round, steady.
+
+Usage: ``nice python bench/bench_formations.py [--quick]`` → ``bench/results/formations.md``
+(and ``.json``). ``--quick`` shortens every run (for a smoke test).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+
+
+def export_bytes(sim) -> float:
+    """Bytes of the exported leaves per device after one evaluated round (numpy)."""
+    import numpy as np
+
+    from macroswarm.sim import Network
+
+    pos = np.asarray(sim.initial_positions)[:1]
+    net = Network(pos, float(np.asarray(sim.radius).reshape(-1)[0]))
+    st = net.initial_state(sim.program)
+    export = st[1]
+    b, n = pos.shape[:2]
+    total = sum(np.asarray(v).nbytes for leaves, _ in export.values() for v in leaves)
+    return total / (b * n)
+
+
+def run_case(spec: dict) -> dict:
+    """One case, in this process: returns its measurements."""
+    import numpy as np
+
+    from macroswarm.scenarios import get
+
+    sc = get(spec["scenario"])
+    over = {k: v for k, v in spec.get("set", {}).items()}
+    p = sc.resolve(over)
+    p.update(seed=0, replicas=spec.get("replicas", 1), backend=spec["backend"])
+    sim, run = sc.build(p)
+    run = {**run, "record_every": spec["record_every"]}
+    duration = float(spec["duration"])
+    out: dict = {"case": spec["name"], "backend": spec["backend"], "n": sim.n}
+    out["bytes_per_export"] = export_bytes(sim) if sim.n <= 2000 else None
+    t0 = time.perf_counter()
+    res = sim.run(duration, **run)
+    first = time.perf_counter() - t0
+    wall = first
+    if spec["backend"] == "jax" and spec.get("steady", True):
+        t0 = time.perf_counter()  # the same Simulation: its compiled scan is reused
+        res = sim.run(duration, **run)
+        wall = time.perf_counter() - t0
+    in_slot = np.asarray(res.metrics["in_slot"]).mean(axis=1)
+    times = np.asarray(res.times)
+    formed = np.nonzero(in_slot >= 0.95)[0]
+    out.update(
+        duration_s=duration,
+        first_run_wall_s=first,
+        wall_s=wall,
+        wall_per_sim_s=wall / duration,
+        sim_s_per_wall_s=duration / wall,
+        device_rounds_per_s=sim.n * p["replicas"] * duration / wall,
+        us_per_device_round=1e6 * wall / (sim.n * p["replicas"] * duration),
+        time_to_form_s=float(times[formed[0]]) if formed.size else None,
+        final_in_slot=float(in_slot[-1]),
+        peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    )
+    return out
+
+
+def cases(quick: bool) -> list[dict]:
+    q = 0.1 if quick else 1.0
+    v = "v-shape-large"
+    return [
+        {
+            "name": "V N=1000 tree",
+            "scenario": v,
+            "backend": "jax",
+            "set": {"n": 1000},
+            "duration": 4000 * q,
+            "record_every": 20.0,
+        },
+        {
+            "name": "V N=1000 tree",
+            "scenario": v,
+            "backend": "numpy",
+            "set": {"n": 1000},
+            "duration": 4000 * q,
+            "record_every": 20.0,
+        },
+        {
+            "name": "V N=10000 tree",
+            "scenario": v,
+            "backend": "jax",
+            "set": {"n": 10000},
+            "duration": 300 * q,
+            "record_every": 20.0,
+            "steady": False,
+        },
+        {
+            "name": "V N=1000 id",
+            "scenario": v,
+            "backend": "jax",
+            "set": {"n": 1000, "allocation": "id"},
+            "duration": 200 * q,
+            "record_every": 20.0,
+        },
+        {
+            "name": "V 49 B=80 tree",
+            "scenario": v,
+            "backend": "jax",
+            "replicas": 80,
+            "set": {"n": 49},
+            "duration": 600 * q,
+            "record_every": 20.0,
+        },
+        {
+            "name": "V 49 B=80 id",
+            "scenario": v,
+            "backend": "jax",
+            "replicas": 80,
+            "set": {"n": 49, "allocation": "id"},
+            "duration": 600 * q,
+            "record_every": 20.0,
+        },
+    ]
+
+
+def fmt(x, spec: str = ".3g") -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def table(rows: list[dict]) -> str:
+    head = (
+        "| case | backend | N·B | time to form (s) | final in_slot | wall s / sim s | "
+        "sim s / wall s | device-rounds/s | µs / device-round | bytes / export | "
+        "peak RSS (MiB) | wall (s, first run) |\n|" + "---|" * 12 + "\n"
+    )
+    body = ""
+    for r in rows:
+        if "error" in r:
+            body += f"| {r['case']} | {r['backend']} | error: {r['error'][:80]} |\n"
+            continue
+        body += (
+            f"| {r['case']} | {r['backend']} | {r['n'] * r.get('replicas', 1)} | "
+            f"{fmt(r['time_to_form_s'], '.0f')} | {r['final_in_slot']:.3f} | "
+            f"{r['wall_per_sim_s']:.4f} | {r['sim_s_per_wall_s']:.1f} | "
+            f"{r['device_rounds_per_s']:.3g} | {r['us_per_device_round']:.3f} | "
+            f"{fmt(r['bytes_per_export'], '.0f')} | {r['peak_rss_mib']:.0f} | "
+            f"{r['first_run_wall_s']:.1f} |\n"
+        )
+    return head + body
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="shorter runs (smoke test)")
+    ap.add_argument("--case", help=argparse.SUPPRESS)  # internal: run one case, print JSON
+    ap.add_argument("--only", help="run only the cases whose name contains this")
+    args = ap.parse_args()
+    if args.case:
+        spec = json.loads(args.case)
+        print("RESULT " + json.dumps(run_case(spec)))
+        return
+    rows = []
+    for spec in cases(args.quick):
+        if args.only and args.only not in spec["name"]:
+            continue
+        t0 = time.perf_counter()
+        proc = subprocess.run(
+            [sys.executable, __file__, "--case", json.dumps(spec)],
+            capture_output=True,
+            text=True,
+            env=os.environ.copy(),
+        )
+        line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+        if line:
+            r = json.loads(line[-1][7:])
+            r["replicas"] = spec.get("replicas", 1)
+        else:
+            r = {
+                "case": spec["name"],
+                "backend": spec["backend"],
+                "error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "?",
+            }
+        rows.append(r)
+        print(
+            f"{spec['name']} [{spec['backend']}] {time.perf_counter() - t0:.0f} s: {r}", flush=True
+        )
+    RESULTS.mkdir(exist_ok=True)
+    md = RESULTS / "formations.md"
+    js = RESULTS / "formations.json"
+    tmp_md, tmp_js = md.with_suffix(".md.tmp"), js.with_suffix(".json.tmp")
+    tmp_md.write_text(
+        "# Formations at scale (bench/bench_formations.py)\n\n"
+        + ("Quick (shortened) runs.\n\n" if args.quick else "")
+        + table(rows)
+    )
+    tmp_js.write_text(json.dumps(rows, indent=1))
+    os.replace(tmp_md, md)
+    os.replace(tmp_js, js)
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()
