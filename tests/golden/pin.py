@@ -71,8 +71,9 @@ def all_arrays(backend: str = "numpy") -> dict[str, np.ndarray]:
     from macroswarm.scenarios import scenarios
 
     out = lib_arrays(backend)
-    for name in scenarios():
-        out.update(scenario_arrays(name, backend))
+    for name, sc in scenarios().items():
+        if "large" not in sc.tags:  # thousands of drones: benchmarked, not pinned
+            out.update(scenario_arrays(name, backend))
     return out
 
 

@@ -25,8 +25,13 @@ def _compare(got: dict[str, np.ndarray], prefix: str, atol: float) -> None:
 def test_every_builtin_scenario_is_pinned():
     from macroswarm.scenarios import scenarios
 
-    # scenarios registered by users (a docs snippet, a test) are not the package's own
-    builtin = [n for n, sc in scenarios().items() if sc.build.__module__.startswith("macroswarm.")]
+    # scenarios registered by users (a docs snippet, a test) are not the package's own; the
+    # "large" ones (thousands of drones) are measured by bench/bench_formations.py, not pinned
+    builtin = [
+        n
+        for n, sc in scenarios().items()
+        if sc.build.__module__.startswith("macroswarm.") and "large" not in sc.tags
+    ]
     assert sorted(builtin) == SCENARIOS
 
 
