@@ -360,7 +360,9 @@ def formation(
         leader_velocity: the leader's own velocity goal ``(B, N, 3)`` m/s (only the leader's
             value is used); it also gives the heading shapes are oriented by.
         allocation: an :class:`~.allocation.Allocation`: :data:`~.allocation.id_based`
-            (reference) or :data:`~.allocation.distance_based`.
+            (reference), :data:`~.allocation.distance_based` (both O(N) per message), or the
+            scalable :data:`~.ranking.tree_ranked` (O(K): ranks along the tree, frozen once
+            formed; ``hold`` and ``n_ids`` do not apply to it).
         approach: ``"proportional"`` or ``"unit"`` (the reference): see
             :func:`approach_velocity`.
         max_speed: m/s, the followers' top approach speed (the reference moves at 1).
