@@ -196,10 +196,11 @@ def stable_ranks(
     now = timestamp()
 
     def step(state: tuple) -> tuple:
-        epoch, frozen, go, n_fz, bad_for, full_at, small_at, lat_e, lat_r, (o_r, o_n) = state
+        epoch, frozen, go, keep, n_fz, bad_for, full_at, small_at, lat_e, lat_r, out = state
+        o_r, o_n = out
         # what the leader says (its state of the previous round), along the potential
-        h_epoch, h_frozen, h_go, h_n, h_live_n = broadcast_along(
-            potential, (epoch, frozen, go, n_fz, n_now), metric
+        h_epoch, h_frozen, h_go, h_keep, h_n = broadcast_along(
+            potential, (epoch, frozen, go, keep, n_fz), metric
         )
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
         frozen_ok, _ = permutation_check(parent, latched, lat_r, h_n)
@@ -219,7 +220,11 @@ def stable_ranks(
             | (now - small_at2 > settle)
             | (bad_for2 > recheck + 4.0 * height * dt)
         )
-        freeze = ~frozen & live_ok & (n_now > 0)
+        # a new epoch keeps the slots followers fly to when they still are a permutation for
+        # the count (a spurious epoch, e.g. a subtree cut off a while): no reshuffle
+        kept_ok, _ = permutation_check(parent, follower & (o_r >= 0), o_r, n_now)
+        freeze = ~frozen & (kept_ok | live_ok) & (n_now > 0)
+        l_keep = mux(freeze, kept_ok, keep)
         l_epoch = mux(expire, epoch + 1, epoch)
         l_frozen = mux(expire, False, frozen | freeze)
         # followers hold still until every one has latched (else the first to move change
@@ -227,9 +232,10 @@ def stable_ranks(
         l_go = frozen & ~expire & (go | frozen_ok)
         l_n = mux(freeze, n_now, n_fz)
         # a follower latches its live rank on first hearing a frozen epoch
-        take = follower & h_frozen & (lat_e != h_epoch) & (live >= 0)
+        source = mux(h_keep, o_r, live)
+        take = follower & h_frozen & (lat_e != h_epoch) & (source >= 0)
         f_e = mux(take, h_epoch, mux(h_frozen, lat_e, -1))
-        f_r = mux(take, live, mux(h_frozen, lat_r, -1))
+        f_r = mux(take, source, mux(h_frozen, lat_r, -1))
         mine = follower & h_frozen & h_go & (f_e == h_epoch) & (f_r >= 0) & (f_r < h_n)
         # the slot a follower flies to: its latched rank once the leader says go; until the
         # next go after a new epoch, the last one (a spurious re-epoch costs nothing)
@@ -239,6 +245,7 @@ def stable_ranks(
             mux(root, l_epoch, h_epoch),
             mux(root, l_frozen, False),
             mux(root, l_go, False),
+            mux(root, l_keep, False),
             mux(root, l_n, 0),
             mux(root, bad_for2, 0.0),
             mux(root, full_at2, now),
@@ -248,9 +255,9 @@ def stable_ranks(
             (out_r, out_n),
         )
 
-    init = (0, False, False, 0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
+    init = (0, False, False, False, 0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
     st = rep(init, step)
-    rank, n = st[9]
+    rank, n = st[10]
     return rank, n
 
 
