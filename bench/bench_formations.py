@@ -57,7 +57,7 @@ def run_case(spec: dict) -> dict:
     run = {**run, "record_every": spec["record_every"]}
     duration = float(spec["duration"])
     out: dict = {"case": spec["name"], "backend": spec["backend"], "n": sim.n}
-    out["bytes_per_export"] = export_bytes(sim) if sim.n <= 2000 else None
+    out["bytes_per_export"] = export_bytes(sim)
     t0 = time.perf_counter()
     res = sim.run(duration, **run)
     first = time.perf_counter() - t0
@@ -87,58 +87,19 @@ def run_case(spec: dict) -> dict:
 def cases(quick: bool) -> list[dict]:
     q = 0.1 if quick else 1.0
     v = "v-shape-large"
+
+    def case(name, backend, duration, replicas=1, steady=True, **over):
+        return {"name": name, "scenario": v, "backend": backend, "set": over,
+                "duration": duration * q, "record_every": 20.0, "replicas": replicas,
+                "steady": steady}  # fmt: skip
+
     return [
-        {
-            "name": "V N=1000 tree",
-            "scenario": v,
-            "backend": "jax",
-            "set": {"n": 1000},
-            "duration": 4000 * q,
-            "record_every": 20.0,
-        },
-        {
-            "name": "V N=1000 tree",
-            "scenario": v,
-            "backend": "numpy",
-            "set": {"n": 1000},
-            "duration": 4000 * q,
-            "record_every": 20.0,
-        },
-        {
-            "name": "V N=10000 tree",
-            "scenario": v,
-            "backend": "jax",
-            "set": {"n": 10000},
-            "duration": 300 * q,
-            "record_every": 20.0,
-            "steady": False,
-        },
-        {
-            "name": "V N=1000 id",
-            "scenario": v,
-            "backend": "jax",
-            "set": {"n": 1000, "allocation": "id"},
-            "duration": 200 * q,
-            "record_every": 20.0,
-        },
-        {
-            "name": "V 49 B=80 tree",
-            "scenario": v,
-            "backend": "jax",
-            "replicas": 80,
-            "set": {"n": 49},
-            "duration": 600 * q,
-            "record_every": 20.0,
-        },
-        {
-            "name": "V 49 B=80 id",
-            "scenario": v,
-            "backend": "jax",
-            "replicas": 80,
-            "set": {"n": 49, "allocation": "id"},
-            "duration": 600 * q,
-            "record_every": 20.0,
-        },
+        case("V N=1000 tree", "jax", 3200, steady=False, n=1000),
+        case("V N=1000 tree", "numpy", 400, n=1000),
+        case("V N=10000 tree", "jax", 100, steady=False, n=10000),
+        case("V N=1000 id", "jax", 200, steady=False, n=1000, allocation="id"),
+        case("V 49 B=80 tree", "jax", 600, replicas=80, n=49),
+        case("V 49 B=80 id", "jax", 600, replicas=80, n=49, allocation="id"),
     ]
 
 
