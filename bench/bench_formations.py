@@ -168,10 +168,13 @@ def main() -> None:
     md = RESULTS / "formations.md"
     js = RESULTS / "formations.json"
     tmp_md, tmp_js = md.with_suffix(".md.tmp"), js.with_suffix(".json.tmp")
+    old = md.read_text() if md.exists() else ""
+    notes = old[old.index("\nMeasured ") :] if "\nMeasured " in old else ""
     tmp_md.write_text(
         "# Formations at scale (bench/bench_formations.py)\n\n"
         + ("Quick (shortened) runs.\n\n" if args.quick else "")
         + table(rows)
+        + notes  # the hand-written notes of the last full run are kept
     )
     tmp_js.write_text(json.dumps(rows, indent=1))
     os.replace(tmp_md, md)
