@@ -98,6 +98,7 @@ def cases(quick: bool) -> list[dict]:
         case("V N=1000 tree", "numpy", 400, n=1000),
         case("V N=10000 tree", "jax", 100, steady=False, n=10000),
         case("V N=1000 id", "jax", 200, steady=False, n=1000, allocation="id"),
+        case("V N=1000 id", "numpy", 60, n=1000, allocation="id"),
         case("V 49 B=80 tree", "jax", 600, replicas=80, n=49),
         case("V 49 B=80 id", "jax", 600, replicas=80, n=49, allocation="id"),
     ]
