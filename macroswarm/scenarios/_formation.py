@@ -32,13 +32,21 @@ from .registry import Param
 
 ROWS = COLS = 7
 LEADER = ROWS * COLS // 2
-"""The leader: the centre of the lattice, id 24."""
+"""The leader of the default 7×7 lattice: its centre, id 24."""
+
+
+def leader_of(p: dict[str, Any]) -> int:
+    """The leader of a ``size`` × ``size`` lattice: the device at its centre (row and column
+    ``size // 2``; id 24 for 7×7, 36 for 8×8, 40 for 9×9)."""
+    size = int(p.get("size", ROWS))
+    return (size // 2) * size + size // 2
 
 
 def common_params(**defaults: Any) -> dict[str, Param]:
     """The parameters every formation scenario takes; ``defaults`` replaces some defaults
     (e.g. ``max_speed=3.0``)."""
     params = {
+        "size": Param(ROWS, "the lattice is size x size drones (paper: 7, 8, 9)", int, min=2),
         "step": Param(150.0, "lattice step, m", float, min=1.0),
         "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
         "radius": Param(200.0, "communication range, m", float, min=1.0),
@@ -63,6 +71,12 @@ def common_params(**defaults: Any) -> dict[str, Param]:
         "failure_at": Param(300.0, "when they are removed, s", float, min=0.0),
         "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
         "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
+        "noise_model": Param(
+            "pair",
+            "'pair' (a draw per neighbour vector) or 'position' (the paper's: perceived positions)",
+            str,
+            choices=("pair", "position"),
+        ),
         "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
     }
     unknown = sorted(set(defaults) - set(params))
@@ -80,7 +94,8 @@ def leader_velocity(p: dict[str, Any]) -> np.ndarray:
 
 
 def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) -> Callable:
-    """The aggregate program: ``formation`` of ``shape`` around device :data:`LEADER`.
+    """The aggregate program: ``formation`` of ``shape`` around the centre device
+    (:func:`leader_of`).
 
     Returns ``{"velocity", "offset", "lost", "leader"}``. With ``own_heading`` every device
     orients the slots by its own previous velocity (the reference's ``vShape`` listing).
@@ -88,6 +103,7 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     from ..swarm.pattern import distance_based, formation, id_based
 
     lv = leader_velocity(p)
+    lead_id = leader_of(p)
     options = {
         "allocation": id_based if p["allocation"] == "id" else distance_based,
         "approach": p["approach"],
@@ -96,7 +112,7 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     }
 
     def program() -> dict[str, Any]:
-        leader = mid() == LEADER
+        leader = mid() == lead_id
         v_lead = mux(leader, lv, ZERO)
         if own_heading:
 
@@ -115,9 +131,15 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     return program
 
 
+def _leader(frame: Any) -> int:
+    """The leader of the recorded lattice (N = size²)."""
+    size = math.isqrt(frame.positions.shape[1])
+    return (size // 2) * size + size // 2
+
+
 def _followers(frame: Any, xp: Any) -> Any:
     ids = xp.arange(frame.positions.shape[1])
-    return frame.alive & (ids != LEADER)[None, :]
+    return frame.alive & (ids != _leader(frame))[None, :]
 
 
 def _mean(values: Any, mask: Any, xp: Any) -> Any:
@@ -127,7 +149,8 @@ def _mean(values: Any, mask: Any, xp: Any) -> Any:
 def relative(frame: Any) -> Any:
     """``(B, N, 3)`` every device's true position relative to the leader."""
     pos = frame.positions
-    return pos - pos[:, LEADER : LEADER + 1]
+    lead = _leader(frame)
+    return pos - pos[:, lead : lead + 1]
 
 
 def slot_errors(frame: Any, xp: Any) -> Any:
@@ -164,13 +187,16 @@ def build_formation(
     from ..sim import Failures, Simulation, deployments
 
     step = p["step"]
+    size = int(p["size"])
     failures = None
     if p["failure_fraction"] > 0:
-        failures = Failures(fraction=p["failure_fraction"], at=p["failure_at"], protected=[LEADER])
+        failures = Failures(
+            fraction=p["failure_fraction"], at=p["failure_at"], protected=[leader_of(p)]
+        )
     sim = Simulation(
         formation_program(p, shape, own_heading),
         deployments.grid(
-            (0.0, 0.0), ((COLS - 1) * step, (ROWS - 1) * step), step=step, jitter=p["jitter"]
+            (0.0, 0.0), ((size - 1) * step, (size - 1) * step), step=step, jitter=p["jitter"]
         ),
         replicas=p["replicas"],
         seed=p["seed"],
@@ -179,6 +205,7 @@ def build_formation(
         max_speed=p["max_speed"],
         loss=p["loss"],
         noise=p["noise"],
+        noise_model=p["noise_model"],
         failures=failures,
         backend=p["backend"],
     )

@@ -1,8 +1,12 @@
 """What devices perceive of positions: the true geometry plus Gaussian noise of σ = P.
 
 * the ``position`` sensor: ``p + ε`` with ``ε ~ N(0, σ²)`` per axis, drawn per device per tick;
-* ``nbr_vector`` (and so ``nbr_range``): ``(p_j - p_i) + ε_ij``, one draw per axis per
-  (receiver, sender) pair per tick — a range-and-bearing measurement of each neighbour.
+* ``nbr_vector`` (and so ``nbr_range``), noise model ``"pair"`` (default):
+  ``(p_j - p_i) + ε_ij``, one draw per axis per (receiver, sender) pair per tick — a
+  range-and-bearing measurement of each neighbour;
+* noise model ``"position"`` (the paper's, MacroSwarm Sect. 6.1: ``x_p = x + N(0, P²)``,
+  ``y_p = y + N(0, P²)``): ``p̃_j - p̃_i`` from the devices' perceived positions (the
+  ``position`` sensor's draws), so a device's error is shared by all who see it.
 
 The noise is in the plane (x, y) for planar worlds and on every axis in 3-D worlds; the true
 positions (what moves, what decides who is in range, what metrics see) are never touched. Draws
@@ -20,6 +24,8 @@ from ..core.random import hash_counters, mix, stable_hash, to_uniform
 
 _POS = stable_hash("noise.position")
 _NBR = stable_hash("noise.nbr_vector")
+MODELS = ("pair", "position")
+"""The noise models of neighbour vectors (see the module docstring)."""
 
 
 def _normal3(xp: Any, h: Any) -> Any:
@@ -48,13 +54,17 @@ def neighbour_vectors(
     tick: Any,
     ids: Any,
     axes: Any,
+    perceived: Any | None = None,
 ) -> tuple[Any, Any]:
     """``(nbr_vector (B, N, K, 3), nbr_distance (B, N, K))`` as the receivers perceive them.
 
-    Zero at slot 0 (self) and at invalid slots; ``sigma`` None means no noise.
+    Zero at slot 0 (self) and at invalid slots; ``sigma`` None means no noise. ``perceived``
+    ``(B, N, 3)``: the paper's model, vectors between perceived positions (``sigma`` unused).
     """
     b, n, k = idx.shape
     flat = idx + (xp.arange(b, dtype=idx.dtype) * n)[:, None, None]
+    if perceived is not None:
+        pos, sigma = perceived, None
     vec = take_rows(xp, pos.reshape(b * n, 3), flat) - pos[:, :, None, :]
     if sigma is not None:
         h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_NBR), ids[:, :, None], idx)

@@ -42,7 +42,7 @@ from ..core.round import evaluate, silence
 from ..core.tree import tree_map
 from ..files import jsonable
 from . import deployments as _deployments
-from . import faults, inbox, kinematics, rounds, tick, topology
+from . import faults, inbox, kinematics, perception, rounds, tick, topology
 from ._checks import finite_float, per_replica, positive_int, ticks_of
 from .environment import Environment
 from .faults import Failures
@@ -72,6 +72,9 @@ class Simulation:
         loss: probability D that one delivery is lost (a number or one per replica).
         retention: seconds a received export stays valid (>= dt; a number or per replica).
         noise: σ = P of the position perception, m (a number or one per replica).
+        noise_model: how neighbour vectors are noisy: ``"pair"`` (one draw per pair) or
+            ``"position"`` (the paper's: from the perceived positions); see
+            :mod:`.perception`.
         failures: a :class:`Failures` event, a list of them, or None.
         environment: an :class:`Environment` (obstacles, alarms, ...) or None.
         sensors: per-device constant properties: name → ``(N, ...)`` or ``(B, N, ...)``.
@@ -100,6 +103,7 @@ class Simulation:
         loss: float | Sequence[float] = 0.0,
         retention: float | Sequence[float] = 5.0,
         noise: float | Sequence[float] = 0.0,
+        noise_model: str = "pair",
         failures: Failures | Sequence[Failures] | None = None,
         environment: Environment | None = None,
         sensors: dict[str, Any] | None = None,
@@ -132,6 +136,12 @@ class Simulation:
         self.max_speed = per_replica(max_speed, b, "max_speed", low=0.0, unit="m/s")
         self.loss = per_replica(loss, b, "loss", low=0.0, high=1.0)
         self.noise = per_replica(noise, b, "noise", low=0.0, unit="m")
+        if noise_model not in perception.MODELS:
+            raise ValueError(
+                f"noise_model must be 'pair' (one draw per neighbour pair) or 'position' "
+                f"(the paper's, from perceived positions), got {noise_model!r}"
+            )
+        self.noise_model = noise_model
         self.retention = per_replica(retention, b, "retention", low=self.dt * (1 - 1e-9), unit="s")
         if actuation not in kinematics.MODES:
             raise ValueError(
@@ -252,6 +262,7 @@ class Simulation:
                 "loss": self.loss,
                 "retention": self.retention,
                 "noise": self.noise,
+                **({"noise_model": self.noise_model} if self.noise_model != "pair" else {}),
                 "failures": [f.config(r) for f, r in zip(self.failures, self._fail, strict=True)],
                 "environment": self.environment.config(env_static) if self.environment else None,
                 "sensors": {k: _describe(v) for k, v in self.consts.items()},
@@ -326,6 +337,7 @@ class Simulation:
             rounds=self.rounds.kind,
             actuation=self.actuation,
             noise=bool(np.any(self.noise > 0)),
+            noise_model=self.noise_model,
             loss=bool(np.any(self.loss > 0)),
             failures=bool(self._fail),
             environment=self.environment,

@@ -46,6 +46,7 @@ class Spec:
         b, n: replicas and devices. h: ring length in ticks. dt: the tick, s.
         rounds: the round kind. actuation: ``"round"`` or ``"long"``.
         noise, loss, failures: whether each model is on (off: skipped entirely).
+        noise_model: ``"pair"`` or ``"position"`` (see :mod:`.perception`).
         environment: the environment (or None).
         record: names of the per-device values to sample. sensors_recorded: those that are
             sensors (taken from the last tick's perception).
@@ -73,6 +74,7 @@ class Spec:
     every: int = 1
     plan: topology.Plan | None = None
     all_fire: bool = False
+    noise_model: str = "pair"
 
 
 def make_env(
@@ -92,8 +94,18 @@ def make_env(
         else pos
     )
     sensors["velocity"] = carry["vel"]
+    shared = sensors["position"] if spec.noise and spec.noise_model == "position" else None
     nv, nd = perception.neighbour_vectors(
-        xp, pos, idx, valid, static["noise"] if spec.noise else None, seeds, i, ids, static["axes"]
+        xp,
+        pos,
+        idx,
+        valid,
+        static["noise"] if spec.noise else None,
+        seeds,
+        i,
+        ids,
+        static["axes"],
+        shared,
     )
     last = carry["last"]
     period = static["period"][:, None]

@@ -1,0 +1,208 @@
+"""The experiments of MacroSwarm (LMCS 2025) Sect. 6, registered for ``macroswarm reproduce``.
+
+Two presets:
+
+- ``paper``: the text — 7×7 jittered lattice (150 m step, over ~1000 × 1000 m), range 200 m,
+  central leader, 20 km/h (5.5 m/s), 4000 s, 16 seeds (random lattice jitter per seed), failures
+  at T_k = 2000 s, the paper's position-noise model (``noise_model="position"``: each device
+  perceives ``x + N(0, P²)`` per axis; neighbour vectors between perceived positions);
+- ``artifact``: what the public artifact ran — range 350 m (250 m for the circle), ~1 m/s,
+  2700 s, 17 seeds, its shape parameters (V openings 90°/60°/120° between the arms, circle radii
+  125/166.7/83.3 m), the per-pair noise model (it had none).
+
+The V's angle: the paper's parameter (ScaFi ``vShape`` ``radius``, our ``sweep``) puts each arm
+``sweep / 2`` behind the line perpendicular to the leader's heading, so the arms are
+``180° − sweep`` apart: the paper's 30° V is a 150° V (the "wider" one), 60° → 120°, 120° → 60°
+(the tightest).
+
+Subsets: ``full`` (everything), ``quick`` (2 seeds, 1000 s, the middle shape parameter, D × P
+corners, one failure fraction, 9×9, consensus D ∈ {0, 0.4}) and ``tiny`` (CI: 1 seed, a few
+seconds on numpy, 3×3 lattices).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .grid import Experiment, ExperimentError
+
+PAPER = "lmcs2025"
+PRESETS = ("paper", "artifact")
+SUBSETS = ("full", "quick", "tiny")
+D_ALL = [0.0, 0.1, 0.2, 0.4, 0.7]
+P_ALL = [0.0, 1.0, 5.0, 10.0]
+K_ALL = [0.1, 0.2, 0.3]
+
+
+@dataclass(frozen=True)
+class Study:
+    """One registered experiment of the paper.
+
+    Attributes:
+        name: the study's folder under the reproduction's ``OUT``.
+        family: ``v``, ``separation``, ``line``, ``circle``, ``sizes``, ``consensus``.
+        kind: ``dp`` (D × P grid), ``k`` (failures), ``sizes``, ``consensus``.
+        shape_key: the scenario parameter of the shape (``sweep``, ``distance``, ...).
+        experiment: the sweep.
+        settings: the values the report needs (``failure_at``, the shape values, ...).
+    """
+
+    name: str
+    family: str
+    kind: str
+    shape_key: str | None
+    experiment: Experiment
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+_FORMATIONS = {  # family -> (scenario, shape key, paper values, artifact values)
+    "v": ("v-shape", "sweep", [30.0, 60.0, 120.0], None),
+    "separation": ("towards-leader", "distance", [30.0, 60.0, 120.0], [30.0, 60.0, 120.0]),
+    "line": ("line", "spacing", [10.0, 20.0, 40.0], [10.0, 20.0, 40.0]),
+    "circle": ("circle", "circle_radius", [30.0, 60.0, 120.0], [125.0, 166.7, 83.3]),
+}
+_ARTIFACT_V = [90.0, 60.0, 120.0]  # its openings (between the arms), degrees
+
+
+def _platform(preset: str, family: str, subset: str) -> tuple[dict[str, Any], float, int]:
+    """(base parameters, duration s, seeds) of a family under a preset and subset."""
+    if subset == "tiny":
+        base: dict[str, Any] = {"step": 40.0, "jitter": 2.0, "radius": 60.0, "max_speed": 5.5}
+        if family == "separation" or family == "consensus":
+            base.update({"rows": 3, "cols": 3})
+        else:
+            base["size"] = 3
+        base["record_every"] = 2.0
+        return base, 8.0, 1
+    if preset == "paper":
+        base = {"step": 150.0, "jitter": 12.5, "radius": 200.0, "max_speed": 5.5}
+        duration, seeds = 4000.0, 16
+    else:
+        radius = 250.0 if family == "circle" else 350.0
+        base = {"step": 150.0, "jitter": 12.5, "radius": radius, "max_speed": 1.0}
+        duration, seeds = 2700.0, 17
+    if family in ("separation", "consensus"):
+        base.update({"rows": 7, "cols": 7})
+    base["record_every"] = 10.0
+    if subset == "quick":
+        duration, seeds = 1000.0, 2
+    return base, duration, seeds
+
+
+def _formation_base(preset: str, family: str) -> dict[str, Any]:
+    if family == "separation":
+        return {}
+    b: dict[str, Any] = {"eps": 5.0, "confidence": 1.0 if preset == "paper" else 5.0}
+    b["noise_model"] = "position" if preset == "paper" else "pair"
+    if preset == "artifact":
+        b["approach"] = "unit"
+    return b
+
+
+def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -> list[Study]:
+    """The paper's experiments under ``preset`` (``paper`` / ``artifact``) and ``subset``.
+
+    Raises:
+        ExperimentError: an unknown preset or subset (the valid ones are named).
+    """
+    if preset not in PRESETS:
+        raise ExperimentError(f"unknown preset {preset!r}; the presets are {', '.join(PRESETS)}")
+    if subset not in SUBSETS:
+        raise ExperimentError(f"unknown subset {subset!r}; the subsets are {', '.join(SUBSETS)}")
+    if subset == "tiny":
+        backend = "numpy"
+    out: list[Study] = []
+    t_k = 2000.0
+    for family, (scenario, key, paper_vals, art_vals) in _FORMATIONS.items():
+        base, duration, seeds = _platform(preset, family, subset)
+        base.update(_formation_base(preset, family))
+        values = paper_vals if preset == "paper" else (art_vals or _ARTIFACT_V)
+        if family == "v" and preset == "artifact":
+            key = "opening"
+        d_vals, p_vals, k_vals = D_ALL, P_ALL, K_ALL
+        if subset != "full":
+            values = [values[1]]
+            d_vals, p_vals, k_vals = [0.0, 0.4], [0.0, 10.0], [0.2]
+            if subset == "tiny":
+                d_vals, p_vals = [0.0, 0.4], [0.0, 5.0]
+        fk = min(t_k, duration / 2)
+        common = {"seeds": seeds, "duration": duration, "backend": backend, "seed": 0}
+        grid = {key: values, "loss": d_vals, "noise": p_vals}
+        ideal = [{key: v, "loss": 0.0, "noise": 0.0} for v in values]
+        out.append(
+            Study(
+                f"{family}-dp",
+                family,
+                "dp",
+                key,
+                Experiment(scenario, grid=grid, base=base, keep_traces=ideal[:1], **common),
+                {"values": values},
+            )
+        )
+        if family != "separation":  # towards-leader has no failure model (see the docs)
+            kb = {**base, "failure_at": fk}
+            out.append(
+                Study(
+                    f"{family}-k",
+                    family,
+                    "k",
+                    key,
+                    Experiment(
+                        scenario, grid={key: values, "failure_fraction": k_vals}, base=kb, **common
+                    ),
+                    {"failure_at": fk, "values": values},
+                )
+            )
+    base, duration, seeds = _platform(preset, "v", subset)
+    sizes = [8, 9] if subset == "full" else ([9] if subset == "quick" else [4])
+    for family, (scenario, key, paper_vals, art_vals) in _FORMATIONS.items():
+        if family == "separation":
+            continue
+        values = paper_vals if preset == "paper" else (art_vals or _ARTIFACT_V)
+        k = "opening" if (family == "v" and preset == "artifact") else key
+        sb = {**base, **_formation_base(preset, family), k: values[1]}
+        sb.pop("size", None)
+        out.append(
+            Study(
+                f"sizes-{family}",
+                "sizes",
+                "sizes",
+                k,
+                Experiment(
+                    scenario,
+                    grid={"size": sizes},
+                    base=sb,
+                    seeds=seeds,
+                    duration=duration,
+                    backend=backend,
+                ),
+                {"shape": family},
+            )
+        )
+    base, duration, seeds = _platform(preset, "consensus", subset)
+    if preset == "artifact" and subset != "tiny":
+        duration = 500.0 if subset == "full" else duration / 2
+    base.update({"leader": True, "favourite": 1, "speed": 1.0})
+    cd = [0.0, 0.1, 0.2, 0.4] if subset == "full" else [0.0, 0.4]
+    out.append(
+        Study(
+            "consensus",
+            "consensus",
+            "consensus",
+            None,
+            Experiment(
+                "consensus",
+                grid={"loss": cd},
+                base=base,
+                seeds=seeds,
+                duration=duration,
+                backend=backend,
+                keep_traces=[{"loss": 0.0}],
+            ),
+        )
+    )
+    return out
+
+
+__all__ = ["PAPER", "PRESETS", "SUBSETS", "Study", "studies"]
