@@ -1,0 +1,186 @@
+"""Run a paper's registered experiments into one folder, draw the figures, write ``report.md``.
+
+Layout of ``OUT``::
+
+    OUT/reproduce.json      which reproduction this is (paper, preset, subset): a resume must match
+    OUT/<study>/            one sweep dataset per study (see :mod:`.dataset`), each resumable
+    OUT/figures/            the figures (PNG + SVG), named by study and kind
+    OUT/report.md           one row per claim (see :mod:`.report`)
+
+Every study is a :func:`~.sweep.run_sweep`, so running the same command again skips what is
+done: an interrupted reproduction resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TextIO
+
+from .. import __version__
+from ..files import atomic
+from .grid import ExperimentError
+from .lmcs2025 import PAPER, Study, studies
+from .report import write_report
+from .report_data import Evidence
+
+PAPERS: dict[str, Callable[..., list[Study]]] = {PAPER: studies}
+"""The registered papers: name → ``studies(preset, subset, backend)``."""
+
+MARKER = "reproduce.json"
+
+
+def _check_out(out: Path, meta: dict[str, Any]) -> None:
+    """Refuse an ``OUT`` holding something else or another reproduction (nothing is touched)."""
+    marker = out / MARKER
+    if marker.exists():
+        try:
+            old = json.loads(marker.read_text())
+        except (OSError, ValueError) as e:
+            raise ExperimentError(
+                f"{marker}: unreadable ({e}); remove it or use another --out"
+            ) from None
+        for k in ("paper", "preset", "subset"):
+            if old.get(k) != meta[k]:
+                raise ExperimentError(
+                    f"--out {out} holds the reproduction paper={old.get('paper')} "
+                    f"preset={old.get('preset')} subset={old.get('subset')}; this is "
+                    f"paper={meta['paper']} preset={meta['preset']} subset={meta['subset']}. "
+                    "Resume it with the same options or use another --out (no mixing of "
+                    "--quick/--tiny with a full run)"
+                )
+    elif out.exists() and any(out.iterdir()):
+        raise ExperimentError(
+            f"--out {out} is not empty and holds no reproduction ({MARKER} missing): "
+            "give a new or empty folder"
+        )
+
+
+class _Shared:
+    """A runner shared by several sweeps: their ``close()`` leaves it open."""
+
+    def __init__(self, runner: Any) -> None:
+        object.__setattr__(self, "_runner", runner)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._runner, name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        setattr(self._runner, name, value)
+
+    def close(self) -> None:
+        """Keep the runner (closed by the reproduction at the end)."""
+
+
+def context_of(sts: list[Study]) -> dict[str, Any]:
+    """Study name → the settings its claims need."""
+    return {s.name: {"shape_key": s.shape_key, **s.settings} for s in sts}
+
+
+def reproduce(
+    paper: str = PAPER,
+    preset: str = "paper",
+    subset: str = "full",
+    out: str | Path = "runs/reproduce",
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    backend: str = "jax",
+    progress: TextIO | None = None,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """Run every study of ``paper`` under ``preset`` / ``subset`` into ``out`` (resuming).
+
+    Returns:
+        A summary: ``out``, ``studies`` (name → the sweep's summary), ``failed`` (study →
+        cell → error), ``figures`` (stem → file), ``findings`` (claim id → verdict),
+        ``wall_s``, ``report``.
+    Raises:
+        ExperimentError: unknown paper, preset or subset, an ``out`` of something else.
+    """
+    from .runners import DaskRunner, LocalRunner
+    from .sweep import run_sweep
+
+    t0 = time.perf_counter()
+    if paper not in PAPERS:
+        raise ExperimentError(f"unknown paper {paper!r}; registered: {', '.join(PAPERS)}")
+    sts = PAPERS[paper](preset, subset, backend)
+    out = Path(out)
+    meta = {"paper": paper, "preset": preset, "subset": subset, "format": 1}
+    _check_out(out, meta)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / MARKER).exists():
+        with atomic(out / MARKER) as tmp:
+            Path(tmp).write_text(json.dumps(meta, indent=1))
+    if workers is not None or scheduler is not None:
+        runner: Any = DaskRunner(workers=workers, scheduler=scheduler)
+    else:
+        runner = LocalRunner()
+    summaries: dict[str, Any] = {}
+    try:
+        for st in sts:
+            if progress is not None:
+                progress.write(f"[{paper} {preset} {subset}] {st.name}\n")
+            summaries[st.name] = run_sweep(
+                st.experiment, out / st.name, runner=_Shared(runner), progress=progress
+            )
+    finally:
+        runner.close()
+    run_s = time.perf_counter() - t0
+    files: dict[str, str] = {}
+    if figures:
+        from .reproduce_figures import draw_all
+
+        files = draw_all(out, sts)
+    ev = Evidence.from_folder(out, [s.name for s in sts])
+    seeds = sorted({s.experiment.seeds for s in sts})
+    durations = ", ".join(f"{d:g}" for d in sorted({s.experiment.duration for s in sts}))
+    header = {
+        "title": f"preset `{preset}`, subset `{subset}`",
+        "command": f"`macroswarm reproduce {paper} --preset {preset}"
+        + ("" if subset == "full" else f" --{subset}")
+        + "`",
+        "studies": f"{len(sts)} ({sum(len(s.experiment.cells()) for s in sts)} cells; seeds "
+        f"per cell {', '.join(map(str, seeds))}; durations {durations} s"
+        f"; backend {sts[0].experiment.backend})",
+        "simulation wall time": f"{sum(s['wall_s'] for s in summaries.values()):.0f} s this run "
+        f"({sum(s['skipped'] for s in summaries.values())} cells done before)",
+        "macroswarm": __version__,
+    }
+    rel = {k: str(Path(v).relative_to(out)) for k, v in files.items()}
+    findings = write_report(out / "report.md", ev, context_of(sts), header, rel)
+    return {
+        "out": str(out),
+        "studies": summaries,
+        "failed": {k: v["failed"] for k, v in summaries.items() if v["failed"]},
+        "figures": files,
+        "findings": {c.id: f.verdict for c, f in findings},
+        "report": str(out / "report.md"),
+        "wall_s": round(time.perf_counter() - t0, 3),
+        "run_s": round(run_s, 3),
+    }
+
+
+def publish(out: str | Path, doc: str | Path, img_dir: str | Path, prefix: str) -> list[str]:
+    """Copy ``OUT/report.md`` to ``doc`` and its PNG figures to ``img_dir/prefix-*.png``,
+    the links rewritten relative to ``doc``; returns the files written."""
+    out, doc, img_dir = Path(out), Path(doc), Path(img_dir)
+    text = (out / "report.md").read_text()
+    img_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for png in sorted((out / "figures").glob("*.png")):
+        target = img_dir / f"{prefix}-{png.name}"
+        shutil.copyfile(png, target)
+        written.append(str(target))
+        rel = os.path.relpath(target, doc.parent)
+        text = text.replace(f"(figures/{png.name})", f"({rel})")
+    with atomic(doc) as tmp:
+        Path(tmp).write_text(text)
+    return [str(doc), *written]
+
+
+__all__ = ["PAPERS", "context_of", "publish", "reproduce"]
