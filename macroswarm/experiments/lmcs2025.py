@@ -129,14 +129,19 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
         fk = min(t_k, duration / 2)
         common = {"seeds": seeds, "duration": duration, "backend": backend, "seed": 0}
         grid = {key: values, "loss": d_vals, "noise": p_vals}
-        ideal = [{key: v, "loss": 0.0, "noise": 0.0} for v in values]
+        mid = values[len(values) // 2]
+        traces = [  # the paper's trajectory figures: ideal, with P, with D + P
+            {key: mid, "loss": 0.0, "noise": 0.0},
+            {key: mid, "loss": 0.0, "noise": p_vals[-1]},
+            {key: mid, "loss": d_vals[-1], "noise": p_vals[-1]},
+        ]
         out.append(
             Study(
                 f"{family}-dp",
                 family,
                 "dp",
                 key,
-                Experiment(scenario, grid=grid, base=base, keep_traces=ideal[:1], **common),
+                Experiment(scenario, grid=grid, base=base, keep_traces=traces, **common),
                 {"values": values},
             )
         )
@@ -202,7 +207,50 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
             ),
         )
     )
+    out.append(_rescue(preset, subset, backend))
     return out
+
+
+def _rescue(preset: str, subset: str, backend: str) -> Study:
+    """The find-and-rescue case study (Sect. 6.2) under the preset: ideal, then D and P alone."""
+    if subset == "tiny":
+        base: dict[str, Any] = {
+            "explorers": 10,
+            "healers": 2,
+            "area": 300.0,
+            "alarms": 3,
+            "alarms_until": 10.0,
+            "record_every": 2.0,
+        }
+        duration, seeds, grid = 12.0, 1, {"loss": [0.2], "noise": [5.0]}
+    elif preset == "paper":  # 50 + 5 at random in 1 km², 100 m, 20 km/h, alarms in [0, 50] min
+        base = {"explorers": 50, "healers": 5, "max_speed": 5.5, "alarms": 10}
+        duration, seeds = 5400.0, 64
+        grid = {"loss": [0.1, 0.2, 0.4], "noise": [1.0, 5.0, 10.0]}
+    else:  # the artifact's: 49 + 9, ~1 m/s, an alarm every ~83 s until 3000 s, no P
+        base = {
+            "explorers": 49,
+            "healers": 9,
+            "max_speed": 1.0,
+            "alarms": 36,
+            "noise_model": "pair",
+        }
+        duration, seeds = 5400.0, 17
+        grid = {"loss": [0.2, 0.4, 0.7], "noise": [5.0]}
+    if subset == "quick":
+        duration, seeds, grid = 1800.0, 2, {"loss": [0.4], "noise": [10.0]}
+    base.update({"loss": 0.0, "noise": 0.0, "alarms_until": base.get("alarms_until", 3000.0)})
+    exp = Experiment(
+        "rescue",
+        grid=grid,
+        mode="one-at-a-time",
+        base=base,
+        seeds=seeds,
+        duration=duration,
+        backend=backend,
+        seed=0,
+    )
+    return Study("rescue", "rescue", "rescue", None, exp)
 
 
 __all__ = ["PAPER", "PRESETS", "SUBSETS", "Study", "studies"]

@@ -1,0 +1,74 @@
+"""The paper's experiments are registered with the parameters of Sect. 6 (and the artifact's)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from macroswarm.experiments.grid import ExperimentError
+from macroswarm.experiments.lmcs2025 import studies
+from macroswarm.experiments.sweep import run_sweep
+
+
+def _by(sts):
+    return {s.name: s for s in sts}
+
+
+def test_paper_preset_is_the_text():
+    s = _by(studies("paper"))
+    v = s["v-dp"].experiment
+    assert v.grid == {
+        "sweep": [30.0, 60.0, 120.0],
+        "loss": [0.0, 0.1, 0.2, 0.4, 0.7],
+        "noise": [0.0, 1.0, 5.0, 10.0],
+    }
+    assert v.seeds == 16 and v.duration == 4000.0
+    assert v.base["radius"] == 200.0 and v.base["max_speed"] == pytest.approx(20 / 3.6, rel=0.02)
+    assert v.base["noise_model"] == "position" and v.base["step"] * 6 == 900.0
+    assert s["separation-dp"].experiment.grid["distance"] == [30.0, 60.0, 120.0]
+    assert s["line-dp"].experiment.grid["spacing"] == [10.0, 20.0, 40.0]
+    assert s["circle-dp"].experiment.grid["circle_radius"] == [30.0, 60.0, 120.0]
+    for fam in ("v", "line", "circle"):
+        k = s[f"{fam}-k"].experiment
+        assert k.grid["failure_fraction"] == [0.1, 0.2, 0.3]
+        assert k.base["failure_at"] == 2000.0 and k.base.get("loss", 0) == 0
+        assert s[f"sizes-{fam}"].experiment.grid == {"size": [8, 9]}
+    c = s["consensus"].experiment
+    assert c.grid == {"loss": [0.0, 0.1, 0.2, 0.4]} and c.base["leader"] is True
+    r = s["rescue"].experiment
+    assert (r.base["explorers"], r.base["healers"], r.seeds, r.duration) == (50, 5, 64, 5400.0)
+    assert r.base["alarms_until"] == 3000.0
+
+
+def test_artifact_preset_is_what_it_ran():
+    s = _by(studies("artifact"))
+    v = s["v-dp"].experiment
+    assert v.grid["opening"] == [90.0, 60.0, 120.0] and v.grid["loss"][-1] == 0.7
+    assert (v.base["radius"], v.base["max_speed"], v.duration, v.seeds) == (350, 1, 2700, 17)
+    assert s["circle-dp"].experiment.base["radius"] == 250.0
+    assert s["circle-dp"].experiment.grid["circle_radius"] == [125.0, 166.7, 83.3]
+    assert s["consensus"].experiment.duration == 500.0
+    assert s["rescue"].experiment.base["healers"] == 9
+
+
+def test_quick_and_tiny_are_subsets():
+    full = _by(studies("paper"))
+    for sub in ("quick", "tiny"):
+        for name, st in _by(studies("paper", sub)).items():
+            assert name in full
+            assert st.experiment.seeds <= full[name].experiment.seeds
+            assert len(st.experiment.cells()) <= len(full[name].experiment.cells())
+
+
+@pytest.mark.parametrize("bad", [("papers", "full"), ("paper", "medium")])
+def test_unknown_preset_or_subset_is_refused(bad):
+    with pytest.raises(ExperimentError, match="unknown"):
+        studies(*bad)
+
+
+def test_tiny_v_study_runs_on_jax(tmp_path):
+    st = _by(studies("paper", "tiny"))["v-dp"]
+    exp = dataclasses.replace(st.experiment, backend="jax")
+    summary = run_sweep(exp, tmp_path / "v")
+    assert summary["done"] == len(exp.cells()) and not summary["failed"]

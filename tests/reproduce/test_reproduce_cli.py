@@ -1,0 +1,53 @@
+"""``macroswarm reproduce lmcs2025 --tiny`` end to end: datasets, figures, report, resume."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from macroswarm.experiments.report_claims import CLAIMS
+from macroswarm.experiments.reproduce_cli import run
+
+
+def test_tiny_end_to_end_then_resume(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert run(["reproduce", "lmcs2025", "--tiny", "--out", str(out), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    report = (out / "report.md").read_text()
+    rows = [line for line in report.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert len(rows) == len(CLAIMS)
+    assert set(first["findings"]) == {c.id for c in CLAIMS}
+    assert (out / "figures" / "v-dp-heatmap.png").stat().st_size > 1000
+    assert (out / "figures" / "rescue-panels.png").exists()
+    assert (out / "figures" / "v-dp-trajectories-0.png").exists()
+    assert all(s["done"] == s["cells"] for s in first["studies"].values())
+    # interrupted: one study lost entirely, another one part; the same command does the rest
+    shutil.rmtree(out / "rescue")
+    next((out / "line-dp" / "timeseries").glob("*.parquet")).unlink()
+    assert (
+        run(["reproduce", "lmcs2025", "--tiny", "--out", str(out), "--json", "--no-figures"]) == 0
+    )
+    again = json.loads(capsys.readouterr().out)["studies"]
+    assert again["rescue"]["skipped"] == 0 and again["rescue"]["done"] == again["rescue"]["cells"]
+    assert again["line-dp"]["batches"] > 0 and again["v-dp"]["batches"] == 0
+    assert again["v-dp"]["skipped"] == again["v-dp"]["cells"]
+
+
+def test_bad_input(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert run(["reproduce", "lmcs2025", "--tiny", "--out", str(out), "--no-figures"]) == 0
+    capsys.readouterr()
+    # --quick on the folder of a --tiny run (or of a full one): refused, nothing run
+    assert run(["reproduce", "lmcs2025", "--quick", "--out", str(out)]) == 2
+    assert "no mixing" in capsys.readouterr().err
+    assert run(["reproduce", "lmcs2025", "--preset", "artifact", "--tiny", "--out", str(out)]) == 2
+    assert "preset=paper" in capsys.readouterr().err
+    # a folder of something else (here: one sweep dataset)
+    assert run(["reproduce", "lmcs2025", "--tiny", "--out", str(out / "v-dp")]) == 2
+    assert "holds no reproduction" in capsys.readouterr().err
+    assert run(["reproduce", "lmcs2026", "--tiny", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown paper 'lmcs2026'; registered: lmcs2025" in capsys.readouterr().err
+    assert run(["reproduce", "lmcs2025", "--preset", "text", "--out", str(tmp_path / "y")]) == 2
+    assert "the presets are paper, artifact" in capsys.readouterr().err
+    assert run(["reproduce", "lmcs2025", "--quick", "--tiny"]) == 2  # argparse: exclusive
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
