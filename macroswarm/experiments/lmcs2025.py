@@ -15,9 +15,9 @@ The V's angle: the paper's parameter (ScaFi ``vShape`` ``radius``, our ``sweep``
 ``180° − sweep`` apart: the paper's 30° V is a 150° V (the "wider" one), 60° → 120°, 120° → 60°
 (the tightest).
 
-Subsets: ``full`` (everything), ``quick`` (2 seeds, 1000 s, the middle shape parameter, D × P
-corners, one failure fraction, 9×9, consensus D ∈ {0, 0.4}) and ``tiny`` (CI: 1 seed, a few
-seconds on numpy, 3×3 lattices).
+Subsets: ``full`` (everything), ``quick`` (2 seeds, 1000 s, the middle shape parameter, the
+(D, P) cells of :data:`QUICK_DP`, one failure fraction, 9×9, consensus D ∈ {0, 0.4}) and
+``tiny`` (CI: 1 seed, a few seconds on numpy, 3×3 lattices).
 """
 
 from __future__ import annotations
@@ -33,6 +33,8 @@ SUBSETS = ("full", "quick", "tiny")
 D_ALL = [0.0, 0.1, 0.2, 0.4, 0.7]
 P_ALL = [0.0, 1.0, 5.0, 10.0]
 K_ALL = [0.1, 0.2, 0.3]
+QUICK_DP = [(0.0, 0.0), (0.1, 0.0), (0.0, 5.0), (0.1, 5.0), (0.0, 10.0), (0.4, 10.0), (0.7, 10.0)]
+"""The (D, P) cells of ``--quick``: ideal, and those Sect. 6's claims name."""
 
 
 @dataclass(frozen=True)
@@ -122,13 +124,15 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
             key = "opening"
         d_vals, p_vals, k_vals = D_ALL, P_ALL, K_ALL
         if subset != "full":
-            values = [values[1]]
-            d_vals, p_vals, k_vals = [0.0, 0.4], [0.0, 10.0], [0.2]
+            values = [values[0] if family == "line" else values[1]]  # the claims' values
+            d_vals, p_vals, k_vals = [0.0, 0.7], [0.0, 10.0], [0.2]
             if subset == "tiny":
                 d_vals, p_vals = [0.0, 0.4], [0.0, 5.0]
         fk = min(t_k, duration / 2)
         common = {"seeds": seeds, "duration": duration, "backend": backend, "seed": 0}
-        grid = {key: values, "loss": d_vals, "noise": p_vals}
+        grid: Any = {key: values, "loss": d_vals, "noise": p_vals}
+        if subset == "quick":  # the cells the claims name, not the D × P corners only
+            grid = [{key: values[0], "loss": d, "noise": p} for d, p in QUICK_DP]
         mid = values[len(values) // 2]
         traces = [  # the paper's trajectory figures: ideal, with P, with D + P
             {key: mid, "loss": 0.0, "noise": 0.0},

@@ -1,10 +1,13 @@
 """What the pattern-formation scenarios (line, circle, V) share: the paper's setup and metrics.
 
-The swarm starts on the paper's 7×7 jittered lattice (150 m step, ±12.5 m jitter); the centre
-device (id 24) is the leader; the followers form a shape around it with
+The swarm starts on the paper's 7×7 jittered lattice (150 m step, ±12.5 m jitter; ``size``
+for the paper's 8×8 and 9×9); the centre device (id 24 for 7×7, :func:`leader_of`) is the
+leader; the followers form a shape around it with
 :func:`macroswarm.swarm.pattern.formation`. The defaults are the paper's text: 200 m range,
 20 km/h (5.5 m/s) top speed; the artifact's values (350 m / 250 m range, ~1 m/s) are a
-``--set`` away.
+``--set`` away. ``noise_model`` chooses the perception noise: ``pair`` (a draw per neighbour
+vector, the default) or ``position`` (the paper's: perceived positions; see
+:mod:`macroswarm.sim.perception`).
 
 Metrics (from the true positions and the slot each follower was assigned, recorded as the
 program's ``offset``; the paper's error metric with ``p* = leader position + offset``):
