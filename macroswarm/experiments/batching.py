@@ -300,6 +300,8 @@ def _other_value(p: Any, v: Any) -> Any:
         return not v
     if p.type in (int, float):
         mid = (p.min + p.max) / 2 if p.min is not None and p.max is not None else v
+        if v is None:  # an optional parameter (e.g. the V's `sweep`): try a set value
+            return None if mid is None else p.type(mid)
         for cand in (v * 1.5 + 1, v + 1, mid, v * 0.5, v - 1):
             cand = p.type(cand)
             if cand != v and (p.min is None or cand >= p.min) and (p.max is None or cand <= p.max):
