@@ -259,7 +259,7 @@ def plot_choices(ds: Dataset | str | Path, metric: str = "choices", cell: str | 
     if metric not in table.column_names:
         raise DatasetError(f"no metric {metric!r} in the dataset")
     cells = table.column("cell").to_numpy(zero_copy_only=False)
-    cell = cell or str(cells[0])
+    cell = cell or str(ds.cells().column("cell")[0].as_py())  # the first in grid order
     m = cells == cell
     seeds = table.column("seed").to_numpy()[m]
     times = table.column("time").to_numpy()[m]
