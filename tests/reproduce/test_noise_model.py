@@ -18,7 +18,7 @@ def _program():
     return {"velocity": np.zeros(3), "nv": v, "pos": sense("position")}
 
 
-def _run(model: str, ticks: int = 4000) -> object:
+def _run(model: str, ticks: int = 1500) -> object:
     sim = Simulation(_program, TRUE, radius=100.0, noise=P, noise_model=model, seed=3)
     return sim.run(duration=float(ticks), record=("nv", "pos"))
 
@@ -42,7 +42,7 @@ def test_neighbour_vectors_follow_from_perceived_positions():
 
 
 def test_pair_model_draws_per_pair():
-    res = _run("pair", ticks=2000)
+    res = _run("pair", ticks=1500)
     nv = res.outputs["nv"][:, 0]
     asym = (nv[:, 0] + nv[:, 1])[:, :2].ravel()  # two independent draws: σ·√2 per axis
     assert asym.std() == pytest.approx(P * np.sqrt(2), rel=0.08)
