@@ -8,6 +8,7 @@ Usage::
     macroswarm rerun RUN_DIR [--out DIR] [--json]
     macroswarm demo [the options of run]
     macroswarm sweep EXPERIMENT.toml ... / macroswarm plot DATASET ...   (docs/experiments.md)
+    macroswarm reproduce lmcs2025 [--preset paper|artifact] [--quick|--tiny] (docs/reproduction.md)
     macroswarm view RUN_DIR [--html FILE] / macroswarm render RUN_DIR ... (docs/viewer.md)
     macroswarm device ... / macroswarm swarm-local ...                   (docs/runtime.md)
 
@@ -119,13 +120,15 @@ def _parser() -> argparse.ArgumentParser:
 
 def _extensions(sub: Any) -> None:
     """The commands that live with their packages: sweeps, the viewer, the device runtime."""
-    from .experiments import sweep_cli
+    from .experiments import reproduce_cli, sweep_cli
     from .runtime import cli as runtime_cli
     from .viz.viewer import cli as viewer_cli
     from .viz.viewer import render as viewer_render
 
     sweep_cli.add_parser(sub)
     sweep_cli.add_plot_parser(sub)
+    reproduce_cli.add_parser(sub)
+    sub.choices["reproduce"].set_defaults(handler=reproduce_cli.main)
     viewer_cli.add_parser(sub).set_defaults(handler=viewer_cli.main)
     viewer_render.add_parser(sub).set_defaults(handler=viewer_render.main)
     runtime_cli.add_parser(sub)

@@ -122,6 +122,7 @@ def structure_key(sim: Any, run_kwargs: dict[str, Any], backend: str) -> tuple[s
             "dt": sim.dt,
             "schedule": sim.schedule,
             "actuation": sim.actuation,
+            "noise_model": sim.noise_model,
             "environment": sim.environment,
             "sensors": sensors,
             "planar": sim.planar,
@@ -239,6 +240,7 @@ def merge(sims: Sequence[Any]) -> Any:
         loss=_cat([s.loss for s in sims]),
         retention=_cat([s.retention for s in sims]),
         noise=_cat([s.noise for s in sims]),
+        noise_model=s0.noise_model,
         failures=failures or None,
         environment=s0.environment,
         sensors={k: _cat([s.consts[k] for s in sims]) for k in s0.consts},
@@ -299,7 +301,7 @@ def _other_value(p: Any, v: Any) -> Any:
     if p.type in (int, float):
         mid = (p.min + p.max) / 2 if p.min is not None and p.max is not None else v
         if v is None:  # an optional parameter, unset by default (e.g. v-shape's sweep)
-            return mid if mid is not None else (p.min if p.min is not None else 1)
+            return p.type(mid) if mid is not None else (p.min if p.min is not None else 1)
         for cand in (v * 1.5 + 1, v + 1, mid, v * 0.5, v - 1):
             cand = p.type(cand)
             if cand != v and (p.min is None or cand >= p.min) and (p.max is None or cand <= p.max):

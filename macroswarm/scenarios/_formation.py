@@ -1,10 +1,13 @@
 """What the pattern-formation scenarios (line, circle, V) share: the paper's setup and metrics.
 
-The swarm starts on the paper's 7×7 jittered lattice (150 m step, ±12.5 m jitter); the centre
-device (id 24) is the leader; the followers form a shape around it with
+The swarm starts on the paper's 7×7 jittered lattice (150 m step, ±12.5 m jitter; ``size``
+for the paper's 8×8 and 9×9); the centre device (id 24 for 7×7, :func:`leader_of`) is the
+leader; the followers form a shape around it with
 :func:`macroswarm.swarm.pattern.formation`. The defaults are the paper's text: 200 m range,
 20 km/h (5.5 m/s) top speed; the artifact's values (350 m / 250 m range, ~1 m/s) are a
-``--set`` away.
+``--set`` away. ``noise_model`` chooses the perception noise: ``pair`` (a draw per neighbour
+vector, the default) or ``position`` (the paper's: perceived positions; see
+:mod:`macroswarm.sim.perception`).
 
 Metrics (:func:`macroswarm.metrics.formation_metrics`: from the true positions and the slot each
 follower was assigned, recorded as the program's ``offset``; the paper's error metric with
@@ -35,13 +38,21 @@ from .registry import Param
 
 ROWS = COLS = 7
 LEADER = ROWS * COLS // 2
-"""The leader: the centre of the lattice, id 24."""
+"""The leader of the default 7×7 lattice: its centre, id 24."""
+
+
+def leader_of(p: dict[str, Any]) -> int:
+    """The leader of a ``size`` × ``size`` lattice: the device at its centre (row and column
+    ``size // 2``; id 24 for 7×7, 36 for 8×8, 40 for 9×9)."""
+    size = int(p.get("size", ROWS))
+    return (size // 2) * size + size // 2
 
 
 def common_params(**defaults: Any) -> dict[str, Param]:
     """The parameters every formation scenario takes; ``defaults`` replaces some defaults
     (e.g. ``max_speed=3.0``)."""
     params = {
+        "size": Param(ROWS, "the lattice is size x size drones (paper: 7, 8, 9)", int, min=2),
         "step": Param(150.0, "lattice step, m", float, min=1.0),
         "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
         "radius": Param(200.0, "communication range, m", float, min=1.0),
@@ -66,6 +77,12 @@ def common_params(**defaults: Any) -> dict[str, Param]:
         "failure_at": Param(300.0, "when they are removed, s", float, min=0.0),
         "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
         "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
+        "noise_model": Param(
+            "pair",
+            "'pair' (a draw per neighbour vector) or 'position' (the paper's: perceived positions)",
+            str,
+            choices=("pair", "position"),
+        ),
         "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
     }
     unknown = sorted(set(defaults) - set(params))
@@ -83,7 +100,8 @@ def leader_velocity(p: dict[str, Any]) -> np.ndarray:
 
 
 def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) -> Callable:
-    """The aggregate program: ``formation`` of ``shape`` around device :data:`LEADER`.
+    """The aggregate program: ``formation`` of ``shape`` around the centre device
+    (:func:`leader_of`).
 
     Returns ``{"velocity", "offset", "lost", "leader"}``. With ``own_heading`` every device
     orients the slots by its own previous velocity (the reference's ``vShape`` listing).
@@ -91,6 +109,7 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     from ..swarm.pattern import distance_based, formation, id_based
 
     lv = leader_velocity(p)
+    lead_id = leader_of(p)
     options = {
         "allocation": id_based if p["allocation"] == "id" else distance_based,
         "approach": p["approach"],
@@ -99,7 +118,7 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     }
 
     def program() -> dict[str, Any]:
-        leader = mid() == LEADER
+        leader = mid() == lead_id
         v_lead = mux(leader, lv, ZERO)
         if own_heading:
 
@@ -118,20 +137,28 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     return program
 
 
+def _leader(frame: Any) -> int:
+    """The leader of the recorded lattice (N = size²)."""
+    size = math.isqrt(frame.positions.shape[1])
+    return (size // 2) * size + size // 2
+
+
 def relative(frame: Any) -> Any:
-    """``(B, N, 3)`` every device's true position relative to the leader (device 24), m."""
-    return relative_to(frame, LEADER)
+    """``(B, N, 3)`` every device's true position relative to the leader, m."""
+    return relative_to(frame, _leader(frame))
 
 
 def slot_errors(frame: Any, xp: Any) -> Any:
     """``(B, N)`` distance of each device from its slot (leader + recorded offset), m."""
-    return _slot_errors(frame, xp, LEADER)
+    return _slot_errors(frame, xp, _leader(frame))
 
 
-def metrics(eps: float, shape_metric: tuple[str, Callable]) -> dict[str, Callable]:
+def metrics(
+    eps: float, shape_metric: tuple[str, Callable], leader: int = LEADER
+) -> dict[str, Callable]:
     """The metric functions of a formation scenario (:func:`macroswarm.metrics.formation_metrics`
-    around device 24)."""
-    return formation_metrics(LEADER, eps, shape_metric)
+    around ``leader``: device 24 on the 7×7 lattice, :func:`leader_of` for other sizes)."""
+    return formation_metrics(leader, eps, shape_metric)
 
 
 FORMATION_METRICS = {
@@ -157,13 +184,16 @@ def build_formation(
     from ..sim import Failures, Simulation, deployments
 
     step = p["step"]
+    size = int(p["size"])
     failures = None
     if p["failure_fraction"] > 0:
-        failures = Failures(fraction=p["failure_fraction"], at=p["failure_at"], protected=[LEADER])
+        failures = Failures(
+            fraction=p["failure_fraction"], at=p["failure_at"], protected=[leader_of(p)]
+        )
     sim = Simulation(
         formation_program(p, shape, own_heading),
         deployments.grid(
-            (0.0, 0.0), ((COLS - 1) * step, (ROWS - 1) * step), step=step, jitter=p["jitter"]
+            (0.0, 0.0), ((size - 1) * step, (size - 1) * step), step=step, jitter=p["jitter"]
         ),
         replicas=p["replicas"],
         seed=p["seed"],
@@ -172,12 +202,13 @@ def build_formation(
         max_speed=p["max_speed"],
         loss=p["loss"],
         noise=p["noise"],
+        noise_model=p["noise_model"],
         failures=failures,
         backend=p["backend"],
     )
     run = {
         "record_every": p["record_every"],
         "record": ("offset", "lost", "leader"),
-        "metrics": metrics(p["eps"], shape_metric),
+        "metrics": metrics(p["eps"], shape_metric, leader_of(p)),
     }
     return sim, run

@@ -158,3 +158,19 @@ def build_large(p: dict[str, Any], shape: Any) -> tuple[Any, dict[str, Any]]:
         "metrics": _metrics(p["eps"]),
     }
     return sim, run
+
+
+LARGE_METRICS = {
+    "in_slot": "fraction of the followers within eps of their slot, 0..1",
+    "slot_error": "mean distance of the followers from their slot (leader position + offset), m",
+    "lost": "number of devices cut off from the leader (moving by dead reckoning)",
+}
+"""What the large formations' metrics mean (for ``macroswarm list -v``)."""
+
+LARGE_COLUMNS = {
+    "offset": "the device's slot relative to the leader, m: offset_x, offset_y, offset_z (zero "
+    "for the leader)",
+    "lost": "whether the device is cut off from the leader (true/false)",
+    "leader": "whether the device is the formation's leader (true/false)",
+}
+"""What the large formations record in samples.parquet."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ._formation_large import build_large, large_params
+from ._formation_large import LARGE_COLUMNS, LARGE_METRICS, build_large, large_params
 from .registry import Param, Scenario, register
 
 
@@ -32,6 +32,8 @@ SCENARIO = register(
         summary="n drones (default 1000) form a circle, O(K) slot allocation (pattern formation)",
         params=params,
         build=build,
+        metrics=LARGE_METRICS,
+        columns=LARGE_COLUMNS,
         duration=600.0,
         tags=("pattern", "large"),
     )

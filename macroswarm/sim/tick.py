@@ -51,6 +51,7 @@ class Spec:
         schedule: the schedule's kind. p: its firing probability (bernoulli).
         actuation: ``"round"`` or ``"long"``.
         noise, loss, failures: whether each model is on (off: skipped entirely).
+        noise_model: ``"pair"`` or ``"position"`` (see :mod:`.perception`).
         environment: the environment (or None).
         record: names of the per-device values to sample. sensors_recorded: those that are
             sensors (taken from the last tick's perception).
@@ -79,6 +80,7 @@ class Spec:
     plan: SearchPlan = SearchPlan(1, "exact")
     all_fire: bool = False
     p: float = 0.5
+    noise_model: str = "pair"
 
 
 def make_env(
@@ -97,8 +99,9 @@ def make_env(
         else pos
     )
     sensors["velocity"] = s.vel
+    shared = sensors["position"] if spec.noise and spec.noise_model == "position" else None
     nv, nd = perception.neighbour_vectors(
-        xp, pos, idx, valid, w.noise if spec.noise else None, w.seeds, i, w.ids, w.axes
+        xp, pos, idx, valid, w.noise if spec.noise else None, w.seeds, i, w.ids, w.axes, shared
     )
     env = round_env(
         xp,

@@ -66,6 +66,7 @@ from .pattern import (
     LeaderNews,
     Line,
     Shape,
+    TreeRanked,
     VShape,
     allocate_slots,
     approach_velocity,
@@ -81,7 +82,11 @@ from .pattern import (
     id_based,
     is_circle_formed,
     line,
+    permutation_check,
     slot_of,
+    stable_ranks,
+    tree_ranked,
+    tree_ranks,
     v_shape,
 )
 from .planning import (
@@ -99,6 +104,11 @@ from .team import (
 )
 
 __all__ = [
+    "TreeRanked",
+    "permutation_check",
+    "stable_ranks",
+    "tree_ranked",
+    "tree_ranks",
     "APPROACHES",
     "ARMS",
     "Allocation",
