@@ -3,6 +3,7 @@ re-forming after failures, and rank stability on a moving swarm."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -99,7 +100,8 @@ def test_numpy_equals_jax() -> None:
 
 
 def _corrupt(state, rng: np.random.Generator, n: int):
-    """Random values of the right dtype in every stored and exported leaf."""
+    """``state`` (a NetworkState) with random values of the right dtype in every stored and
+    exported leaf."""
 
     def garble(a: np.ndarray) -> np.ndarray:
         a = np.asarray(a)
@@ -109,10 +111,11 @@ def _corrupt(state, rng: np.random.Generator, n: int):
             return rng.integers(-3, n + 3, size=a.shape).astype(a.dtype)
         return rng.uniform(-5.0, 60.0, size=a.shape).astype(a.dtype)
 
-    stored, export, out, last, tick = state
-    stored = {p: {**e, "v": tuple(garble(v) for v in e["v"])} for p, e in stored.items()}
-    export = {p: (tuple(garble(v) for v in leaves), dom) for p, (leaves, dom) in export.items()}
-    return stored, export, out, last, tick
+    stored = {p: {**e, "v": tuple(garble(v) for v in e["v"])} for p, e in state.state.items()}
+    export = {
+        p: (tuple(garble(v) for v in leaves), dom) for p, (leaves, dom) in state.export.items()
+    }
+    return dataclasses.replace(state, state=stored, export=export)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
