@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..files import jsonable
+from .commands import interrupt_on_sigterm, standalone
 from .grid import ExperimentError
 
 
@@ -57,10 +58,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _sigterm(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(args: argparse.Namespace) -> int:
     """Run ``macroswarm reproduce``; returns the exit status."""
     from .reproduce import publish, reproduce
@@ -69,7 +66,7 @@ def main(args: argparse.Namespace) -> int:
     out = Path(
         args.out or f"runs/{args.paper}-{args.preset}" + ("" if subset == "full" else f"-{subset}")
     )
-    old = signal.signal(signal.SIGTERM, _sigterm)
+    old = signal.signal(signal.SIGTERM, interrupt_on_sigterm)
     try:
         summary = reproduce(
             args.paper,
@@ -117,14 +114,7 @@ def main(args: argparse.Namespace) -> int:
 
 def run(argv: Sequence[str]) -> int:
     """``macroswarm reproduce ...`` without the main command (tests, ``python -m``)."""
-    parser = argparse.ArgumentParser(prog="macroswarm")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    try:
-        args = parser.parse_args(list(argv))
-    except SystemExit as e:
-        return int(e.code) if isinstance(e.code, int) else 2
-    return int(args.handler(args))
+    return standalone([add_parser], argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

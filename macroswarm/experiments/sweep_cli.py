@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ..files import jsonable
+from .commands import interrupt_on_sigterm, standalone
 from .grid import Experiment, ExperimentError
 
 
@@ -188,10 +189,6 @@ def _default_out(exp: Experiment) -> Path:
     return Path("runs") / f"sweep-{exp.scenario}-{datetime.now():%Y%m%d-%H%M%S}"
 
 
-def _sigterm(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(args: argparse.Namespace) -> int:
     """Run ``macroswarm sweep``; returns the exit status."""
     from .batching import MAX_REPLICAS
@@ -203,7 +200,7 @@ def main(args: argparse.Namespace) -> int:
         out = Path(args.resume or args.out or _default_out(exp))
         if args.max_replicas is not None and args.max_replicas < 1:
             raise ExperimentError(f"--max-replicas {args.max_replicas}: must be >= 1")
-        old = signal.signal(signal.SIGTERM, _sigterm)
+        old = signal.signal(signal.SIGTERM, interrupt_on_sigterm)
         try:
             summary = run_sweep(
                 exp,
@@ -261,15 +258,7 @@ def plot_main(args: argparse.Namespace) -> int:
 
 def run(argv: Sequence[str]) -> int:
     """``macroswarm sweep|plot ...`` without the main command (tests, ``python -m``)."""
-    parser = argparse.ArgumentParser(prog="macroswarm")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    add_plot_parser(sub)
-    try:
-        args = parser.parse_args(list(argv))
-    except SystemExit as e:
-        return int(e.code) if isinstance(e.code, int) else 2
-    return int(args.handler(args))
+    return standalone([add_parser, add_plot_parser], argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,30 @@
+"""What the experiment commands (``sweep``, ``plot``, ``reproduce``) share.
+
+Each command's module exposes ``add_parser(subparsers)`` for the ``macroswarm`` command and a
+``run(argv)`` for tests and ``python -m``; :func:`standalone` is that ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from typing import Any
+
+
+def interrupt_on_sigterm(signum: int, frame: Any) -> None:
+    """A SIGTERM handler: stop like Ctrl-C (the finished batches are kept for a resume)."""
+    raise KeyboardInterrupt
+
+
+def standalone(adders: Sequence[Callable[[Any], Any]], argv: Sequence[str]) -> int:
+    """Parse ``argv`` with the subcommands that ``adders`` add and run the chosen one's
+    ``handler``; argparse's own exit (``--help``: 0, a usage error: 2) is returned."""
+    parser = argparse.ArgumentParser(prog="macroswarm")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in adders:
+        add(sub)
+    try:
+        args = parser.parse_args(list(argv))
+    except SystemExit as e:
+        return int(e.code) if isinstance(e.code, int) else 2
+    return int(args.handler(args))
