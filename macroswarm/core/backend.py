@@ -56,6 +56,27 @@ def take_along(xp: Any, a: Any, index: Any, axis: int) -> Any:
     return xp.take_along_axis(a, index, axis=axis, mode="promise_in_bounds")
 
 
+def computed_once(xp: Any, fn: Any, *args: Any) -> Any:
+    """``fn(*args)``, on JAX computed once into memory before its consumers read it.
+
+    XLA fuses an elementwise producer into each of its consumers; when a consumer is a gather
+    (a neighbour read) or when there are several, the producer is recomputed for every
+    element read: the perceived positions' noise hashes were recomputed for each of the K
+    slots and in four fusions, a third of a noisy tick (``bench/results/tick.md``). XLA on CPU
+    drops ``optimization_barrier`` before fusing, so the value is computed inside a
+    conditional (always taken; the predicate is ``args[0] >= 0``, ``args[0]`` a traced
+    integer such as the tick), whose result is a buffer. Plain ``fn(*args)`` on numpy.
+    """
+    if xp is np:
+        return fn(*args)
+    import jax
+
+    def skipped(*a: Any) -> Any:  # never taken; same shapes and dtypes as fn's
+        return jax.tree_util.tree_map(lambda s: xp.zeros(s.shape, s.dtype), jax.eval_shape(fn, *a))
+
+    return jax.lax.cond(args[0] >= 0, fn, skipped, *args)
+
+
 def namespace_of(a: Any) -> Any:
     """The array namespace that owns ``a``: numpy for numpy arrays and scalars and Python
     numbers, else ``jax.numpy`` (the one namespace helper of the package)."""

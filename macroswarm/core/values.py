@@ -22,7 +22,7 @@ import numpy as np
 
 from . import active as _active
 from . import slots as _slots
-from .backend import namespace_of
+from .backend import computed_once, namespace_of
 from .errors import (
     CONVERSION_MESSAGE,
     TRUTH_MESSAGE,
@@ -415,7 +415,15 @@ class NbrField(_FieldOps):
                 f"{self.value_shape}; select a component first (e.g. key[0])"
             )
         d, m = self._view(include_self)
-        k, empty = _slots.select(xp, d, m, largest)
+        ctx = _active.top()
+        if xp is not np and ctx is not None and not isinstance(ctx.env.tick, int):
+            # the index, computed once: XLA would repeat the K-slot chain in every take
+            def index(_: Any, d: Any, m: Any) -> Any:
+                return _slots.select(xp, d, m, largest)
+
+            k, empty = computed_once(xp, index, ctx.env.tick, d, m)
+        else:
+            k, empty = _slots.select(xp, d, m, largest)
         if not include_self and d.shape[2] > 0:  # (with no neighbour slot, k = 0 is empty)
             k = k + 1
 

@@ -113,8 +113,8 @@ def _platform(preset: str, family: str, subset: str) -> tuple[dict[str, Any], fl
 
 
 def _formation_base(preset: str, family: str) -> dict[str, Any]:
-    if family == "separation":
-        return {}
+    if family == "separation":  # the paper's noise model for every family of the text
+        return {"noise_model": "position"} if preset == "paper" else {}
     b: dict[str, Any] = {"eps": 5.0, "confidence": 1.0 if preset == "paper" else 5.0}
     b["noise_model"] = "position" if preset == "paper" else "pair"
     if preset == "artifact":

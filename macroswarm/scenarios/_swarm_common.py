@@ -53,6 +53,12 @@ def lattice_params(
         "max_speed": Param(max_speed, "devices' top speed, m/s", float, min=0.0),
         "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
         "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
+        "noise_model": Param(
+            "pair",
+            "'pair' (a draw per neighbour vector) or 'position' (the paper's: perceived positions)",
+            str,
+            choices=("pair", "position"),
+        ),
         "record_every": Param(record_every, "seconds between recorded samples", float, min=0.01),
     }
 
@@ -101,6 +107,7 @@ def build_simulation(
         max_speed=p["max_speed"],
         loss=p["loss"],
         noise=p["noise"],
+        noise_model=p.get("noise_model", "pair"),
         sensors=sensors,
         environment=environment,
         failures=failures,

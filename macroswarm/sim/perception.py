@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.backend import take_rows
+from ..core.backend import computed_once, take_rows
 from ..core.random import hash_counters, mix, stable_hash, to_uniform
 
 _POS = stable_hash("noise.position")
@@ -40,8 +40,12 @@ def sensed_position(
     xp: Any, pos: Any, sigma: Any, seeds: Any, tick: Any, ids: Any, axes: Any
 ) -> Any:
     """``(B, N, 3)`` perceived positions: ``pos + σ·z`` on the noisy ``axes`` (a 0/1 (3,))."""
-    h = hash_counters(xp, seeds[:, None], tick, np.int64(_POS), ids)
-    return pos + (sigma[:, None, None] * axes) * _normal3(xp, h)
+
+    def perceived(tick: Any, pos: Any, sigma: Any, seeds: Any, ids: Any) -> Any:
+        h = hash_counters(xp, seeds[:, None], tick, np.int64(_POS), ids)
+        return pos + (sigma[:, None, None] * axes) * _normal3(xp, h)
+
+    return computed_once(xp, perceived, tick, pos, sigma, seeds, ids)
 
 
 def neighbour_vectors(
@@ -61,18 +65,24 @@ def neighbour_vectors(
     Zero at slot 0 (self) and at invalid slots; ``sigma`` None means no noise. ``perceived``
     ``(B, N, 3)``: the paper's model, vectors between perceived positions (``sigma`` unused).
     """
-    b, n, k = idx.shape
-    flat = idx + (xp.arange(b, dtype=idx.dtype) * n)[:, None, None]
     if perceived is not None:
         pos, sigma = perceived, None
-    vec = take_rows(xp, pos.reshape(b * n, 3), flat) - pos[:, :, None, :]
-    if sigma is not None:
-        h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_NBR), ids[:, :, None], idx)
-        vec = vec + (sigma[:, None, None, None] * axes) * _normal3(xp, h)
-    keep = valid.at[:, :, 0].set(False) if xp is not np else _no_self(valid)
-    vec = xp.where(keep[..., None], vec, 0.0)
-    dist = xp.sqrt(vec[..., 0] ** 2 + vec[..., 1] ** 2 + vec[..., 2] ** 2)
-    return vec, dist
+
+    def vectors(tick: Any, pos: Any, idx: Any, valid: Any, sigma: Any, seeds: Any, ids: Any) -> Any:
+        b, n, k = idx.shape
+        flat = idx + (xp.arange(b, dtype=idx.dtype) * n)[:, None, None]
+        vec = take_rows(xp, pos.reshape(b * n, 3), flat) - pos[:, :, None, :]
+        if sigma is not None:
+            h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_NBR), ids[:, :, None], idx)
+            vec = vec + (sigma[:, None, None, None] * axes) * _normal3(xp, h)
+        keep = valid.at[:, :, 0].set(False) if xp is not np else _no_self(valid)
+        vec = xp.where(keep[..., None], vec, 0.0)
+        dist = xp.sqrt(vec[..., 0] ** 2 + vec[..., 1] ** 2 + vec[..., 2] ** 2)
+        return vec, dist
+
+    # computed once (JAX): the programs read the vectors and ranges in many places, and XLA
+    # would otherwise repeat the per-pair noise hashes in each reader (measured 4 times)
+    return computed_once(xp, vectors, tick, pos, idx, valid, sigma, seeds, ids)
 
 
 def _no_self(valid: np.ndarray) -> np.ndarray:
