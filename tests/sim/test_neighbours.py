@@ -398,3 +398,15 @@ def test_exact_method_pads_and_never_overflows() -> None:
     assert idx.shape[2] == 50 and not overflow.any()
     assert_same((idx, valid), unit_disk_neighbours(pos, 2.0, capacity=50))
     assert degree == int(valid.sum(axis=2).max()) - 1
+
+
+def test_cells_plan_grows_what_overflowed() -> None:
+    """A degree past the slots grows the slots only; otherwise the cells' runs double."""
+    plan = SearchPlan(10, "cells", 12, (0.0, 0.0), (100.0, 100.0), 10.0)
+    slots = plan.grown(1000, 14)  # a degree of 13 > 9 slots
+    assert (slots.capacity, slots.cell_capacity) == (22, 12)
+    runs = plan.grown(1000, 7)  # the degree fits: a run of a column overflowed
+    assert (runs.capacity, runs.cell_capacity) == (10, 24)
+    assert plan.grown(16, 14).capacity == 16  # capped at the devices
+    dense = SearchPlan(10).grown(1000, 7)  # dense: the slots always grow
+    assert dense.capacity == 19  # at least one more than before, with headroom

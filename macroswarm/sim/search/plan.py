@@ -55,10 +55,20 @@ class SearchPlan:
         box_min, box_max = self.box_min, self.box_max
         if lo is not None:
             box_min, box_max = _box(np.asarray(lo), np.asarray(hi), self.cell_size)
+        # grow what overflowed: the slots when a degree went past them (the degree counted
+        # among the candidates is a lower bound of the true one), else the cells' runs. Both
+        # at once made every slot growth double the candidates each device scans (a 10 000-
+        # drone V: slots 32 -> 48 -> 72 and runs x8, a tick several times slower)
+        need = needed or 0
+        if need > self.capacity:
+            capacity = min(n, max(need + 8, int(np.ceil(need * 1.5))))
+            cell_capacity = self.cell_capacity
+        else:
+            capacity, cell_capacity = self.capacity, min(n, 2 * self.cell_capacity)
         return replace(
             self,
-            capacity=min(n, int(np.ceil(self.capacity * 1.5))),
-            cell_capacity=min(n, 2 * self.cell_capacity),
+            capacity=capacity,
+            cell_capacity=cell_capacity,
             box_min=box_min,
             box_max=box_max,
         )
