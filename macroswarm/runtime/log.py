@@ -114,6 +114,32 @@ def read_all(folder: str | Path) -> dict[int, list[dict[str, Any]]]:
     return logs
 
 
+def outcome_of(
+    logs: dict[int, list[dict[str, Any]]], n: int, metrics: dict[str, np.ndarray], alive: np.ndarray
+) -> dict[str, Any]:
+    """What a device swarm's run came to (``outcome.json``): the rounds each device logged,
+    the devices alive at the last sample, and each metric's last value (None if not finite).
+
+    Args:
+        logs: the device logs by id. n: devices. metrics: name → ``(T, 1)``.
+        alive: ``(T, 1, N)`` the samples' alive flags.
+    """
+    rounds = [len(logs.get(i, [])) for i in range(n)]
+    final = {}
+    for name, values in metrics.items():
+        v = float(values[-1, 0]) if len(values) else math.nan
+        final[name] = v if math.isfinite(v) else None
+    return {
+        "stats": {
+            "rounds": int(sum(rounds)),
+            "rounds_per_device": {"min": min(rounds, default=0), "max": max(rounds, default=0)},
+            "devices_logged": int(sum(r > 0 for r in rounds)),
+        },
+        "alive_at_end": int(alive[-1].sum()) if len(alive) else 0,
+        "metrics": final,
+    }
+
+
 def sample(
     logs: dict[int, list[dict[str, Any]]], n: int, times: np.ndarray, stale: float
 ) -> dict[str, Any]:
@@ -181,7 +207,8 @@ def merge(
 
     steps = max(1, int(math.floor(duration / record_every + 1e-9)))
     times = np.arange(1, steps + 1) * record_every
-    s = sample(read_all(logs_dir), n, times, stale)
+    logs = read_all(logs_dir)
+    s = sample(logs, n, times, stale)
     mets: dict[str, np.ndarray] = {}
     skipped: dict[str, str] = {}
     # the T samples as the replica axis of one frame: one call per metric
@@ -218,6 +245,7 @@ def merge(
         config=cfg,
         initial_positions=np.asarray(initial, float).reshape(1, n, 3),
         samples=Samples(positions=s["positions"], alive=s["alive"], outputs=outs),
+        outcome=outcome_of(logs, n, mets, s["alive"]),
     )
     result.write_files(folder)  # folder: swarm-local's staging folder (renamed when done)
     return result

@@ -233,6 +233,11 @@ def test_swarm_local_forms_a_line_and_records_it(tmp_path):
     assert "offset" in r.outputs and r.outputs["velocity"].shape[-1] == 3
     assert (out / "trace.png").stat().st_size > 1000
     assert len(list((out / "devices").glob("device-*.jsonl"))) == 6
+    outcome = json.loads((out / "outcome.json").read_text())  # what the run came to
+    assert outcome["alive_at_end"] == 6 and outcome["stats"]["devices_logged"] == 6
+    assert outcome["metrics"]["line"] == pytest.approx(float(r.metrics["line"][-1, 0]))
+    # 7 s at 0.2 s a round: about 35 rounds each, after the start-up
+    assert 20 <= outcome["stats"]["rounds_per_device"]["min"] <= outcome["stats"]["rounds"] / 6
 
 
 def test_swarm_local_stops_every_device_on_ctrl_c(tmp_path):
