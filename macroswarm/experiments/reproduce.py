@@ -172,7 +172,8 @@ def reproduce(
         "studies": f"{len(sts)} ({sum(len(s.experiment.cells()) for s in sts)} cells; seeds "
         f"per cell {', '.join(map(str, seeds))}; durations {durations} s"
         f"; backend {sts[0].experiment.backend})",
-        "simulation wall time": f"{sum(s['wall_s'] for s in summaries.values()):.0f} s this run "
+        # elapsed, not the studies' walls summed (studies overlap when batches run at once)
+        "simulation wall time": f"{run_s:.0f} s elapsed this run "
         f"({sum(s['skipped'] for s in summaries.values())} cells done before)",
         "macroswarm": __version__,
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 from macroswarm.experiments.report_claims import CLAIMS
@@ -21,6 +22,9 @@ def test_tiny_end_to_end_then_resume(tmp_path, capsys):
     assert (out / "figures" / "rescue-panels.png").exists()
     assert (out / "figures" / "v-dp-trajectories-0.png").exists()
     assert all(s["done"] == s["cells"] for s in first["studies"].values())
+    # the wall time is the elapsed one (studies overlap on threads: their walls add up to more)
+    wall = re.search(r"simulation wall time\*\*: (\d+) s elapsed this run", report)
+    assert wall is not None and int(wall.group(1)) <= first["run_s"] + 1
     # interrupted: one study lost entirely, another one part; the same command does the rest
     shutil.rmtree(out / "rescue")
     next((out / "line-dp" / "timeseries").glob("*.parquet")).unlink()
