@@ -19,6 +19,9 @@ from .lmcs2025 import Study
 
 MAIN = {"separation": "nearest"}
 """The main metric of a family (default ``in_slot``: the fraction of the followers in slot)."""
+RECOVERY = {"separation": "rho"}
+"""The metric a family's failure (K) figure plots, where it is not :data:`MAIN`: the one its
+recovery claim reads (the separation's ρ, ``report_claims.recovers_spacing``)."""
 
 
 def _main(st: Study) -> str:
@@ -102,6 +105,7 @@ def draw_all(out: str | Path, sts: list[Study]) -> dict[str, str]:
         elif st.kind == "k":
             vals = st.settings["values"]
             fixed: dict[str, Any] = {st.shape_key: vals[len(vals) // 2]}
+            m = RECOVERY.get(st.family, m)
             fig = plot_timeseries(ds, m, hue="failure_fraction", fixed=fixed)
             fig.axes[0].axvline(st.settings["failure_at"], color="k", lw=0.8, ls="--")
             files[f"{st.name}-error"] = _png(save(fig, folder / f"{st.name}-error"))
