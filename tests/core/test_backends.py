@@ -230,3 +230,29 @@ def test_compiled_run_is_reused_with_new_sensor_values_on_jax():
         want = net.run(program, 6, sensors={"src": mask}).outputs
         np.testing.assert_array_equal(got, want)
         assert got[0, src] == 0.0
+
+
+def test_computed_once_is_the_function_on_both_backends() -> None:
+    """``computed_once`` changes where XLA computes a value, never the value: the same numbers
+    as calling the function, on numpy, eagerly on JAX, under ``jit`` with a traced tick, and
+    for a tree of results."""
+    from macroswarm.core.backend import computed_once, get
+
+    jnp = get("jax")  # (64-bit mode)
+    import jax
+
+    def fn(tick, x):
+        return {"a": x * tick + 1.0, "b": (x > 0.5, tick * 2)}
+
+    x = np.linspace(0.0, 1.0, 12).reshape(3, 4)
+    want = fn(np.int64(7), x)
+    got_np = computed_once(np, fn, np.int64(7), x)
+    got_eager = computed_once(jnp, fn, jnp.int64(7), jnp.asarray(x))
+    got_jit = jax.jit(lambda t, x: computed_once(jnp, fn, t, x))(jnp.int64(7), jnp.asarray(x))
+    for got in (got_np, got_eager, got_jit):
+        np.testing.assert_array_equal(np.asarray(got["a"]), want["a"])
+        np.testing.assert_array_equal(np.asarray(got["b"][0]), want["b"][0])
+        assert int(got["b"][1]) == 14
+    # the first argument decides nothing about the value (only that it is computed once)
+    z = jax.jit(lambda t, x: computed_once(jnp, fn, t, x))(jnp.int64(0), jnp.asarray(x))
+    np.testing.assert_array_equal(np.asarray(z["a"]), np.ones((3, 4)))
