@@ -249,8 +249,8 @@ def test_computed_once_is_the_function_on_both_backends() -> None:
     got_np = computed_once(np, fn, np.int64(7), x)
     got_eager = computed_once(jnp, fn, jnp.int64(7), jnp.asarray(x))
     got_jit = jax.jit(lambda t, x: computed_once(jnp, fn, t, x))(jnp.int64(7), jnp.asarray(x))
-    for got in (got_np, got_eager, got_jit):
-        np.testing.assert_array_equal(np.asarray(got["a"]), want["a"])
+    for got in (got_np, got_eager, got_jit):  # (XLA may fuse x * t + 1 into one FMA: 1 ulp)
+        np.testing.assert_allclose(np.asarray(got["a"]), want["a"], rtol=1e-15, atol=0)
         np.testing.assert_array_equal(np.asarray(got["b"][0]), want["b"][0])
         assert int(got["b"][1]) == 14
     # the first argument decides nothing about the value (only that it is computed once)
