@@ -67,7 +67,10 @@ def run_jax(
         needed = int(np.asarray(new.maxdeg)) + 1
         lo = np.asarray(new.lo if spec.plan.method == "cells" else s.lo)
         hi = np.asarray(new.hi if spec.plan.method == "cells" else s.hi)
-        plan = spec.plan.grown(n, needed, lo, hi)
+        seen = None
+        if spec.plan.method == "cells":  # size the grid's runs and the slots for the end too
+            seen = (np.asarray(new.pos), np.asarray(new.alive), np.asarray(w.radius))
+        plan = spec.plan.grown(n, needed, lo, hi, seen)
         reallocs.append(
             {"at_tick": int(np.asarray(s.tick)), "from": spec.plan.config(), "to": plan.config()}
         )
@@ -77,7 +80,10 @@ def run_jax(
                 "please report this"
             )
         if on_event is not None:
-            on_event(f"neighbour capacity {spec.plan.capacity} → {plan.capacity}, recompiling")
+            what = f"neighbour capacity {spec.plan.capacity} → {plan.capacity}"
+            if plan.method == "cells" and plan.cell_capacity != spec.plan.cell_capacity:
+                what += f", cell runs {spec.plan.cell_capacity} → {plan.cell_capacity}"
+            on_event(f"{what}, recompiling")
         s = pad_state(s, plan.capacity)
         spec = _replace(spec, plan=plan)
 

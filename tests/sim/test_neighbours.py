@@ -410,3 +410,26 @@ def test_cells_plan_grows_what_overflowed() -> None:
     assert plan.grown(16, 14).capacity == 16  # capped at the devices
     dense = SearchPlan(10).grown(1000, 7)  # dense: the slots always grow
     assert dense.capacity == 19  # at least one more than before, with headroom
+
+
+def test_cells_plan_grows_for_the_crowd_at_the_end_of_the_chunk() -> None:
+    """Given the end of the overflowing chunk, both capacities fit it (with headroom): a swarm
+    that crowds does not overflow again at once."""
+    from macroswarm.sim.search.cells_jax import column_counts
+
+    rng = np.random.default_rng(3)
+    spread = rng.uniform(0.0, 100.0, (1, 200, 3)) * [1, 1, 0]
+    crowd = spread.copy()
+    crowd[0, :60, :2] = rng.uniform(40.0, 45.0, (60, 2))  # 60 devices in a 5 m square
+    radius = np.array([10.0])
+    alive = np.ones((1, 200), bool)
+    plan = SearchPlan(12, "cells", 16, (-20.0, -20.0), (120.0, 120.0), 10.0)
+    grown = plan.grown(200, 12, spread.min(axis=(0, 1)), spread.max(axis=(0, 1)),
+                       (crowd, alive, radius))  # fmt: skip
+    idx, valid = unit_disk_neighbours(crowd, radius)
+    assert grown.capacity >= int(valid.sum(axis=2).max()) >= 60
+    assert grown.cell_capacity >= column_counts(crowd, alive, grown) >= 60
+    # nothing larger needed at the end (the overflow was mid-chunk): the runs double
+    roomy = SearchPlan(40, "cells", 40, (-20.0, -20.0), (120.0, 120.0), 10.0)
+    calm = roomy.grown(200, 5, None, None, (spread, alive, radius))
+    assert calm.capacity == 40 and calm.cell_capacity == 80

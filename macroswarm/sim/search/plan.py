@@ -38,13 +38,23 @@ class SearchPlan:
     box_max: tuple[float, float] = (0.0, 0.0)
     cell_size: float = 1.0
 
-    def grown(self, n: int, needed: int | None, lo: Any = None, hi: Any = None) -> SearchPlan:
+    def grown(
+        self,
+        n: int,
+        needed: int | None,
+        lo: Any = None,
+        hi: Any = None,
+        seen: tuple[Any, Any, Any] | None = None,
+    ) -> SearchPlan:
         """A plan with larger capacities after an overflow (capped at ``n`` devices).
 
         Args:
             n: devices per replica.
             needed: the largest ``degree + 1`` seen (dense search), or None if unknown.
             lo, hi: ``(3,)`` range of the positions seen (to refit the cell grid's box).
+            seen: ``(positions (B, N, 3), alive (B, N), radius (B,))`` at the end of the
+                overflowing chunk (cells): the slots and the cells' runs are sized for them
+                too, with headroom, so that a crowding swarm does not overflow again at once.
         """
         if self.method == "dense":
             # generous steps: every re-allocation costs a recompilation and a redone chunk
@@ -56,15 +66,27 @@ class SearchPlan:
         if lo is not None:
             box_min, box_max = _box(np.asarray(lo), np.asarray(hi), self.cell_size)
         # grow what overflowed: the slots when a degree went past them (the degree counted
-        # among the candidates is a lower bound of the true one), else the cells' runs. Both
-        # at once made every slot growth double the candidates each device scans (a 10 000-
-        # drone V: slots 32 -> 48 -> 72 and runs x8, a tick several times slower)
+        # among the candidates is a lower bound of the true one), the cells' runs when the
+        # end of the chunk needs longer ones, else (a run overflowed mid-chunk) the runs x2.
+        # Doubling the runs at every slot growth made a 10 000-drone V's devices scan 8x the
+        # candidates after three growths (slots 32 -> 48 -> 72), a tick several times slower
         need = needed or 0
+        run_need = 0
+        if seen is not None:  # what the end of the chunk needs (on the refitted grid)
+            from .cells_jax import column_counts
+
+            pos, alive, radius = (np.asarray(a) for a in seen)
+            idx, valid = unit_disk_neighbours(pos, radius, active=alive)
+            need = max(need, int(valid.sum(axis=2).max()) if valid.size else 0)
+            refit = replace(self, box_min=box_min, box_max=box_max)
+            run_need = column_counts(pos, alive, refit)
+        capacity, cell_capacity = self.capacity, self.cell_capacity
         if need > self.capacity:
             capacity = min(n, max(need + 8, int(np.ceil(need * 1.5))))
-            cell_capacity = self.cell_capacity
-        else:
-            capacity, cell_capacity = self.capacity, min(n, 2 * self.cell_capacity)
+        if run_need > self.cell_capacity:
+            cell_capacity = min(n, max(run_need + 4, int(np.ceil(run_need * 1.5))))
+        if (capacity, cell_capacity) == (self.capacity, self.cell_capacity):
+            cell_capacity = min(n, 2 * self.cell_capacity)  # a run overflowed mid-chunk
         return replace(
             self,
             capacity=capacity,
