@@ -64,17 +64,15 @@ def computed_once(xp: Any, fn: Any, *args: Any) -> Any:
     element read: the perceived positions' noise hashes were recomputed for each of the K
     slots and in four fusions, a third of a noisy tick (``bench/results/tick.md``). XLA on CPU
     drops ``optimization_barrier`` before fusing, so the value is computed inside a
-    conditional (always taken; the predicate is ``args[0] >= 0``, ``args[0]`` a traced
-    integer such as the tick), whose result is a buffer. Plain ``fn(*args)`` on numpy.
+    conditional, whose result is a buffer: both branches are ``fn`` (XLA keeps the
+    conditional), its predicate ``args[0] >= 0`` only has to be traced — ``args[0]`` an
+    integer array such as the tick — and decides nothing. Plain ``fn(*args)`` on numpy.
     """
     if xp is np:
         return fn(*args)
     import jax
 
-    def skipped(*a: Any) -> Any:  # never taken; same shapes and dtypes as fn's
-        return jax.tree_util.tree_map(lambda s: xp.zeros(s.shape, s.dtype), jax.eval_shape(fn, *a))
-
-    return jax.lax.cond(args[0] >= 0, fn, skipped, *args)
+    return jax.lax.cond(args[0] >= 0, fn, fn, *args)
 
 
 def namespace_of(a: Any) -> Any:

@@ -253,6 +253,6 @@ def test_computed_once_is_the_function_on_both_backends() -> None:
         np.testing.assert_allclose(np.asarray(got["a"]), want["a"], rtol=1e-15, atol=0)
         np.testing.assert_array_equal(np.asarray(got["b"][0]), want["b"][0])
         assert int(got["b"][1]) == 14
-    # the first argument decides nothing about the value (only that it is computed once)
-    z = jax.jit(lambda t, x: computed_once(jnp, fn, t, x))(jnp.int64(0), jnp.asarray(x))
-    np.testing.assert_array_equal(np.asarray(z["a"]), np.ones((3, 4)))
+    # the predicate (args[0] >= 0) decides nothing: a negative first argument is just as good
+    z = jax.jit(lambda t, x: computed_once(jnp, fn, t, x))(jnp.int64(-2), jnp.asarray(x))
+    np.testing.assert_allclose(np.asarray(z["a"]), 1.0 - 2.0 * x, rtol=1e-15, atol=1e-15)
