@@ -199,19 +199,12 @@ def _carry_bits(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> An
     """
     import jax
 
-    b, n, _ = new_idx.shape
-    words = -(-n // 64)
-    one, zero = np.uint64(1), np.uint64(0)
-    oi, ov = old_idx[:, :, 1:], old_valid[:, :, 1:]
+    one = np.uint64(1)
     q = new_idx[:, :, 1:]
-    bit = (oi % 64).astype(np.uint64)
-    if words == 1:  # the bits are disjoint: their sum is their or
-        m = xp.where(ov, one << bit, zero).sum(axis=2)
-        w, before = xp.broadcast_to(m[..., None], q.shape), 0
+    m = slot_words(xp, old_idx, old_valid)  # (B, N, W)
+    if m.shape[2] == 1:
+        w, before = xp.broadcast_to(m, q.shape), 0
     else:
-        m = xp.where(
-            ov[..., None] & (oi[..., None] // 64 == xp.arange(words)), (one << bit)[..., None], zero
-        ).sum(axis=2)  # (B, N, W)
         pc = jax.lax.population_count(m).astype(np.int64)
         wq = q // 64
         w = take_along(xp, m, wq, axis=2)
@@ -221,6 +214,20 @@ def _carry_bits(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> An
     slot = before + jax.lax.population_count(w & ((one << qb) - one)).astype(np.int64)
     slot = xp.minimum(slot, old_tick.shape[2] - 1)
     return xp.where(hit, take_along(xp, old_tick, slot, axis=2), NEVER)
+
+
+def slot_words(xp: Any, idx: Any, valid: Any) -> Any:
+    """The neighbours held in a slot layout (slots ``1..``) as id bitmasks ``(B, N, W)`` uint64:
+    bit ``j % 64`` of word ``j // 64`` set for neighbour ``j``, ``W = ceil(N / 64)`` (JAX)."""
+    b, n, _ = idx.shape
+    words = -(-n // 64)
+    one, zero = np.uint64(1), np.uint64(0)
+    j, v = idx[:, :, 1:], valid[:, :, 1:]
+    bit = one << (j % 64).astype(np.uint64)
+    if words == 1:  # distinct ids: the bits are disjoint, their sum is their or
+        return xp.where(v, bit, zero).sum(axis=2)[..., None]
+    at = v[..., None] & ((j // 64)[..., None] == xp.arange(words))
+    return xp.where(at, bit[..., None], zero).sum(axis=2)
 
 
 def _carry_compare(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> Any:

@@ -167,7 +167,7 @@ def _dense_links(spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive:
     import jax
 
     words, degree = dense_jax.neighbour_words(pos, radius, alive)
-    same = xp.array_equal(words, dense_jax.slot_words(xp, s.idx, s.valid))
+    same = xp.array_equal(words, inbox.slot_words(xp, s.idx, s.valid))
 
     def kept(_: Any) -> tuple:
         return s.idx, s.valid, s.edge

@@ -40,6 +40,7 @@ def test_slot_words_equal_neighbour_words_unless_cut(n: int) -> None:
     """The dense search's bitmasks equal those of the slots it picks (so an unchanged topology
     can keep the old slots), and differ where the capacity cut some neighbours."""
     from macroswarm.core.backend import get
+    from macroswarm.engine import inbox
     from macroswarm.sim.search import dense_jax, unit_disk_neighbours
 
     jnp = get("jax")
@@ -53,9 +54,9 @@ def test_slot_words_equal_neighbour_words_unless_cut(n: int) -> None:
     got = dense_jax.slots_of(words, degree, k + 2)
     np.testing.assert_array_equal(np.asarray(got[0])[:, :, :k], idx)
     np.testing.assert_array_equal(np.asarray(got[1])[:, :, :k], valid)
-    same = dense_jax.slot_words(jnp, got[0], got[1])
+    same = inbox.slot_words(jnp, got[0], got[1])
     np.testing.assert_array_equal(np.asarray(same), np.asarray(words))
     cut = dense_jax.slots_of(words, degree, k - 1)
     assert bool(np.asarray(cut[2]).any())
-    short = np.asarray(dense_jax.slot_words(jnp, cut[0], cut[1]))
+    short = np.asarray(inbox.slot_words(jnp, cut[0], cut[1]))
     assert not np.array_equal(short, np.asarray(words))

@@ -51,20 +51,6 @@ def slots_of(w: Any, degree: Any, capacity: int) -> tuple[Any, Any, Any, Any]:
     return idx, valid, overflow, jnp.max(degree)
 
 
-def slot_words(jnp: Any, idx: Any, valid: Any) -> Any:
-    """The neighbours held in a slot layout (slots ``1..``) as :func:`neighbour_words`' bitmasks
-    ``(B, N, W)``: equal to them exactly when the layout is that topology's (nothing cut)."""
-    b, n, _ = idx.shape
-    words = -(-n // 64)
-    one, zero = jnp.uint64(1), jnp.uint64(0)
-    j, v = idx[:, :, 1:], valid[:, :, 1:]
-    bit = one << (j % 64).astype(jnp.uint64)
-    if words == 1:  # distinct ids: the bits are disjoint, their sum is their or
-        return jnp.where(v, bit, zero).sum(axis=2)[..., None]
-    at = v[..., None] & ((j // 64)[..., None] == jnp.arange(words))
-    return jnp.where(at, bit[..., None], zero).sum(axis=2)
-
-
 def lowest_ids(jnp: Any, ok: Any, slots: int) -> tuple[Any, Any]:
     """The ``slots`` smallest ``j`` with ``ok[b, i, j]`` (``C = ok.shape[2]`` where fewer), and
     the counts of true values per row.

@@ -76,7 +76,7 @@ class SearchPlan:
             from .cells_jax import column_counts
 
             pos, alive, radius = (np.asarray(a) for a in seen)
-            idx, valid = unit_disk_neighbours(pos, radius, active=alive)
+            _, valid = unit_disk_neighbours(pos, radius, active=alive)
             need = max(need, int(valid.sum(axis=2).max()) if valid.size else 0)
             refit = replace(self, box_min=box_min, box_max=box_max)
             run_need = column_counts(pos, alive, refit)
