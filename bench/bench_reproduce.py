@@ -1,7 +1,7 @@
 """Time ``macroswarm reproduce lmcs2025``: per study and per batch, compilation apart; peak RSS.
 
 Usage: ``nice python bench/bench_reproduce.py [--subset quick|tiny|full] [--preset paper]
-[--backend jax|numpy] [--threads N] [--warm DIR] [--before FILE] [--out DIR]`` →
+[--backend jax|numpy] [--threads N] [--max-replicas B] [--warm DIR] [--before FILE] [--out DIR]`` →
 ``bench/results/reproduce-<preset>-<subset>.json`` and ``.md``.
 
 Cold by default: JAX's persistent compilation cache goes to a new empty folder (``--warm DIR``
@@ -143,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--preset", default="paper", choices=("paper", "artifact"))
     ap.add_argument("--backend", default="jax", choices=("jax", "numpy"))
     ap.add_argument("--threads", type=int, default=None, help="batches at once (reproduce's)")
+    ap.add_argument("--max-replicas", type=int, default=None, help="replicas per batch at most")
     ap.add_argument("--warm", default=None, help="JAX compilation cache folder to (re)use")
     ap.add_argument("--before", default=None, help="a previous result (JSON) to compare with")
     ap.add_argument("--no-extrapolation", action="store_true")
@@ -169,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         backend=a.backend,
         threads=a.threads,
         progress=sys.stderr,
+        max_replicas=a.max_replicas,
     )
     wall = time.perf_counter() - t0
     sts = studies(a.preset, a.subset, a.backend)
@@ -196,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
         "subset": a.subset,
         "backend": a.backend,
         "threads": a.threads,
+        "max_replicas": a.max_replicas,
         "cache": "warm" if warm else "cold",
         "wall_s": round(wall, 1),
         "simulation_s": summary["run_s"],
@@ -223,7 +226,8 @@ def render(a: argparse.Namespace, r: dict, before: dict | None) -> list[str]:
     """The Markdown table (and the before column when given)."""
     lines = [
         f"# reproduce lmcs2025 --preset {a.preset} --{a.subset} ({a.backend}, {r['cache']} "
-        f"compilation cache, threads {a.threads or 'default'})",
+        f"compilation cache, threads {a.threads or 'default'}, max replicas per batch "
+        f"{a.max_replicas or 'default'})",
         "",
         f"wall {r['wall_s']} s (simulation {r['simulation_s']} s, of which XLA compilation "
         f"{r['compile_s']} s summed over the batches' threads), peak RSS {r['peak_rss_mb']} MB; "

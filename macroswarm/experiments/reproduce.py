@@ -23,6 +23,7 @@ from typing import Any, TextIO
 
 from .. import __version__
 from ..files import atomic
+from .batching import MAX_REPLICAS
 from .grid import ExperimentError
 from .lmcs2025 import PAPER, Study, studies
 from .report import write_report
@@ -34,6 +35,13 @@ PAPERS: dict[str, Callable[..., list[Study]]] = {PAPER: studies}
 MARKER = "reproduce.json"
 THREADS = 2
 """Batches at once in this process on JAX (overlapping one's compilation with another's)."""
+REPLICAS = 64
+"""Replicas per batch at most on JAX (on numpy: :data:`~.batching.MAX_REPLICAS`). A batch's
+``(B, N, K)`` neighbour arrays then stay near a core's L2 cache (2 MiB here): measured per
+device-round after compilation, the paper's V (N = 49, K = 33) costs 1.1 µs at B = 64 and
+2.1 µs at B = 368, the rescue (N = 55, K = 50) 4-6 µs at B = 32-64 and 10 µs at B = 448
+(``bench/results/reproduce-paper-full.md``); the smaller batches share the compiled programs
+(JAX's persistent cache), at a few seconds of tracing each."""
 FIRST = ("rescue", "sizes")
 """Families whose batches start first: the longest compilations (measured on ``--quick``: the
 rescue ~100 s, the 9×9 formations ~30-45 s, the rest ≤ 35 s), so that threads end together."""
@@ -98,13 +106,15 @@ def reproduce(
     backend: str = "jax",
     progress: TextIO | None = None,
     figures: bool = True,
+    max_replicas: int | None = None,
 ) -> dict[str, Any]:
     """Run every study of ``paper`` under ``preset`` / ``subset`` into ``out`` (resuming).
 
     The studies are planned together (cells of the same structure share batches, hence JAX
     compilations; see :func:`~.sweep.run_sweeps`). Without ``workers`` / ``scheduler`` the
     batches run in this process, ``threads`` at a time (default: :data:`THREADS` on JAX,
-    whose compilations are single-threaded, 1 on numpy).
+    whose compilations are single-threaded, 1 on numpy). ``max_replicas``: replicas per batch
+    at most (default :data:`REPLICAS` on JAX, :data:`~.batching.MAX_REPLICAS` on numpy).
 
     Returns:
         A summary: ``out``, ``studies`` (name → the sweep's summary), ``failed`` (study →
@@ -121,6 +131,10 @@ def reproduce(
         raise ExperimentError(f"unknown paper {paper!r}; registered: {', '.join(PAPERS)}")
     sts = PAPERS[paper](preset, subset, backend)
     on_jax = any(s.experiment.backend == "jax" for s in sts)
+    if max_replicas is None:
+        max_replicas = REPLICAS if on_jax else MAX_REPLICAS
+    if max_replicas < 1:
+        raise ExperimentError(f"max_replicas = {max_replicas}: must be >= 1")
     if on_jax:  # before JAX creates its backend: the flags are read then
         from .jax_cache import use_fast_compile
 
@@ -150,7 +164,9 @@ def reproduce(
         rank = {f: i for i, f in enumerate(FIRST)}
         order = sorted(sts, key=lambda s: rank.get(s.family, len(FIRST)))  # heavy ones first
         jobs = [SweepJob(s.experiment, out / s.name, s.capacity) for s in order]
-        done = run_sweeps(jobs, runner=_Shared(runner), progress=progress)
+        done = run_sweeps(
+            jobs, runner=_Shared(runner), progress=progress, max_replicas=max_replicas
+        )
     finally:
         runner.close()
     by_name = {s.name: d for s, d in zip(order, done, strict=True)}

@@ -3,7 +3,8 @@
 Usage::
 
     macroswarm reproduce lmcs2025 [--preset paper|artifact] [--quick | --tiny]
-                         [--workers N | --scheduler ADDR | --threads N] [--out DIR]
+                         [--workers N | --scheduler ADDR | --threads N] [--max-replicas B]
+                         [--out DIR]
                          [--backend numpy|jax]
                          [--no-figures] [--publish DOC.md --img-dir DIR] [--json]
 
@@ -56,6 +57,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="N",
         help="in this process, N batches at once (default: 2 on JAX, 1 on numpy)",
     )
+    p.add_argument(
+        "--max-replicas",
+        type=int,
+        default=None,
+        metavar="B",
+        help="replicas per batch at most (default: 64 on JAX, which keeps a batch's neighbour "
+        "arrays near a core's cache; 512 on numpy)",
+    )
     p.add_argument("--out", default=None, help="output folder (default runs/PAPER-PRESET[-SUBSET])")
     p.add_argument("--backend", choices=("numpy", "jax"), default="jax", help="array backend")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -87,6 +96,7 @@ def main(args: argparse.Namespace) -> int:
             backend=args.backend,
             progress=None if args.json and not sys.stderr.isatty() else sys.stderr,
             figures=not args.no_figures,
+            max_replicas=args.max_replicas,
         )
         if args.publish:
             prefix = f"repro-{args.preset}" + ("" if subset == "full" else f"-{subset}")

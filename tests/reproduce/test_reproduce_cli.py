@@ -57,3 +57,31 @@ def test_bad_input(tmp_path, capsys):
     assert "the presets are paper, artifact" in capsys.readouterr().err
     assert run(["reproduce", "lmcs2025", "--quick", "--tiny"]) == 2  # argparse: exclusive
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def _series(folder):
+    """Every study's time series, as sorted rows (cell, seed, time, metrics...)."""
+    import pyarrow.parquet as pq
+
+    out = {}
+    for study in sorted(p for p in folder.iterdir() if (p / "timeseries").is_dir()):
+        t = pq.read_table(study / "timeseries").to_pydict()
+        out[study.name] = sorted(zip(*(t[k] for k in sorted(t)), strict=True))
+    return out
+
+
+def test_smaller_batches_give_the_same_dataset(tmp_path, capsys):
+    # one cell per batch (a cell is never split) against the default planning: more batches,
+    # the same numbers (a replica computes the same alone or in a batch)
+    one, many = tmp_path / "one", tmp_path / "many"
+    assert (
+        run(["reproduce", "lmcs2025", "--tiny", "--out", str(one), "--json", "--no-figures"]) == 0
+    )
+    a = json.loads(capsys.readouterr().out)["studies"]
+    argv = ["reproduce", "lmcs2025", "--tiny", "--out", str(many), "--json", "--no-figures"]
+    assert run([*argv, "--max-replicas", "1"]) == 0
+    b = json.loads(capsys.readouterr().out)["studies"]
+    assert sum(s["batches"] for s in b.values()) > sum(s["batches"] for s in a.values())
+    assert _series(one) == _series(many)
+    assert run([*argv, "--max-replicas", "0"]) == 2
+    assert "max_replicas = 0: must be >= 1" in capsys.readouterr().err
