@@ -8,6 +8,7 @@ last, shorter chunk of a run must not evict the one the next run starts with).
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from typing import Any
@@ -25,6 +26,7 @@ class JitCache:
             raise ValueError(f"a jit cache holds at least 1 program, got size={size}")
         self.size = size
         self._fns: OrderedDict[Hashable, Any] = OrderedDict()
+        self._lock = threading.Lock()  # (shared by the batches of a group on two threads)
 
     def __len__(self) -> int:
         return len(self._fns)
@@ -45,18 +47,20 @@ class JitCache:
             build: returns the Python function to jit.
             on_compile: called on a miss (before the first call compiles it).
         """
-        fn = self._fns.get(key)
-        if fn is not None:
-            self._fns.move_to_end(key)
-            return fn
+        with self._lock:
+            fn = self._fns.get(key)
+            if fn is not None:
+                self._fns.move_to_end(key)
+                return fn
         import jax
 
         if on_compile is not None:
             on_compile()
         fn = jax.jit(build())
-        self._fns[key] = fn
-        while len(self._fns) > self.size:
-            self._fns.popitem(last=False)
+        with self._lock:
+            self._fns[key] = fn
+            while len(self._fns) > self.size:
+                self._fns.popitem(last=False)
         return fn
 
     def clear(self) -> None:

@@ -29,7 +29,10 @@ A batch is described by a :class:`BatchSpec` (picklable: names and numbers only)
 
 from __future__ import annotations
 
+import hashlib
+import threading
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -74,6 +77,9 @@ class BatchSpec:
     duration: float
     backend: str
     capacity: int | str | None = None
+    group: str = ""
+    """The planned group the batch belongs to (cells of one structure): on JAX, batches of one
+    group and size run one compiled program (:func:`run_batch`). Not part of :attr:`hash`."""
 
     @property
     def replicas(self) -> int:
@@ -98,7 +104,7 @@ class BatchSpec:
     def alone(self) -> list[BatchSpec]:
         """One batch per cell (to isolate a cell that raises)."""
         return [
-            BatchSpec(self.scenario, (c,), self.duration, self.backend, self.capacity)
+            BatchSpec(self.scenario, (c,), self.duration, self.backend, self.capacity, self.group)
             for c in self.cells
         ]
 
@@ -108,7 +114,9 @@ class BatchSpec:
         cells = tuple(
             CellRun(c.key, c.params, c.seeds, c.key in traces) for c in self.cells if c.key in keys
         )
-        return BatchSpec(self.scenario, cells, self.duration, self.backend, self.capacity)
+        return BatchSpec(
+            self.scenario, cells, self.duration, self.backend, self.capacity, self.group
+        )
 
 
 def build_cell(
@@ -250,8 +258,10 @@ def plan_jobs(
     for g, members in groups.items():
         (scenario, duration, backend, cap, _), _events = g[0], g[1]
 
-        def flush(part: list[CellRun], g: tuple = g) -> None:
-            spec = BatchSpec(scenario, tuple(part), duration, backend, cap)
+        group = hashlib.sha256(repr(g).encode()).hexdigest()[:16]
+
+        def flush(part: list[CellRun], g: tuple = g, group: str = group) -> None:
+            spec = BatchSpec(scenario, tuple(part), duration, backend, cap, group)
             planned.append((spec, {x.key: owners[g][x.key] for x in part}))
 
         part: list[CellRun] = []
@@ -320,6 +330,42 @@ def merge(sims: Sequence[Any]) -> Any:
     )
 
 
+_SHARED: OrderedDict[tuple[str, str, int], Any] = OrderedDict()
+_SHARED_LOCK = threading.Lock()
+SHARED_GROUPS = 8
+"""Planned groups whose first Simulation (program, metrics and compiled chunks) this process
+keeps for the group's later batches (least recently used dropped first)."""
+
+
+def _share_compiled(spec: BatchSpec, sim: Any, run_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """On JAX, run ``sim`` with the compiled programs of the first batch of its group and size.
+
+    The batches of one planned group hold cells of one structure (the fingerprint of
+    :func:`probe`: the same program and metrics code and captured values, the same platform
+    settings), exactly what :func:`merge` relies on when it runs every cell of a batch with the
+    first cell's program; only their per-replica data differ, and that is an argument of the
+    compiled chunk. Reusing the first batch's program object lets its jitted chunks serve the
+    later batches without tracing and lowering them again (seconds per batch; ~8 s for the
+    rescue mission). Returns the run options to use (the first batch's metric functions).
+    """
+    if spec.backend != "jax" or not spec.group:
+        return run_kwargs
+    key = (spec.scenario, spec.group, spec.replicas)
+    with _SHARED_LOCK:
+        got = _SHARED.get(key)
+        if got is None:
+            _SHARED[key] = (sim, run_kwargs)
+            while len(_SHARED) > SHARED_GROUPS:
+                _SHARED.popitem(last=False)
+            return run_kwargs
+        _SHARED.move_to_end(key)
+    first, first_kwargs = got
+    sim.share_compiled(first)
+    if "metrics" in first_kwargs:
+        run_kwargs = {**run_kwargs, "metrics": first_kwargs["metrics"]}
+    return run_kwargs
+
+
 def run_batch(spec: BatchSpec) -> dict[str, Any]:
     """Build the batch's cells, merge them, run, and split the results by cell.
 
@@ -342,7 +388,7 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
     sim = merge([b[0] for b in built])
     if spec.capacity is not None and spec.backend == "jax" and sim.capacity is None:
         sim.capacity = sim.n if spec.capacity == "all" else int(spec.capacity)
-    run_kwargs = built[0][1]
+    run_kwargs = _share_compiled(spec, sim, built[0][1])
     result = sim.run(duration=spec.duration, **run_kwargs)
     cells: dict[str, Any] = {}
     off = 0

@@ -33,6 +33,34 @@ def run_numpy(spec: tick.Spec, w: World, s: SimState, size: int) -> tuple[SimSta
     return s, _stack(samples)
 
 
+def static_key(spec: tick.Spec) -> tuple:
+    """Everything of ``spec`` a compiled program depends on, hashable: every field, the program,
+    the metric functions and the environment by identity (a cache shared by simulations of one
+    structure, :meth:`Simulation.share_compiled`, must not mix their flags: a lossless and a
+    lossy batch of one group differ only in ``loss``)."""
+    return (
+        spec.program,
+        tuple(spec.metrics.items()),
+        id(spec.environment),
+        spec.b,
+        spec.n,
+        spec.h,
+        spec.dt,
+        spec.schedule,
+        spec.p,
+        spec.actuation,
+        spec.noise,
+        spec.loss,
+        spec.failures,
+        spec.noise_model,
+        spec.record,
+        spec.sensors_recorded,
+        spec.every,
+        spec.plan,
+        spec.all_fire,
+    )
+
+
 def run_jax(
     spec: tick.Spec,
     w: World,
@@ -50,8 +78,7 @@ def run_jax(
     import jax
 
     while True:
-        key = (spec.plan, size, spec.record, tuple(spec.metrics.items()), spec.every, spec.h)
-        key = (spec.program, spec.all_fire, spec.schedule, spec.p, *key)
+        key = ("chunk", size, *static_key(spec))
 
         def compiling(spec: tick.Spec = spec) -> None:
             if on_event is not None:
@@ -123,7 +150,7 @@ def step_jax(spec: tick.Spec, cache: JitCache) -> Callable[[World, SimState], Si
     def one(w: World, s: SimState) -> SimState:
         return tick.step(spec, jnp, w, s)[0]
 
-    return cache.get(("step", spec.program, spec.plan, spec.h, spec.all_fire), lambda: one)
+    return cache.get(("step", *static_key(spec)), lambda: one)
 
 
 def pad_state(s: SimState, k: int) -> SimState:

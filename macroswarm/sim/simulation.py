@@ -186,6 +186,30 @@ class Simulation:
         self._compiled = JitCache(4)
         self._learned: search.SearchPlan | None = None
 
+    def share_compiled(self, first: Simulation) -> None:
+        """Run with ``first``'s program object and compiled chunks (JAX: no tracing again).
+
+        Only for a simulation of the same structure as ``first`` — the same program and
+        metrics (code and captured values), replicas, devices and platform settings, only
+        per-replica data differing — as the experiments' batching plans them; anything else
+        would run ``first``'s program.
+
+        Raises:
+            ValueError: ``first`` has another number of replicas or devices, or backend.
+        """
+        mine, theirs = (
+            (self.replicas, self.n, self.backend),
+            (first.replicas, first.n, first.backend),
+        )
+        if mine != theirs:
+            raise ValueError(
+                f"share_compiled: (replicas, devices, backend) = {mine} differ from the first "
+                f"simulation's {theirs}"
+            )
+        self.program = first.program
+        self.environment = first.environment  # (its static settings are the same)
+        self._compiled = first._compiled
+
     @property
     def failure_events(self) -> list[dict[str, np.ndarray]]:
         """The failure events resolved per replica, in order: ``removed`` ``(B, N)`` bool (who

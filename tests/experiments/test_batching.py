@@ -112,3 +112,63 @@ def test_shareable_params_tells_per_replica_parameters_from_program_ones():
         assert r[k] is True, k
     for k in ("opening", "spacing", "max_speed", "orient", "record_every"):
         assert r[k] is False, k  # captured by the program (or the run settings)
+
+
+def test_batches_of_one_group_share_the_compiled_program_and_give_the_same_numbers():
+    from jax import monitoring
+
+    from macroswarm.experiments import batching
+
+    exp = Experiment(
+        "v-shape",
+        grid={"noise": [0.0, 2.0, 3.0]},
+        seeds=2,
+        duration=10.0,
+        base=BASE,
+        backend="jax",
+    )
+    assert len(plan(exp)[0]) == 1  # one group: noise is per replica
+    batches, _ = plan(exp, max_replicas=2)
+    assert len(batches) == 3 and len({b.group for b in batches}) == 1
+    assert batches[0].group and len({b.hash for b in batches}) == 3
+    batching._SHARED.clear()
+    traced = []  # the chunks traced (the discovery's abstract round is traced per batch)
+    monitoring.register_event_duration_secs_listener(
+        lambda event, duration, **kw: (
+            traced.append(event)
+            if event == "/jax/core/compile/jaxpr_trace_duration" and kw.get("fun_name") == "chunk"
+            else None
+        )
+    )
+    shared = {}
+    for i, b in enumerate(batches):
+        before = len(traced)
+        shared.update(run_batch(b)["cells"])
+        if i < 2:  # the first batch traces its chunks; the second too: a noisy program (the
+            assert len(traced) > before  # noise-free batch's would perceive no noise)
+        else:
+            assert len(traced) == before  # the third reuses the second's
+    alone = {}
+    for b in batches:  # each with its own program, traced again
+        batching._SHARED.clear()
+        alone.update(run_batch(b)["cells"])
+    for c in exp.cells():
+        for m, v in shared[c.key]["metrics"].items():
+            np.testing.assert_array_equal(v, alone[c.key]["metrics"][m], err_msg=c.label())
+    slot = {c.label(): shared[c.key]["metrics"]["slot_error"][-1, 0] for c in exp.cells()}
+    assert len({round(float(v), 9) for v in slot.values()}) == 3  # the cells' own parameters
+
+
+def test_share_compiled_refuses_another_shape():
+    import pytest
+
+    from macroswarm.sim import Simulation, deployments
+
+    a = Simulation(
+        lambda: {}, deployments.uniform_box(9, (0.0, 0.0), (50.0, 50.0)), replicas=2, radius=20.0
+    )
+    b = Simulation(
+        lambda: {}, deployments.uniform_box(9, (0.0, 0.0), (50.0, 50.0)), replicas=3, radius=20.0
+    )
+    with pytest.raises(ValueError, match=r"\(replicas, devices, backend\) = \(3, 9, 'numpy'\)"):
+        b.share_compiled(a)
