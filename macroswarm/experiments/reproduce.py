@@ -40,8 +40,8 @@ REPLICAS = 64
 ``(B, N, K)`` neighbour arrays then stay near a core's L2 cache (2 MiB here): measured per
 device-round after compilation, the paper's V (N = 49, K = 33) costs 1.1 µs at B = 64 and
 2.1 µs at B = 368, the rescue (N = 55, K = 50) 4-6 µs at B = 32-64 and 10 µs at B = 448
-(``bench/results/reproduce-paper-full.md``); the smaller batches share the compiled programs
-(JAX's persistent cache), at a few seconds of tracing each."""
+(``bench/results/reproduce-paper-full.md``); the batches of one planned group and size run one
+compiled program (``batching._share_compiled``)."""
 FIRST = ("rescue", "sizes")
 """Families whose batches start first: the longest compilations (measured on ``--quick``: the
 rescue ~100 s, the 9×9 formations ~30-45 s, the rest ≤ 35 s), so that threads end together."""

@@ -9,6 +9,7 @@ detected inside the scan and the chunk is redone with larger capacities (never t
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import fields
 from dataclasses import replace as _replace
 from typing import Any
 
@@ -34,31 +35,20 @@ def run_numpy(spec: tick.Spec, w: World, s: SimState, size: int) -> tuple[SimSta
 
 
 def static_key(spec: tick.Spec) -> tuple:
-    """Everything of ``spec`` a compiled program depends on, hashable: every field, the program,
-    the metric functions and the environment by identity (a cache shared by simulations of one
-    structure, :meth:`Simulation.share_compiled`, must not mix their flags: a lossless and a
-    lossy batch of one group differ only in ``loss``)."""
-    return (
-        spec.program,
-        tuple(spec.metrics.items()),
-        id(spec.environment),
-        spec.b,
-        spec.n,
-        spec.h,
-        spec.dt,
-        spec.schedule,
-        spec.p,
-        spec.actuation,
-        spec.noise,
-        spec.loss,
-        spec.failures,
-        spec.noise_model,
-        spec.record,
-        spec.sensors_recorded,
-        spec.every,
-        spec.plan,
-        spec.all_fire,
-    )
+    """Everything of ``spec`` a compiled program depends on, hashable: every field of
+    :class:`~.tick.Spec` (derived from its fields, so a new one cannot be left out), the metric
+    functions and the environment by identity. A cache shared by simulations of one structure
+    (:meth:`Simulation.share_compiled`) must not mix their flags: a noise-free and a noisy batch
+    of one group differ only in ``noise``."""
+    out = []
+    for f in fields(spec):
+        v = getattr(spec, f.name)
+        if f.name == "metrics":
+            v = tuple(v.items())
+        elif f.name == "environment":
+            v = id(v)
+        out.append(v)
+    return tuple(out)
 
 
 def run_jax(
