@@ -80,6 +80,11 @@ class BatchSpec:
     group: str = ""
     """The planned group the batch belongs to (cells of one structure): on JAX, batches of one
     group and size run one compiled program (:func:`run_batch`). Not part of :attr:`hash`."""
+    program: str = ""
+    """Which compiled program the batch runs: its group and size and the simulator's switches
+    that its cells turn on (noise, loss and its ring length, failures). Two batches with the
+    same value compile the same thing; a runner with several threads avoids starting one while
+    the other still compiles (:class:`~.runners.LocalRunner`). Not part of :attr:`hash`."""
 
     @property
     def replicas(self) -> int:
@@ -106,7 +111,7 @@ class BatchSpec:
         return [
             BatchSpec(self.scenario, (c,), self.duration, self.backend, self.capacity, self.group)
             for c in self.cells
-        ]
+        ]  # (a batch of one cell: its program is not known here)
 
     def only(self, keys: Sequence[str], traces: Sequence[str] = ()) -> BatchSpec:
         """The batch restricted to the cells ``keys``, traces kept for those in ``traces``
@@ -115,8 +120,9 @@ class BatchSpec:
             CellRun(c.key, c.params, c.seeds, c.key in traces) for c in self.cells if c.key in keys
         )
         return BatchSpec(
-            self.scenario, cells, self.duration, self.backend, self.capacity, self.group
-        )
+            self.scenario, cells, self.duration, self.backend, self.capacity, self.group,
+            self.program,
+        )  # fmt: skip
 
 
 def build_cell(
@@ -170,6 +176,32 @@ def structure_key(sim: Any, run_kwargs: dict[str, Any], backend: str) -> tuple[s
 def probe(exp: Experiment, cell: Cell) -> tuple[str, str]:
     """The structural key of ``cell``: build it on numpy with one replica, run one tick with
     its parameters tracked (to learn which ones the program and the metrics read)."""
+    key, events, _ = _probe(exp, cell)
+    return key, events
+
+
+def switches(sim: Any) -> tuple[bool, bool, float, bool]:
+    """The simulator's models a cell turns on, as a compiled program depends on them:
+    ``(noise, loss, retention if loss else 0, failures)`` (see ``Simulation._spec``)."""
+    loss = bool(np.any(np.asarray(sim.loss) > 0))
+    return (
+        bool(np.any(np.asarray(sim.noise) > 0)),
+        loss,
+        float(np.max(sim.retention)) if loss else 0.0,
+        bool(sim.failures),
+    )
+
+
+def _merged_switches(cells: Sequence[tuple[bool, bool, float, bool]]) -> tuple:
+    return (
+        any(c[0] for c in cells),
+        any(c[1] for c in cells),
+        max(c[2] for c in cells),
+        any(c[3] for c in cells),
+    )
+
+
+def _probe(exp: Experiment, cell: Cell) -> tuple[str, str, tuple[bool, bool, float, bool]]:
     seeds = exp.seeds_of(cell)[:1]
     sim, run_kwargs, p = build_cell(exp.scenario, cell.params, seeds, "numpy", exp.duration)
     p.tracking = True
@@ -178,7 +210,7 @@ def probe(exp: Experiment, cell: Cell) -> tuple[str, str]:
         sim.run(duration=sim.dt, **kw)
     finally:
         p.tracking = False
-    return structure_key(sim, run_kwargs, exp.backend)
+    return (*structure_key(sim, run_kwargs, exp.backend), switches(sim))
 
 
 def plan(
@@ -227,10 +259,14 @@ def plan_jobs(
     """
     errors: list[dict[str, str]] = [{} for _ in jobs]
     keyed: dict[tuple, list[tuple[str, CellRun, int]]] = {}
+    flags: dict[tuple[str, str], tuple] = {}  # (scenario, cell key) -> switches
     for j, (exp, cells, cap) in enumerate(jobs):
         for cell in cells:
             try:
-                key, events = probe(exp, cell) if share else (f"{j}:{cell.key}", "")
+                if share:
+                    key, events, flags[exp.scenario, cell.key] = _probe(exp, cell)
+                else:
+                    key, events = f"{j}:{cell.key}", ""
             except Exception as e:  # a cell that cannot be built is reported; the others go on
                 errors[j][cell.key] = f"{type(e).__name__}: {e}"
                 continue
@@ -261,7 +297,12 @@ def plan_jobs(
         group = hashlib.sha256(repr(g).encode()).hexdigest()[:16]
 
         def flush(part: list[CellRun], g: tuple = g, group: str = group) -> None:
-            spec = BatchSpec(scenario, tuple(part), duration, backend, cap, group)
+            program = ""
+            if share:
+                sw = _merged_switches([flags[scenario, x.key] for x in part])
+                size = sum(len(x.seeds) for x in part)
+                program = hashlib.sha256(repr((group, size, sw)).encode()).hexdigest()[:16]
+            spec = BatchSpec(scenario, tuple(part), duration, backend, cap, group, program)
             planned.append((spec, {x.key: owners[g][x.key] for x in part}))
 
         part: list[CellRun] = []
@@ -335,6 +376,10 @@ _SHARED_LOCK = threading.Lock()
 SHARED_GROUPS = 8
 """Planned groups whose first Simulation (program, metrics and compiled chunks) this process
 keeps for the group's later batches (least recently used dropped first)."""
+SHARED_PROGRAMS = 16
+"""Compiled chunks a shared group keeps (a Simulation alone keeps 4): one per combination of
+the simulator's switches (noise, loss, failures: up to 5 per formation family) and chunk
+length, which a group's batches come back to in any order."""
 
 
 def _share_compiled(spec: BatchSpec, sim: Any, run_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -354,6 +399,7 @@ def _share_compiled(spec: BatchSpec, sim: Any, run_kwargs: dict[str, Any]) -> di
     with _SHARED_LOCK:
         got = _SHARED.get(key)
         if got is None:
+            sim._compiled.size = max(sim._compiled.size, SHARED_PROGRAMS)
             _SHARED[key] = (sim, run_kwargs)
             while len(_SHARED) > SHARED_GROUPS:
                 _SHARED.popitem(last=False)

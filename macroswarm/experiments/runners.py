@@ -37,6 +37,11 @@ class LocalRunner:
             compile-bound ``reproduce --quick`` gains most). Results come back as batches
             finish; the datasets are written by the caller's thread. An interrupt leaves the
             running batches to die with the process (their threads are daemons).
+
+    With threads, the next batch to start is the first queued one whose compiled program
+    (:attr:`~.batching.BatchSpec.program`) is not being compiled by a running batch: a
+    second batch of that program would compile it again at the same time instead of reusing
+    it once the first is done (:func:`next_batch`). Results do not depend on the order.
     """
 
     name = "local"
@@ -67,9 +72,13 @@ class LocalRunner:
             return
         done: queue.Queue = queue.Queue()
         running = 0
+        compiling: collections.Counter[str] = collections.Counter()  # programs never done
+        ready: set[str] = set()  # programs a batch has finished (compiled in this process)
         while self._queue or running:
             while self._queue and running < self.threads:
-                spec = self._queue.popleft()
+                spec = next_batch(self._queue, compiling, ready)
+                if spec.program and spec.program not in ready:
+                    compiling[spec.program] += 1
                 if self.on_start is not None:
                     self.on_start(spec)
                 threading.Thread(target=_run_into, args=(spec, done), daemon=True).start()
@@ -81,6 +90,9 @@ class LocalRunner:
                 except queue.Empty:
                     continue
             running -= 1
+            if item[0].program:
+                compiling.pop(item[0].program, None)
+                ready.add(item[0].program)
             yield item
 
     def close(self) -> None:
@@ -91,6 +103,18 @@ class LocalRunner:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def next_batch(
+    todo: collections.deque[BatchSpec], compiling: collections.Counter[str], ready: set[str]
+) -> BatchSpec:
+    """Take the batch to start next from ``todo``: the first whose program is ready or not
+    being compiled (``compiling``), else the first one (no thread is left idle)."""
+    for i, spec in enumerate(todo):
+        if not spec.program or spec.program in ready or not compiling[spec.program]:
+            del todo[i]
+            return spec
+    return todo.popleft()
 
 
 def _run_into(spec: BatchSpec, done: queue.Queue) -> None:

@@ -128,9 +128,29 @@ def _chunk(spec: tick.Spec, size: int) -> Callable[[World, SimState], Any]:
                 (c2, rec), _ = jax.lax.scan(tick_body, (c, rec0), None, length=spec.every)
             return c2, tick.sample(spec, jnp, w, c2, rec)
 
-        return jax.lax.scan(sample_body, s, None, length=size)
+        new, part = jax.lax.scan(sample_body, s, None, length=size)
+        return strong(new), part
 
     return chunk
+
+
+def strong(tree: Any) -> Any:
+    """``tree`` with every leaf strongly typed (same dtypes, same values).
+
+    The state a run starts from is numpy arrays (strongly typed); a tick may give a leaf back
+    weakly typed (``last = where(fire, tick * dt, last)``: a Python float times an int64 array
+    is a weak float64). Handed to the next chunk, that leaf is another input type, so JAX
+    traced and compiled the chunk a second time in every run (measured: the rescue mission,
+    ~12 s more per run). Casting the chunk's final state keeps one input signature.
+    """
+    import jax
+
+    def cast(a: Any) -> Any:
+        if getattr(getattr(a, "aval", None), "weak_type", False):
+            return jax.lax.convert_element_type(a, a.dtype)
+        return a
+
+    return jax.tree_util.tree_map(cast, tree)
 
 
 def step_jax(spec: tick.Spec, cache: JitCache) -> Callable[[World, SimState], SimState]:
@@ -138,7 +158,7 @@ def step_jax(spec: tick.Spec, cache: JitCache) -> Callable[[World, SimState], Si
     import jax.numpy as jnp
 
     def one(w: World, s: SimState) -> SimState:
-        return tick.step(spec, jnp, w, s)[0]
+        return strong(tick.step(spec, jnp, w, s)[0])
 
     return cache.get(("step", *static_key(spec)), lambda: one)
 

@@ -136,13 +136,35 @@ class Obstacles(Component):
         )
 
 
+POISSON_TAIL = 1e-12
+"""A replica spawns more alarms than :func:`poisson_slots` with at most this probability."""
+
+
+def poisson_slots(lam: float) -> int:
+    """Alarm slots for a Poisson count of mean ``lam``: the smallest ``k >= 1`` with
+    ``P(count > k) < POISSON_TAIL`` (lam = 10: 39; 36: 86), independent of the seeds."""
+    lam = finite_float(lam, "expected alarms", low=0.0)
+    if lam == 0.0:
+        return 1
+    cap = int(lam + 10 * np.sqrt(lam) + 20)  # (what was drawn before; far in the tail)
+    log_p, cdf, k = -lam, float(np.exp(-lam)), 0
+    while 1.0 - cdf >= POISSON_TAIL and k < cap:
+        k += 1
+        log_p += float(np.log(lam / k))
+        cdf += float(np.exp(log_p))
+    return positive_int(max(1, k), "alarm slots")
+
+
 class Alarms(Component):
     """Points of interest that appear over time and are healed by devices.
 
     Give exactly one spawn process: ``every`` (one alarm every ``every`` s from ``start``),
     ``rate`` (a Poisson process of ``rate`` alarms per second from ``start``), or explicit
     ``times`` ``(A,)`` with ``positions`` ``(A, 2|3)``. Spawned positions are uniform in ``box``;
-    no alarm appears after ``until`` (or after the run's end).
+    no alarm appears after ``until`` (or after the run's end). A Poisson process gets
+    :func:`poisson_slots` alarm slots, the same for every batch of replicas (a slot whose
+    alarm would come after the end never spawns): the arrays' shapes then do not depend on the
+    seeds, so every batch of a sweep runs one compiled program.
 
     Args:
         every: seconds between two alarms.
@@ -220,15 +242,13 @@ class Alarms(Component):
             )
             times = np.broadcast_to(self.start + self.every * np.arange(count), (b, count)).copy()
         else:
-            # Poisson: enough draws for (almost) any replica, then cut at `end`.
-            lam = self.rate * max(0.0, end - self.start)
-            k = positive_int(int(lam + 10 * np.sqrt(lam) + 20), "alarm slots")
+            # Poisson: a fixed number of slots (not the most any of these replicas drew:
+            # that differed between batches, and each shape was compiled again)
+            k = poisson_slots(self.rate * max(0.0, end - self.start))
             idx = np.broadcast_to(np.arange(k, dtype=np.int64), (b, k))
             u = uniform(np, seeds, 0, stable_hash("alarms.times"), idx)
             times = self.start + np.cumsum(-np.log1p(-u) / self.rate, axis=1)
             times = np.where(times <= end, times, np.inf)
-            keep = max(1, int(np.isfinite(times).sum(axis=1).max()))
-            times = times[:, :keep]
         count = times.shape[1]
         idx = np.broadcast_to(np.arange(count, dtype=np.int64), (b, count))
         u = uniform(np, seeds, 0, stable_hash("alarms.positions"), idx, (2,))

@@ -77,6 +77,9 @@ def test_max_replicas_splits_a_group_between_cells():
     exp = Experiment("v-shape", grid={"loss": [0.0, 0.1, 0.2]}, seeds=2, duration=10.0, base=BASE)
     batches, _ = plan(exp, max_replicas=4)
     assert [b.replicas for b in batches] == [4, 2]
+    assert batches[0].program != batches[1].program  # (another size: another program)
+    four, _ = plan(exp, max_replicas=2)
+    assert four[0].program != four[1].program == four[2].program  # lossless, then lossy
 
 
 def test_fingerprint_sees_captured_values_and_only_the_params_a_program_reads():
@@ -131,6 +134,9 @@ def test_batches_of_one_group_share_the_compiled_program_and_give_the_same_numbe
     batches, _ = plan(exp, max_replicas=2)
     assert len(batches) == 3 and len({b.group for b in batches}) == 1
     assert batches[0].group and len({b.hash for b in batches}) == 3
+    # what each compiles: noise off, then on twice (the runner's threads order by it)
+    programs = [b.program for b in batches]
+    assert programs[0] and programs[0] != programs[1] == programs[2]
     batching._SHARED.clear()
     traced = []  # the chunks traced (the discovery's abstract round is traced per batch)
     monitoring.register_event_duration_secs_listener(

@@ -42,3 +42,55 @@ def test_a_raising_cell_is_isolated_with_threads(tmp_path, flaky_scenario):
 def test_bad_thread_counts_are_refused(bad):
     with pytest.raises(ExperimentError, match="threads"):
         LocalRunner(threads=bad)
+
+
+def test_a_second_batch_of_a_program_waits_for_the_first_to_compile(monkeypatch):
+    # with two threads, [A, A', B]: A and B start together; A' (the same compiled program as
+    # A) starts once A is done, and then reuses A's program instead of compiling it again
+    import threading
+    import time
+
+    from macroswarm.experiments import runners
+    from macroswarm.experiments.batching import BatchSpec, CellRun
+
+    log, lock = [], threading.Lock()
+    release = {name: threading.Event() for name in ("a1", "a2", "b")}
+
+    def fake(spec):
+        name = spec.cells[0].key
+        with lock:
+            log.append(("start", name))
+        release[name].wait(5.0)
+        return {"hash": spec.hash}
+
+    monkeypatch.setattr(runners, "run_batch", fake)
+
+    def spec(name, program):
+        return BatchSpec("v-shape", (CellRun(name, {}, (0,)),), 1.0, "jax", program=program)
+
+    r = LocalRunner(threads=2)
+    for s in (spec("a1", "A"), spec("a2", "A"), spec("b", "B")):
+        r.submit(s)
+    got = []
+    consumer = threading.Thread(target=lambda: got.extend(x[0].cells[0].key for x in r.results()))
+    consumer.start()
+
+    def wait_for(n):
+        t0 = time.monotonic()
+        while len(log) < n and time.monotonic() - t0 < 5.0:
+            time.sleep(0.01)
+        return list(log)
+
+    assert wait_for(2) == [("start", "a1"), ("start", "b")]  # not a2 while A compiles
+    time.sleep(0.2)
+    assert len(log) == 2
+    release["a1"].set()
+    assert wait_for(3)[2] == ("start", "a2")  # A is ready: its second batch starts
+    release["a2"].set()
+    release["b"].set()
+    consumer.join(5.0)
+    assert sorted(got) == ["a1", "a2", "b"]
+    # every queued batch of a program being compiled: still one starts (no thread idle)
+    q = runners.collections.deque([spec("x", "X"), spec("y", "X")])
+    compiling = runners.collections.Counter({"X": 1})
+    assert runners.next_batch(q, compiling, set()).cells[0].key == "x" and len(q) == 1

@@ -93,6 +93,31 @@ def test_alarm_spawn_processes_are_per_replica_and_batch_independent() -> None:
     assert abs(np.isfinite(t).sum(axis=1).mean() - 100) < 5 and np.nanmax(t[np.isfinite(t)]) <= 1000
 
 
+def test_poisson_alarm_slots_do_not_depend_on_the_replicas_seeds() -> None:
+    # every batch of a sweep gets the same array shapes (one compiled program), and a batch's
+    # draws are those of its replicas alone
+    from macroswarm.sim.environment import POISSON_TAIL, poisson_slots
+
+    poisson = Alarms(rate=10 / 3000, box=((0, 0), (1, 1)), until=3000.0)
+    parts = [poisson.resolve(np.arange(s, s + 64, dtype=np.uint64), 1, 5400.0) for s in (0, 64)]
+    counts = [np.isfinite(p["times"]).sum(axis=1) for p in parts]
+    assert counts[0].max() != counts[1].max() or counts[0].tolist() != counts[1].tolist()
+    assert parts[0]["times"].shape == parts[1]["times"].shape == (64, poisson_slots(10.0))
+    both = poisson.resolve(np.arange(0, 128, dtype=np.uint64), 1, 5400.0)
+    assert np.array_equal(both["times"][64:], parts[1]["times"])
+    assert np.array_equal(both["positions"][:64], parts[0]["positions"])
+    # the slots cover the count but in a tail of probability < POISSON_TAIL (checked by the
+    # Poisson pmf summed independently, in log space)
+    from math import exp, lgamma, log
+
+    for lam in (0.5, 10.0, 36.0, 400.0):
+        k = poisson_slots(lam)
+        tail = 1.0 - sum(exp(i * log(lam) - lam - lgamma(i + 1)) for i in range(k + 1))
+        below = 1.0 - sum(exp(i * log(lam) - lam - lgamma(i + 1)) for i in range(k))
+        assert tail < POISSON_TAIL + 1e-13 and below >= POISSON_TAIL - 1e-13, lam
+    assert poisson_slots(0.0) == 1
+
+
 def test_environment_errors() -> None:
     with pytest.raises(ValueError, match="exactly one spawn process"):
         Alarms()
