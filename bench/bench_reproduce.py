@@ -23,16 +23,10 @@ import os
 import resource
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
-COMPILE_EVENTS = (
-    "/jax/core/compile/jaxpr_trace_duration",
-    "/jax/core/compile/jaxpr_to_mlir_module_duration",
-    "/jax/core/compile/backend_compile_duration",
-)
 
 
 def devices(scenario: str, params: dict) -> int:
@@ -44,42 +38,31 @@ def devices(scenario: str, params: dict) -> int:
 
 
 class BatchClock:
-    """Wraps the runner's ``run_batch``: wall and compile seconds per batch (per thread)."""
+    """Records wall and compile seconds per batch from the runner's results (each batch
+    measures its own compilation, in its thread or worker process: ``run_batch``)."""
 
     def __init__(self) -> None:
-        self.compile: dict[int, float] = collections.defaultdict(float)
         self.batches: list[dict] = []
-        self.lock = threading.Lock()
 
-    def listen(self, event: str, duration: float, **_: object) -> None:
-        if event in COMPILE_EVENTS:
-            with self.lock:
-                self.compile[threading.get_ident()] += duration
-
-    def wrap(self, run_batch):
-        def timed(spec):
-            me = threading.get_ident()
-            with self.lock:
-                self.compile[me] = 0.0
-            t0 = time.perf_counter()
-            res = run_batch(spec)
-            wall = time.perf_counter() - t0
-            n = devices(spec.scenario, spec.cells[0].params)
-            with self.lock:
-                self.batches.append(
-                    {
-                        "scenario": spec.scenario,
-                        "cells": [c.key for c in spec.cells],
-                        "replicas": spec.replicas,
-                        "devices": n,
-                        "duration": spec.duration,
-                        "capacity": spec.capacity,
-                        "wall_s": round(wall, 2),
-                        "compile_s": round(self.compile[me], 2),
-                        "device_rounds": spec.replicas * n * spec.duration,
-                    }
-                )
-            return res
+    def wrap(self, results):
+        def timed(runner):
+            for spec, res, err in results(runner):
+                if res is not None:
+                    n = devices(spec.scenario, spec.cells[0].params)
+                    self.batches.append(
+                        {
+                            "scenario": spec.scenario,
+                            "cells": [c.key for c in spec.cells],
+                            "replicas": spec.replicas,
+                            "devices": n,
+                            "duration": spec.duration,
+                            "capacity": spec.capacity,
+                            "wall_s": round(res["wall_s"], 2),
+                            "compile_s": round(res.get("compile_s", 0.0), 2),
+                            "device_rounds": spec.replicas * n * spec.duration,
+                        }
+                    )
+                yield spec, res, err
 
         return timed
 
@@ -143,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--preset", default="paper", choices=("paper", "artifact"))
     ap.add_argument("--backend", default="jax", choices=("jax", "numpy"))
     ap.add_argument("--threads", type=int, default=None, help="batches at once (reproduce's)")
+    ap.add_argument("--in-process", action="store_true", help="threads, not worker processes")
     ap.add_argument("--max-replicas", type=int, default=None, help="replicas per batch at most")
     ap.add_argument("--warm", default=None, help="JAX compilation cache folder to (re)use")
     ap.add_argument("--before", default=None, help="a previous result (JSON) to compare with")
@@ -156,11 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     from macroswarm.experiments.reproduce import reproduce
 
     clock = BatchClock()
-    if a.backend == "jax":
-        from jax import monitoring
-
-        monitoring.register_event_duration_secs_listener(clock.listen)
-    runners.run_batch = clock.wrap(runners.run_batch)
+    runners.LocalRunner.results = clock.wrap(runners.LocalRunner.results)
     out = Path(a.out or tempfile.mkdtemp(prefix="bench-reproduce-"))
     t0 = time.perf_counter()
     summary = reproduce(
@@ -169,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         out=out,
         backend=a.backend,
         threads=a.threads,
+        processes=False if a.in_process else None,
         progress=sys.stderr,
         max_replicas=a.max_replicas,
     )
@@ -193,11 +174,14 @@ def main(argv: list[str] | None = None) -> int:
             }
         )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    # the largest worker process (batches run in worker processes by default on JAX)
+    child_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     result = {
         "preset": a.preset,
         "subset": a.subset,
         "backend": a.backend,
         "threads": a.threads,
+        "in_process": a.in_process,
         "max_replicas": a.max_replicas,
         "cache": "warm" if warm else "cold",
         "wall_s": round(wall, 1),
@@ -205,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         "figures_and_report_s": round(wall - summary["run_s"], 1),
         "compile_s": round(sum(b["compile_s"] for b in clock.batches), 1),
         "peak_rss_mb": round(peak_mb, 1),
+        "peak_rss_worker_mb": round(child_mb, 1),
         "load_average_1min": round(os.getloadavg()[0], 2),
         "studies": rows,
         "batches": clock.batches,
@@ -230,14 +215,15 @@ def render(a: argparse.Namespace, r: dict, before: dict | None) -> list[str]:
         f"{a.max_replicas or 'default'})",
         "",
         f"wall {r['wall_s']} s (simulation {r['simulation_s']} s, of which XLA compilation "
-        f"{r['compile_s']} s summed over the batches' threads), peak RSS {r['peak_rss_mb']} MB; "
+        f"{r['compile_s']} s summed over the batches' threads), peak RSS {r['peak_rss_mb']} MB "
+        f"(the largest worker process: {r.get('peak_rss_worker_mb', 0)} MB); "
         f"1-min load average at the end {r['load_average_1min']} on 2 cores shared with "
         "other work",
     ]
     if before:
         lines.append(
             f"\nbefore: wall {before['wall_s']} s, peak RSS {before['peak_rss_mb']} MB "
-            "(one batch per study, growing neighbour capacities, one batch at a time)"
+            "(the previous run of this benchmark)"
         )
     old = {s["study"]: s for s in before["studies"]} if before else {}
     lines += [

@@ -56,6 +56,27 @@ def take_along(xp: Any, a: Any, index: Any, axis: int) -> Any:
     return xp.take_along_axis(a, index, axis=axis, mode="promise_in_bounds")
 
 
+def smallest(xp: Any, a: Any, k: int) -> Any:
+    """The ``k`` smallest values of ``a`` along its last axis, ascending: ``(..., min(k, M))``.
+
+    For ``k <= 4``, ``k`` passes of a min (each removing the first slot that held it) instead
+    of a sort of the whole axis: the same values in the same order as
+    ``sort(a, axis=-1)[..., :k]`` for numbers and infinities. On JAX's CPU backend a sort is
+    slow — it was a seventh of the rescue mission's tick (``is_team_formed``) and a ninth of the
+    separation study's run (the ρ metric's sort of every pair distance).
+    """
+    k = min(int(k), a.shape[-1])
+    if k > 4 or k == 0:
+        return xp.sort(a, axis=-1)[..., :k]
+    slots = xp.arange(a.shape[-1])
+    out = []
+    for j in range(k):
+        out.append(a.min(axis=-1))
+        if j + 1 < k:
+            a = xp.where(slots == xp.argmin(a, axis=-1)[..., None], np.inf, a)
+    return xp.stack(out, axis=-1)
+
+
 def computed_once(xp: Any, fn: Any, *args: Any) -> Any:
     """``fn(*args)``, on JAX computed once into memory before its consumers read it.
 

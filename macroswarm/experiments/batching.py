@@ -412,14 +412,32 @@ def _share_compiled(spec: BatchSpec, sim: Any, run_kwargs: dict[str, Any]) -> di
     return run_kwargs
 
 
+_COMPILE_EVENTS = (
+    "/jax/core/compile/jaxpr_trace_duration",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "/jax/core/compile/backend_compile_duration",
+)
+_compile_s: dict[int, float] = {}  # thread → seconds of JAX compilation (tracing included)
+_listening: list[bool] = []
+
+
+def _on_compile_event(event: str, duration: float, **_: Any) -> None:
+    if event in _COMPILE_EVENTS:
+        me = threading.get_ident()
+        _compile_s[me] = _compile_s.get(me, 0.0) + duration
+
+
 def run_batch(spec: BatchSpec) -> dict[str, Any]:
     """Build the batch's cells, merge them, run, and split the results by cell.
 
     Returns:
         ``{"hash", "times" (T,), "cells": {key: {"metrics": {name: (T, S)}, "positions":
-        (T, S, N, 3) | None, "alive": (T, S, N) | None}}, "wall_s", "replicas"}``.
+        (T, S, N, 3) | None, "alive": (T, S, N) | None}}, "wall_s", "compile_s",
+        "replicas"}``; ``compile_s``: seconds this batch's thread spent tracing, lowering and
+        compiling JAX programs (0 on numpy).
     """
     t0 = time.perf_counter()
+    me = threading.get_ident()
     if spec.backend == "jax":
         from ..core import backend as _backend
         from .jax_cache import use_fast_compile, use_jax_cache
@@ -427,6 +445,13 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
         use_fast_compile()  # (a Dask worker's first batch: before its JAX backend starts)
         _backend.get("jax")
         use_jax_cache()
+        with _SHARED_LOCK:
+            if not _listening:
+                from jax import monitoring
+
+                monitoring.register_event_duration_secs_listener(_on_compile_event)
+                _listening.append(True)
+    _compile_s[me] = 0.0
     built = [
         build_cell(spec.scenario, c.params, c.seeds, spec.backend, spec.duration)
         for c in spec.cells
@@ -455,6 +480,7 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
         "cells": cells,
         "replicas": spec.replicas,
         "wall_s": time.perf_counter() - t0,
+        "compile_s": _compile_s.pop(me, 0.0),
     }
 
 

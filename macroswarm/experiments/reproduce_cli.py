@@ -55,7 +55,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="N",
-        help="in this process, N batches at once (default: 2 on JAX, 1 on numpy)",
+        help="N batches at once on this machine (default: 2 on JAX, 1 on numpy)",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the batches in threads of this process (default on JAX with 2+ batches at "
+        "once: one worker process per batch, each pinned to a core)",
     )
     p.add_argument(
         "--max-replicas",
@@ -93,6 +99,7 @@ def main(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             threads=args.threads,
+            processes=False if args.in_process else None,
             backend=args.backend,
             progress=None if args.json and not sys.stderr.isatty() else sys.stderr,
             figures=not args.no_figures,

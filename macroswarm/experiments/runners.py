@@ -15,6 +15,7 @@ its ``error``.
 from __future__ import annotations
 
 import collections
+import os
 import queue
 import threading
 from collections.abc import Iterator
@@ -42,14 +43,25 @@ class LocalRunner:
     (:attr:`~.batching.BatchSpec.program`) is not being compiled by a running batch: a
     second batch of that program would compile it again at the same time instead of reusing
     it once the first is done (:func:`next_batch`). Results do not depend on the order.
+
+    ``processes=True`` runs the ``threads`` batches at once in as many worker processes
+    (started once, ``spawn``), each pinned to its own core when there are enough: XLA's CPU
+    runtime spreads one batch over every core it may use, and two batches sharing one
+    process's pool got in each other's way. Measured on this 2-core machine (two batches at
+    once, steady): the rescue mission 16-17 s per 400-s batch in two threads against 14-15 s
+    in two pinned processes, the V 2.9 against 2.7 s per 1000-s batch. A worker keeps its
+    compiled programs for the later batches of a group it runs; another worker finds them in
+    the persistent compilation cache.
     """
 
     name = "local"
 
-    def __init__(self, threads: int = 1) -> None:
+    def __init__(self, threads: int = 1, *, processes: bool = False) -> None:
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise ExperimentError(f"threads = {threads!r}: need an integer >= 1")
         self.threads = threads
+        self.processes = bool(processes)
+        self._pool: Any = None
         self._queue: collections.deque[BatchSpec] = collections.deque()
         self.on_start: Any = None
         """Called as ``on_start(spec)`` before a batch starts (the progress line)."""
@@ -58,6 +70,9 @@ class LocalRunner:
         self._queue.append(spec)
 
     def results(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
+        if self.processes:
+            yield from self._in_processes()
+            return
         if self.threads == 1:
             while self._queue:
                 spec = self._queue.popleft()
@@ -95,8 +110,55 @@ class LocalRunner:
                 ready.add(item[0].program)
             yield item
 
+    def _in_processes(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
+        import concurrent.futures as cf
+        import multiprocessing
+
+        if self._pool is None:
+            ctx = multiprocessing.get_context("spawn")
+            cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+            pin = cores if len(cores) >= self.threads else []
+            self._pool = cf.ProcessPoolExecutor(
+                self.threads, mp_context=ctx, initializer=_pin, initargs=(ctx.Value("i", 0), pin)
+            )
+        running: dict[Any, BatchSpec] = {}
+        compiling: collections.Counter[str] = collections.Counter()
+        ready: set[str] = set()
+        while self._queue or running:
+            while self._queue and len(running) < self.threads:
+                spec = next_batch(self._queue, compiling, ready)
+                if spec.program and spec.program not in ready:
+                    compiling[spec.program] += 1
+                if self.on_start is not None:
+                    self.on_start(spec)
+                running[self._pool.submit(run_batch, spec)] = spec
+            done, _ = cf.wait(running, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            for fut in done:  # (the timeout keeps the wait interruptible)
+                spec = running.pop(fut)
+                if spec.program:
+                    compiling.pop(spec.program, None)
+                    ready.add(spec.program)
+                error = fut.exception()
+                if isinstance(error, cf.process.BrokenProcessPool):
+                    # a worker died (killed, out of memory): the batch is reported, the pool
+                    # restarted for the rest
+                    self._pool.shutdown(wait=False, cancel_futures=True)
+                    self._pool = None
+                    for other in running.values():
+                        self._queue.appendleft(other)
+                    running.clear()
+                    yield spec, None, RuntimeError(f"a worker process died running it: {error}")
+                    yield from self._in_processes()
+                    return
+                if error is not None and not isinstance(error, Exception):
+                    raise error
+                yield spec, (None if error else fut.result()), error
+
     def close(self) -> None:
         self._queue.clear()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
     def __enter__(self) -> LocalRunner:
         return self
@@ -115,6 +177,16 @@ def next_batch(
             del todo[i]
             return spec
     return todo.popleft()
+
+
+def _pin(counter: Any, cores: list[int]) -> None:
+    """A worker process's initializer: take the next core of ``cores`` (none: unpinned)."""
+    if not cores:
+        return
+    with counter.get_lock():
+        i = counter.value
+        counter.value += 1
+    os.sched_setaffinity(0, {cores[i % len(cores)]})
 
 
 def _run_into(spec: BatchSpec, done: queue.Queue) -> None:

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.backend import smallest
+
 Metric = Callable[[Any, Any], Any]
 
 ARTIFACT_EPS = 5.0
@@ -159,7 +161,7 @@ def make_nearest_distance(k: int = 4, *, artifact: bool = False) -> Metric:
         ok = frame.alive[:, :, None] & frame.alive[:, None, :]
         if not artifact:
             ok = ok & ~xp.eye(n, dtype=bool)[None]
-        d = xp.sort(xp.where(ok, d, xp.inf), axis=-1)[..., :k]
+        d = smallest(xp, xp.where(ok, d, xp.inf), k)
         fin = xp.isfinite(d)
         per = xp.where(fin, d, 0.0).sum(axis=-1) / xp.maximum(fin.sum(axis=-1), 1)
         return _mean(per, frame.alive, xp)

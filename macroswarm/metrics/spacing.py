@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..core.backend import smallest
 from .frame import Frame, FrameMetric, alive_mean, length
 
 
@@ -37,7 +38,7 @@ def nearest_k(k: int) -> FrameMetric:
     """
 
     def fn(frame: Frame, xp: Any) -> Any:
-        d = xp.sort(pair_distances(frame, xp), axis=-1)[..., :k]
+        d = smallest(xp, pair_distances(frame, xp), k)
         d = xp.where(xp.isfinite(d), d, 0.0).mean(axis=-1)
         return alive_mean(d, frame.alive, xp)
 

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..core import ZERO, Field, align, as_field, branch, mid, mux, nbr_range, normalize, rep
+from ..core.backend import smallest
 from ..lib import C, S, broadcast_along, count_in, gradient
 from ..lib.distances import floored_range
 from .flocking import separation
@@ -117,31 +118,12 @@ def is_team_formed(source: Any, target_distance: float, necessary: int = 1) -> F
     d = nbr_range()
     xp = d.xp
     ranged = xp.where(d.mask[:, :, 1:], d.data[:, :, 1:], np.inf)  # self excluded
-    nearest = _smallest(xp, ranged, k)
+    nearest = smallest(xp, ranged, k)
     finite = xp.isfinite(nearest)
     total = xp.where(finite, nearest, 0.0).sum(axis=2)
     average = Field(xp.where(finite.any(axis=2), total / k, np.inf))
     ok = C(potential, "and", average <= target_distance)
     return broadcast_along(potential, ok, floored_range)
-
-
-def _smallest(xp: Any, a: Any, k: int) -> Any:
-    """The ``k`` smallest of ``a`` ``(B, N, K)`` along axis 2, ascending: ``(B, N, min(k, K))``.
-
-    ``k`` passes of a min (each removing the first slot that held it) instead of a sort of the
-    whole axis: the sort was a seventh of the rescue mission's tick on JAX. The same values in
-    the same order as ``sort(a)[:, :, :k]`` for numbers and infinities.
-    """
-    k = min(k, a.shape[2])
-    if k > 4 or k == 0:
-        return xp.sort(a, axis=2)[:, :, :k]
-    slots = xp.arange(a.shape[2])
-    out = []
-    for j in range(k):
-        out.append(a.min(axis=2))
-        if j + 1 < k:
-            a = xp.where(slots == xp.argmin(a, axis=2)[..., None], np.inf, a)
-    return xp.stack(out, axis=2)
 
 
 def _forming(

@@ -256,3 +256,19 @@ def test_computed_once_is_the_function_on_both_backends() -> None:
     # the predicate (args[0] >= 0) decides nothing: a negative first argument is just as good
     z = jax.jit(lambda t, x: computed_once(jnp, fn, t, x))(jnp.int64(-2), jnp.asarray(x))
     np.testing.assert_allclose(np.asarray(z["a"]), 1.0 - 2.0 * x, rtol=1e-15, atol=1e-15)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_smallest_equals_the_first_k_of_a_sort(backend) -> None:
+    from macroswarm.core.backend import get, smallest
+
+    xp = get(backend)
+    rng = np.random.default_rng(5)
+    a = rng.integers(0, 6, size=(3, 7, 9)).astype(float)  # many ties
+    a[rng.random(a.shape) < 0.3] = np.inf
+    a[0, 0] = np.inf  # a row of infinities only
+    for k in (1, 2, 3, 4, 5, 9, 12):
+        got = np.asarray(smallest(xp, xp.asarray(a), k))
+        want = np.sort(a, axis=-1)[..., : min(k, 9)]
+        np.testing.assert_array_equal(got, want, err_msg=f"k={k}")
+    assert np.asarray(smallest(xp, xp.asarray(a), 0)).shape == (3, 7, 0)

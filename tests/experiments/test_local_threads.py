@@ -94,3 +94,35 @@ def test_a_second_batch_of_a_program_waits_for_the_first_to_compile(monkeypatch)
     q = runners.collections.deque([spec("x", "X"), spec("y", "X")])
     compiling = runners.collections.Counter({"X": 1})
     assert runners.next_batch(q, compiling, set()).cells[0].key == "x" and len(q) == 1
+
+
+def test_worker_processes_give_the_numbers_of_threads(tmp_path):
+    # batches in two spawned worker processes (pinned to a core each when there are two):
+    # the same datasets as in threads, and each batch reports its own compilation time
+    pytest.importorskip("jax")
+    exp = Experiment(
+        "v-shape",
+        grid={"opening": [60.0, 90.0], "noise": [0.0, 2.0]},
+        seeds=2,
+        duration=6.0,
+        base=BASE,
+        backend="jax",
+    )
+    seen = []
+    runner = LocalRunner(threads=2, processes=True)
+    results = runner.results
+
+    def spy():
+        for spec, res, err in results():
+            seen.append((spec.program, res["compile_s"] if res else None, err))
+            yield spec, res, err
+
+    runner.results = spy
+    procs = run_sweep(exp, tmp_path / "procs", runner=runner, max_replicas=2)
+    threads = run_sweep(exp, tmp_path / "threads", runner=LocalRunner(threads=2), max_replicas=2)
+    assert procs["done"] == threads["done"] == 4 and not procs["failed"]
+    assert [e for _, _, e in seen] == [None] * 4
+    assert all(c > 0 for p, c, _ in seen if [q for q, _, _ in seen].count(p) == 1)
+    a, b = _sorted(tmp_path / "procs"), _sorted(tmp_path / "threads")
+    for col in ("slot_error", "in_slot", "arm_angle"):
+        np.testing.assert_array_equal(a[col].to_numpy(), b[col].to_numpy())
