@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         out=out,
         backend=a.backend,
         threads=a.threads,
-        processes=False if a.in_process else None,
+        processes=not a.in_process,
         progress=sys.stderr,
         max_replicas=a.max_replicas,
     )

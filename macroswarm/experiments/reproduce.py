@@ -34,8 +34,8 @@ PAPERS: dict[str, Callable[..., list[Study]]] = {PAPER: studies}
 
 MARKER = "reproduce.json"
 THREADS = 2
-"""Batches at once on JAX (overlapping one's compilation with another's run), each in a
-worker process pinned to a core of its own."""
+"""Batches at once on JAX (overlapping one's compilation with another's run); the command
+runs each in a worker process pinned to a core of its own."""
 REPLICAS = 64
 """Replicas per batch at most on JAX (on numpy: :data:`~.batching.MAX_REPLICAS`). A batch's
 ``(B, N, K)`` neighbour arrays then stay near a core's L2 cache (2 MiB here): measured per
@@ -104,7 +104,7 @@ def reproduce(
     workers: int | None = None,
     scheduler: str | None = None,
     threads: int | None = None,
-    processes: bool | None = None,
+    processes: bool = False,
     backend: str = "jax",
     progress: TextIO | None = None,
     figures: bool = True,
@@ -115,9 +115,11 @@ def reproduce(
     The studies are planned together (cells of the same structure share batches, hence JAX
     compilations; see :func:`~.sweep.run_sweeps`). Without ``workers`` / ``scheduler`` the
     batches run in this process, ``threads`` at a time (default: :data:`THREADS` on JAX,
-    whose compilations are single-threaded, 1 on numpy), each in a worker process of its own
-    pinned to a core when ``processes`` (default: on JAX with 2+ threads; see
-    :class:`~.runners.LocalRunner`), else in threads of this process. ``max_replicas``:
+    whose compilations are single-threaded, 1 on numpy), in threads of this process, or with
+    ``processes`` (on JAX with 2+ threads; what ``macroswarm reproduce`` does) each in a
+    worker process of its own pinned to a core (:class:`~.runners.LocalRunner`; a script
+    that calls this with ``processes=True`` needs the usual ``if __name__ == "__main__":``
+    guard, as the spawned workers import it). ``max_replicas``:
     replicas per batch at most (default :data:`REPLICAS` on JAX,
     :data:`~.batching.MAX_REPLICAS` on numpy).
 
@@ -160,9 +162,7 @@ def reproduce(
             use_jax_cache()
         if threads is None:
             threads = min(THREADS, os.cpu_count() or 1) if on_jax else 1
-        if processes is None:
-            processes = on_jax and threads > 1
-        runner = LocalRunner(threads=threads, processes=processes)
+        runner = LocalRunner(threads=threads, processes=processes and on_jax and threads > 1)
     if progress is not None:
         progress.write(f"[{paper} {preset} {subset}] {', '.join(s.name for s in sts)}\n")
     try:

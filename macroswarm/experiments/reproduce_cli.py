@@ -99,7 +99,7 @@ def main(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             threads=args.threads,
-            processes=False if args.in_process else None,
+            processes=not args.in_process,
             backend=args.backend,
             progress=None if args.json and not sys.stderr.isatty() else sys.stderr,
             figures=not args.no_figures,

@@ -79,7 +79,7 @@ def test_smaller_batches_give_the_same_dataset(tmp_path, capsys):
     )
     a = json.loads(capsys.readouterr().out)["studies"]
     argv = ["reproduce", "lmcs2025", "--tiny", "--out", str(many), "--json", "--no-figures"]
-    assert run([*argv, "--max-replicas", "1"]) == 0
+    assert run([*argv, "--max-replicas", "1", "--in-process"]) == 0
     b = json.loads(capsys.readouterr().out)["studies"]
     assert sum(s["batches"] for s in b.values()) > sum(s["batches"] for s in a.values())
     assert _series(one) == _series(many)
