@@ -62,6 +62,7 @@ class LocalRunner:
         self.threads = threads
         self.processes = bool(processes)
         self._pool: Any = None
+        self._running: dict[Any, BatchSpec] = {}
         self._queue: collections.deque[BatchSpec] = collections.deque()
         self.on_start: Any = None
         """Called as ``on_start(spec)`` before a batch starts (the progress line)."""
@@ -122,6 +123,7 @@ class LocalRunner:
                 self.threads, mp_context=ctx, initializer=_pin, initargs=(ctx.Value("i", 0), pin)
             )
         running: dict[Any, BatchSpec] = {}
+        self._running = running
         compiling: collections.Counter[str] = collections.Counter()
         ready: set[str] = set()
         while self._queue or running:
@@ -142,6 +144,8 @@ class LocalRunner:
                 if isinstance(error, cf.process.BrokenProcessPool):
                     # a worker died (killed, out of memory): the batch is reported, the pool
                     # restarted for the rest
+                    if self._pool is None:  # closed meanwhile (interrupted): nothing to redo
+                        return
                     self._pool.shutdown(wait=False, cancel_futures=True)
                     self._pool = None
                     for other in running.values():
@@ -157,7 +161,16 @@ class LocalRunner:
     def close(self) -> None:
         self._queue.clear()
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            if any(not f.done() for f in self._running):
+                # interrupted (Ctrl-C, SIGTERM): the running batches die with their workers
+                procs = list(getattr(self._pool, "_processes", {}).values())
+                for proc in procs:
+                    proc.terminate()
+                for proc in procs:
+                    proc.join(5.0)
+                self._pool.shutdown(wait=False, cancel_futures=True)
+            else:
+                self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
     def __enter__(self) -> LocalRunner:

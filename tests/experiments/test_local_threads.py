@@ -126,3 +126,31 @@ def test_worker_processes_give_the_numbers_of_threads(tmp_path):
     a, b = _sorted(tmp_path / "procs"), _sorted(tmp_path / "threads")
     for col in ("slot_error", "in_slot", "arm_angle"):
         np.testing.assert_array_equal(a[col].to_numpy(), b[col].to_numpy())
+
+
+def test_closing_worker_processes_mid_batch_stops_them_at_once():
+    # an interrupted run (Ctrl-C, SIGTERM) closes the runner with a batch still running: its
+    # worker is terminated, not waited for
+    import threading
+    import time
+
+    pytest.importorskip("jax")
+    from macroswarm.experiments.batching import BatchSpec, CellRun
+
+    exp = Experiment("v-shape", grid=[{}], seeds=2, duration=3000.0, base=BASE, backend="jax")
+    c = exp.cells()[0]
+    runner = LocalRunner(threads=2, processes=True)
+    runner.submit(BatchSpec("v-shape", (CellRun(c.key, c.params, (0, 1)),), 3000.0, "jax"))
+    consumer = threading.Thread(target=lambda: list(runner.results()), daemon=True)
+    consumer.start()
+    t0 = time.monotonic()
+    while not runner._running and time.monotonic() - t0 < 30.0:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    procs = list(runner._pool._processes.values())
+    assert procs and not next(iter(runner._running)).done()
+    t0 = time.monotonic()
+    runner.close()
+    assert time.monotonic() - t0 < 10.0
+    assert not any(p.is_alive() for p in procs)
+    consumer.join(5.0)
