@@ -63,11 +63,13 @@ class LocalRunner:
         self.processes = bool(processes)
         self._pool: Any = None
         self._running: dict[Any, BatchSpec] = {}
+        self._closed = False
         self._queue: collections.deque[BatchSpec] = collections.deque()
         self.on_start: Any = None
         """Called as ``on_start(spec)`` before a batch starts (the progress line)."""
 
     def submit(self, spec: BatchSpec) -> None:
+        self._closed = False
         self._queue.append(spec)
 
     def results(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
@@ -144,10 +146,10 @@ class LocalRunner:
                 if isinstance(error, cf.process.BrokenProcessPool):
                     # a worker died (killed, out of memory): the batch is reported, the pool
                     # restarted for the rest
-                    if self._pool is None:  # closed meanwhile (interrupted): nothing to redo
+                    pool, self._pool = self._pool, None
+                    if self._closed or pool is None:  # closed meanwhile: nothing to redo
                         return
-                    self._pool.shutdown(wait=False, cancel_futures=True)
-                    self._pool = None
+                    pool.shutdown(wait=False, cancel_futures=True)
                     for other in running.values():
                         self._queue.appendleft(other)
                     running.clear()
@@ -160,18 +162,19 @@ class LocalRunner:
 
     def close(self) -> None:
         self._queue.clear()
-        if self._pool is not None:
-            if any(not f.done() for f in self._running):
+        self._closed = True
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            if any(not f.done() for f in list(self._running)):
                 # interrupted (Ctrl-C, SIGTERM): the running batches die with their workers
-                procs = list(getattr(self._pool, "_processes", {}).values())
+                procs = list((getattr(pool, "_processes", None) or {}).values())
                 for proc in procs:
                     proc.terminate()
                 for proc in procs:
                     proc.join(5.0)
-                self._pool.shutdown(wait=False, cancel_futures=True)
+                pool.shutdown(wait=False, cancel_futures=True)
             else:
-                self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+                pool.shutdown(wait=True, cancel_futures=True)
 
     def __enter__(self) -> LocalRunner:
         return self
