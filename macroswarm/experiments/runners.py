@@ -90,13 +90,10 @@ class LocalRunner:
             return
         done: queue.Queue = queue.Queue()
         running = 0
-        compiling: collections.Counter[str] = collections.Counter()  # programs never done
-        ready: set[str] = set()  # programs a batch has finished (compiled in this process)
+        order = _Order()
         while self._queue or running:
             while self._queue and running < self.threads:
-                spec = next_batch(self._queue, compiling, ready)
-                if spec.program and spec.program not in ready:
-                    compiling[spec.program] += 1
+                spec = order.take(self._queue)
                 if self.on_start is not None:
                     self.on_start(spec)
                 threading.Thread(target=_run_into, args=(spec, done), daemon=True).start()
@@ -108,12 +105,12 @@ class LocalRunner:
                 except queue.Empty:
                     continue
             running -= 1
-            if item[0].program:
-                compiling.pop(item[0].program, None)
-                ready.add(item[0].program)
+            order.finished(item[0])
             yield item
 
-    def _in_processes(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
+    def _in_processes(
+        self, order: _Order | None = None
+    ) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
         import concurrent.futures as cf
         import multiprocessing
 
@@ -125,23 +122,18 @@ class LocalRunner:
                 self.threads, mp_context=ctx, initializer=_pin, initargs=(ctx.Value("i", 0), pin)
             )
         running: dict[Any, BatchSpec] = {}
-        self._running = running
-        compiling: collections.Counter[str] = collections.Counter()
-        ready: set[str] = set()
+        self._running = running  # (what close() terminates if interrupted)
+        order = order or _Order()
         while self._queue or running:
             while self._queue and len(running) < self.threads:
-                spec = next_batch(self._queue, compiling, ready)
-                if spec.program and spec.program not in ready:
-                    compiling[spec.program] += 1
+                spec = order.take(self._queue)
                 if self.on_start is not None:
                     self.on_start(spec)
                 running[self._pool.submit(run_batch, spec)] = spec
             done, _ = cf.wait(running, timeout=0.2, return_when=cf.FIRST_COMPLETED)
             for fut in done:  # (the timeout keeps the wait interruptible)
                 spec = running.pop(fut)
-                if spec.program:
-                    compiling.pop(spec.program, None)
-                    ready.add(spec.program)
+                order.finished(spec)
                 error = fut.exception()
                 if isinstance(error, cf.process.BrokenProcessPool):
                     # a worker died (killed, out of memory): the batch is reported, the pool
@@ -154,7 +146,7 @@ class LocalRunner:
                         self._queue.appendleft(other)
                     running.clear()
                     yield spec, None, RuntimeError(f"a worker process died running it: {error}")
-                    yield from self._in_processes()
+                    yield from self._in_processes(order)
                     return
                 if error is not None and not isinstance(error, Exception):
                     raise error
@@ -193,6 +185,26 @@ def next_batch(
             del todo[i]
             return spec
     return todo.popleft()
+
+
+class _Order:
+    """The programs of the batches started so far, for :func:`next_batch`: those being
+    compiled (started, none finished) and those ready (a batch of them finished)."""
+
+    def __init__(self) -> None:
+        self.compiling: collections.Counter[str] = collections.Counter()
+        self.ready: set[str] = set()
+
+    def take(self, todo: collections.deque[BatchSpec]) -> BatchSpec:
+        spec = next_batch(todo, self.compiling, self.ready)
+        if spec.program and spec.program not in self.ready:
+            self.compiling[spec.program] += 1
+        return spec
+
+    def finished(self, spec: BatchSpec) -> None:
+        if spec.program:
+            self.compiling.pop(spec.program, None)
+            self.ready.add(spec.program)
 
 
 def _pin(counter: Any, cores: list[int]) -> None:
