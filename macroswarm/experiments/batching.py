@@ -180,28 +180,20 @@ def probe(exp: Experiment, cell: Cell) -> tuple[str, str]:
     return key, events
 
 
-def switches(sim: Any) -> tuple[bool, bool, float, bool]:
-    """The simulator's models a cell turns on, as a compiled program depends on them:
-    ``(noise, loss, retention if loss else 0, failures)`` (see ``Simulation._spec``)."""
-    loss = bool(np.any(np.asarray(sim.loss) > 0))
-    return (
-        bool(np.any(np.asarray(sim.noise) > 0)),
-        loss,
-        float(np.max(sim.retention)) if loss else 0.0,
-        bool(sim.failures),
-    )
-
-
-def _merged_switches(cells: Sequence[tuple[bool, bool, float, bool]]) -> tuple:
+def _merged_switches(cells: Sequence[tuple[bool, bool, int, bool]]) -> tuple:
+    """What a compiled program depends on of the merge of cells with these
+    :attr:`Simulation.switches <macroswarm.sim.Simulation.switches>`: each model on if any
+    cell turns it on; the longest retention only with loss (it sizes the ring)."""
+    loss = any(c[1] for c in cells)
     return (
         any(c[0] for c in cells),
-        any(c[1] for c in cells),
-        max(c[2] for c in cells),
+        loss,
+        max(c[2] for c in cells) if loss else 0,
         any(c[3] for c in cells),
     )
 
 
-def _probe(exp: Experiment, cell: Cell) -> tuple[str, str, tuple[bool, bool, float, bool]]:
+def _probe(exp: Experiment, cell: Cell) -> tuple[str, str, tuple[bool, bool, int, bool]]:
     seeds = exp.seeds_of(cell)[:1]
     sim, run_kwargs, p = build_cell(exp.scenario, cell.params, seeds, "numpy", exp.duration)
     p.tracking = True
@@ -210,7 +202,7 @@ def _probe(exp: Experiment, cell: Cell) -> tuple[str, str, tuple[bool, bool, flo
         sim.run(duration=sim.dt, **kw)
     finally:
         p.tracking = False
-    return (*structure_key(sim, run_kwargs, exp.backend), switches(sim))
+    return (*structure_key(sim, run_kwargs, exp.backend), sim.switches)
 
 
 def plan(

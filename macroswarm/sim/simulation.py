@@ -309,9 +309,18 @@ class Simulation:
             k,
         )
 
+    @property
+    def switches(self) -> tuple[bool, bool, int, bool]:
+        """The simulator's models this simulation turns on, as its compiled program depends
+        on them: ``(noise, loss, retention ticks, failures)`` (with loss, the exports' ring
+        has one slot per tick of the longest retention; without, one slot)."""
+        ticks = int(np.max(np.floor(self.retention / self.dt + 1e-9)))
+        return bool(np.any(self.noise > 0)), bool(np.any(self.loss > 0)), ticks, bool(self._fail)
+
     def _spec(
         self, *, h: int, duration: float, all_fire: bool | None = None, **kw: Any
     ) -> tick.Spec:
+        noise, loss, _, failures = self.switches
         if all_fire is None:
             all_fire = not self._fail and self.schedule.all_fire(self._schedule, self.dt, duration)
         return tick.Spec(
@@ -322,19 +331,19 @@ class Simulation:
             schedule=self.schedule.kind,
             p=float(self._schedule.p),
             actuation=self.actuation,
-            noise=bool(np.any(self.noise > 0)),
+            noise=noise,
             noise_model=self.noise_model,
-            loss=bool(np.any(self.loss > 0)),
-            failures=bool(self._fail),
+            loss=loss,
+            failures=failures,
             environment=self.environment,
             h=h,
             all_fire=all_fire,
             **kw,
         )
 
-    def _ring_length(self, world: World) -> int:
-        # one slot per tick of retention; one slot in all without loss
-        return int(np.max(world.max_age)) + 1 if np.any(self.loss > 0) else 1
+    def _ring_length(self) -> int:
+        _, loss, ticks, _ = self.switches  # (ticks: the largest of World.max_age)
+        return ticks + 1 if loss else 1
 
     def _first_plan(self) -> search.SearchPlan:
         if self.xp is np:
@@ -391,7 +400,7 @@ class Simulation:
         plan = self._first_plan()
         if k is not None and k != plan.capacity:
             plan = _replace_plan_capacity(plan, k)
-        return self._spec(h=self._ring_length(world), duration=duration, plan=plan)
+        return self._spec(h=self._ring_length(), duration=duration, plan=plan)
 
     # -- running -----------------------------------------------------------------------------
     def run(
@@ -468,7 +477,7 @@ class Simulation:
 
         xp, b, n = self.xp, self.replicas, self.n
         world = self.world(duration)
-        h = self._ring_length(world)
+        h = self._ring_length()
         plan = self._first_plan()
         disc = self._discover(world, plan.capacity)
         names, sens, shapes = record_names(record, disc, self.replicas, self.n)
