@@ -146,6 +146,11 @@ def reproduce(
         from .jax_cache import use_fast_compile
 
         use_fast_compile()
+    local = None
+    if workers is None and scheduler is None:  # (built first: it refuses a bad thread count
+        if threads is None:  # before anything is written; it holds nothing until it runs)
+            threads = min(THREADS, os.cpu_count() or 1) if on_jax else 1
+        local = LocalRunner(threads=threads, processes=processes and on_jax and threads > 1)
     out = Path(out)
     meta = {"paper": paper, "preset": preset, "subset": subset, "format": 1}
     _check_out(out, meta)
@@ -153,16 +158,14 @@ def reproduce(
     if not (out / MARKER).exists():
         with atomic(out / MARKER) as tmp:
             Path(tmp).write_text(json.dumps(meta, indent=1))
-    if workers is not None or scheduler is not None:
+    if local is None:
         runner: Any = DaskRunner(workers=workers, scheduler=scheduler)
     else:
         if on_jax:  # once, here, rather than racing in the batches' threads
             from .jax_cache import use_jax_cache
 
             use_jax_cache()
-        if threads is None:
-            threads = min(THREADS, os.cpu_count() or 1) if on_jax else 1
-        runner = LocalRunner(threads=threads, processes=processes and on_jax and threads > 1)
+        runner = local
     if progress is not None:
         progress.write(f"[{paper} {preset} {subset}] {', '.join(s.name for s in sts)}\n")
     try:

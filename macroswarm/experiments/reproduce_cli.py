@@ -89,6 +89,13 @@ def main(args: argparse.Namespace) -> int:
     out = Path(
         args.out or f"runs/{args.paper}-{args.preset}" + ("" if subset == "full" else f"-{subset}")
     )
+    if args.in_process and (args.workers is not None or args.scheduler is not None):
+        print(
+            "macroswarm: error: --in-process runs the batches in this process; it cannot be "
+            "combined with --workers or --scheduler (a Dask cluster's processes)",
+            file=sys.stderr,
+        )
+        return 2
     old = signal.signal(signal.SIGTERM, interrupt_on_sigterm)
     try:
         summary = reproduce(

@@ -56,7 +56,14 @@ def test_bad_input(tmp_path, capsys):
     assert run(["reproduce", "lmcs2025", "--preset", "text", "--out", str(tmp_path / "y")]) == 2
     assert "the presets are paper, artifact" in capsys.readouterr().err
     assert run(["reproduce", "lmcs2025", "--quick", "--tiny"]) == 2  # argparse: exclusive
-    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    z, w = tmp_path / "z", tmp_path / "w"
+    assert run(["reproduce", "lmcs2025", "--tiny", "--threads", "0", "--out", str(z)]) == 2
+    assert "threads = 0: need an integer >= 1" in capsys.readouterr().err
+    argv = ["reproduce", "lmcs2025", "--tiny", "--in-process", "--workers", "2", "--out", str(w)]
+    assert run(argv) == 2
+    assert "cannot be combined with --workers" in capsys.readouterr().err
+    for folder in ("x", "y", "z", "w"):  # nothing written for a refused command
+        assert not (tmp_path / folder).exists(), folder
 
 
 def _series(folder):
