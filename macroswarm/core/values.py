@@ -405,7 +405,9 @@ class NbrField(_FieldOps):
         """True if every valid slot is true (``everyHood``); empty → True."""
         return Field(_slots.reduce(self.xp, "all", self._masked(include_self, True).astype(bool)))
 
-    def _select(self, values: Any, include_self: bool, default: Any, largest: bool) -> Any:
+    def _select(
+        self, values: Any, include_self: bool, default: Any, largest: bool, with_empty: bool = False
+    ) -> Any:
         from .tree import tree_map
 
         xp = self.xp
@@ -439,7 +441,8 @@ class NbrField(_FieldOps):
             e = empty.reshape(empty.shape + (1,) * (out.ndim - 2))
             return Field(xp.where(e, vd[:, :, 0] if default is None else default, out))
 
-        return tree_map(pick, values)
+        picked = tree_map(pick, values)
+        return (picked, Field(empty)) if with_empty else picked
 
     def min_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """The value(s) of ``values`` at the slot where this field is smallest.
@@ -453,6 +456,15 @@ class NbrField(_FieldOps):
     def max_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """Like :meth:`min_select`, at the slot where this field is largest."""
         return self._select(values, include_self, default, largest=True)
+
+    def min_select_with_empty(self, values: Value, include_self: bool = True) -> tuple[Value, Field]:
+        """:meth:`min_select` and whether the neighbourhood is empty, ``(B, N)`` bool.
+
+        The emptiness comes with the selection (no second pass over the slots): it is
+        ``count(include_self) == 0``, which a block that treats "no neighbour" apart (``G``,
+        ``G_along``) would otherwise reduce once more over the K slots.
+        """
+        return self._select(values, include_self, None, largest=False, with_empty=True)
 
     def fold(
         self,

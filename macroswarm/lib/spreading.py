@@ -74,10 +74,10 @@ def G(
     def step(dv: Any) -> Any:
         d, v = dv
         key = d + m
-        best_d, best_v = key.min_select((key, acc(v)), include_self=False)
+        (best_d, best_v), empty = key.min_select_with_empty((key, acc(v)), include_self=False)
         # no neighbour at all: (+inf, value), not the device's own previous pair (ScaFi's
         # minHoodSelector(...).getOrElse((inf, field)))
-        best_d = mux(key.count(include_self=False) == 0, np.inf, best_d)
+        best_d = mux(empty, np.inf, best_d)
         reached = best_d < np.inf
         return mux(source, (0.0, value), (best_d, mux(reached, best_v, value)))
 
@@ -100,8 +100,7 @@ def G_along(
 
     def step(v: Any) -> Any:
         key = pot + m
-        got = key.min_select(acc(v), include_self=False)
-        empty = key.count(include_self=False) == 0
+        got, empty = key.min_select_with_empty(acc(v), include_self=False)
         return mux(potential == 0, value, mux(empty, value, got))
 
     return share(value, step)

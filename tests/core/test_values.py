@@ -425,6 +425,38 @@ def test_select_with_all_infinite_keys_picks_first_valid_slot():
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_min_select_with_empty_is_min_select_and_no_valid_slot(backend):
+    """The emptiness that comes with the selection is ``count == 0``; the picks are
+    ``min_select``'s — on random neighbourhoods, some of them empty, in a round (JAX: traced,
+    where the index is computed once) as outside one."""
+    from macroswarm.core import sense
+
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(0, 30, size=(40, 2))  # range 6 m: some devices alone
+    net = Network(pts, 6.0)
+
+    def program():
+        key = nbr(sense("w"))
+        ids = nbr(mid())
+        (k, i), empty = key.min_select_with_empty((key, ids), include_self=False)
+        k0, i0 = key.min_select((key, ids), include_self=False)
+        return k, i, empty, k0, i0, key.count(include_self=False) == 0
+
+    w = rng.integers(0, 5, size=(1, 40)).astype(float)  # ties: the lowest slot wins in both
+    res = net.run(program, 2, sensors={"w": w}, backend=backend)
+    out = [np.asarray(x) for x in res.outputs]
+    k, i, empty, k0, i0, none = out
+    assert none.any() and not none.all()
+    np.testing.assert_array_equal(empty, none)
+    np.testing.assert_array_equal(k, k0)
+    np.testing.assert_array_equal(i, i0)
+    key = nbr_field([[[3.0, 1.0, 2.0], [4.0, 0.0, 0.0]]], [[[1, 1, 1], [1, 0, 0]]])
+    (picked,), alone = key.min_select_with_empty((key,), include_self=False)
+    np.testing.assert_array_equal(alone.data, [[False, True]])
+    np.testing.assert_array_equal(picked.data[0, 0], 1.0)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
 def test_network_without_edges_has_empty_neighbourhoods(backend):
     # nobody is in range: one slot per device (K = 1), every neighbourhood without self empty
     net = Network(np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]]), 1.0)
