@@ -457,7 +457,9 @@ class NbrField(_FieldOps):
         """Like :meth:`min_select`, at the slot where this field is largest."""
         return self._select(values, include_self, default, largest=True)
 
-    def min_select_with_empty(self, values: Value, include_self: bool = True) -> tuple[Value, Field]:
+    def min_select_with_empty(
+        self, values: Value, include_self: bool = True
+    ) -> tuple[Value, Field]:
         """:meth:`min_select` and whether the neighbourhood is empty, ``(B, N)`` bool.
 
         The emptiness comes with the selection (no second pass over the slots): it is
