@@ -85,6 +85,10 @@ class BatchSpec:
     that its cells turn on (noise, loss and its ring length, failures). Two batches with the
     same value compile the same thing; a runner with several threads avoids starting one while
     the other still compiles (:class:`~.runners.LocalRunner`). Not part of :attr:`hash`."""
+    models: tuple[str, ...] = ()
+    """Simulator models compiled in although its cells have them at zero (``"noise"``,
+    ``"loss"``; :attr:`~macroswarm.sim.Simulation.always_on`): the batch then runs the program
+    of the other batches of its group (:func:`plan_jobs`). Same numbers; not in :attr:`hash`."""
 
     @property
     def replicas(self) -> int:
@@ -121,7 +125,7 @@ class BatchSpec:
         )
         return BatchSpec(
             self.scenario, cells, self.duration, self.backend, self.capacity, self.group,
-            self.program,
+            self.program, self.models,
         )  # fmt: skip
 
 
@@ -191,6 +195,61 @@ def _merged_switches(cells: Sequence[tuple[bool, bool, int, bool]]) -> tuple:
         max(c[2] for c in cells) if loss else 0,
         any(c[3] for c in cells),
     )
+
+
+_MODEL_COST = {"noise": 1, "loss": 2}
+"""Relative run-time cost of a model compiled in at zero (measured on one core, B = 64:
+noise +5 % on the rescue mission; loss +9 % on the V and the rescue): the cheaper one is
+preferred when a batch could join either of two programs."""
+
+
+def _promote(
+    switches: list[tuple], sizes: list[int], raw_ticks: list[int]
+) -> tuple[list[tuple], list[tuple[str, ...]]]:
+    """JAX: run a batch with the compiled program of bigger batches of its group and size.
+
+    A batch whose switches (noise, loss, ring ticks, failures) are a subset of those of another
+    batch of the same group and size can run that batch's program with the missing models at
+    zero (:attr:`~macroswarm.sim.Simulation.always_on`: same numbers), which saves compiling
+    its own (7-35 s on one core) for a few per cent of its run. All batches of a program move
+    together, to the program with the most batches (ties: the cheaper models added); failures
+    are never added (they change the events), loss only where the ring length agrees.
+
+    Returns:
+        The switches each batch compiles and the models it turns on at zero.
+    """
+    sw = list(switches)
+    extra: list[tuple[str, ...]] = [()] * len(sw)
+    while True:
+        count: dict[tuple, int] = {}
+        for s, n in zip(sw, sizes, strict=True):
+            count[(s, n)] = count.get((s, n), 0) + 1
+        best: tuple | None = None
+        for (s, n), c in count.items():
+            for (t, m), d in count.items():
+                if m != n or t == s or t[3] != s[3] or (s[0] and not t[0]) or (s[1] and not t[1]):
+                    continue
+                add = tuple(
+                    k
+                    for k, on, to in (("noise", s[0], t[0]), ("loss", s[1], t[1]))
+                    if to and not on
+                )
+                if "loss" in add and any(
+                    r != t[2]
+                    for r, x, y in zip(raw_ticks, sw, sizes, strict=True)
+                    if (x, y) == (s, n)
+                ):
+                    continue
+                rank = (-d, sum(_MODEL_COST[a] for a in add), c)
+                if best is None or rank < best[0]:
+                    best = (rank, s, n, t, add)
+        if best is None:
+            return sw, extra
+        _, s, n, t, add = best
+        for i in range(len(sw)):
+            if (sw[i], sizes[i]) == (s, n):
+                sw[i] = t
+                extra[i] = tuple(sorted(set(extra[i]) | set(add)))
 
 
 def _probe(exp: Experiment, cell: Cell) -> tuple[str, str, tuple[bool, bool, int, bool]]:
@@ -285,25 +344,27 @@ def plan_jobs(
     planned = []
     for g, members in groups.items():
         (scenario, duration, backend, cap, _), _events = g[0], g[1]
-
         group = hashlib.sha256(repr(g).encode()).hexdigest()[:16]
-
-        def flush(part: list[CellRun], g: tuple = g, group: str = group) -> None:
+        parts: list[list[CellRun]] = [[]]
+        for c in members:
+            if parts[-1] and sum(len(x.seeds) for x in parts[-1]) + len(c.seeds) > max_replicas:
+                parts.append([])
+            parts[-1].append(c)
+        switches = [
+            _merged_switches([flags[scenario, x.key] for x in part]) if share else None
+            for part in parts
+        ]
+        sizes = [sum(len(x.seeds) for x in part) for part in parts]
+        models: list[tuple[str, ...]] = [()] * len(parts)
+        if share and backend == "jax":
+            raw = [max(flags[scenario, x.key][2] for x in part) for part in parts]
+            switches, models = _promote(switches, sizes, raw)
+        for part, sw, size, extra in zip(parts, switches, sizes, models, strict=True):
             program = ""
             if share:
-                sw = _merged_switches([flags[scenario, x.key] for x in part])
-                size = sum(len(x.seeds) for x in part)
                 program = hashlib.sha256(repr((group, size, sw)).encode()).hexdigest()[:16]
-            spec = BatchSpec(scenario, tuple(part), duration, backend, cap, group, program)
+            spec = BatchSpec(scenario, tuple(part), duration, backend, cap, group, program, extra)
             planned.append((spec, {x.key: owners[g][x.key] for x in part}))
-
-        part: list[CellRun] = []
-        for c in members:
-            if part and sum(len(x.seeds) for x in part) + len(c.seeds) > max_replicas:
-                flush(part)
-                part = []
-            part.append(c)
-        flush(part)
     return planned, errors
 
 
@@ -449,6 +510,7 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
         for c in spec.cells
     ]
     sim = merge([b[0] for b in built])
+    sim.always_on = tuple(spec.models)
     if spec.capacity is not None and spec.backend == "jax" and sim.capacity is None:
         sim.capacity = sim.n if spec.capacity == "all" else int(spec.capacity)
     run_kwargs = _share_compiled(spec, sim, built[0][1])

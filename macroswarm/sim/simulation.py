@@ -174,6 +174,11 @@ class Simulation:
                 f"neighbour_search must be 'dense', 'cells' or None, got {neighbour_search!r}"
             )
         self.neighbour_search = neighbour_search
+        self.always_on: tuple[str, ...] = ()
+        """Models compiled in even where every replica has them at zero: ``"noise"``,
+        ``"loss"`` (results unchanged: a zero σ perceives exact positions, a zero loss
+        delivers every message). A batch sets it to run the compiled program of the other
+        batches of its group, which use them, instead of compiling its own."""
         self.consts = self._consts(sensors or {}, params or {})
         self._fail = [f.resolve(self.seeds, n, e) for e, f in enumerate(self.failures)]
         self.initial_positions = self.deployment.positions(self.seeds.astype(np.uint64))
@@ -315,7 +320,15 @@ class Simulation:
         on them: ``(noise, loss, retention ticks, failures)`` (with loss, the exports' ring
         has one slot per tick of the longest retention; without, one slot)."""
         ticks = int(np.max(np.floor(self.retention / self.dt + 1e-9)))
-        return bool(np.any(self.noise > 0)), bool(np.any(self.loss > 0)), ticks, bool(self._fail)
+        unknown = set(self.always_on) - {"noise", "loss"}
+        if unknown:
+            raise ValueError(
+                f"always_on: {sorted(unknown)} are not models that can be switched on at zero; "
+                "use 'noise' and/or 'loss'"
+            )
+        noise = "noise" in self.always_on or bool(np.any(self.noise > 0))
+        loss = "loss" in self.always_on or bool(np.any(self.loss > 0))
+        return noise, loss, ticks, bool(self._fail)
 
     def _spec(
         self, *, h: int, duration: float, all_fire: bool | None = None, **kw: Any

@@ -4,6 +4,7 @@ depend on the batch it ran in (bit for bit on numpy)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from macroswarm.experiments.batching import plan, run_batch, shareable_params
 from macroswarm.experiments.fingerprint import TrackedParams, fingerprint
@@ -134,9 +135,11 @@ def test_batches_of_one_group_share_the_compiled_program_and_give_the_same_numbe
     batches, _ = plan(exp, max_replicas=2)
     assert len(batches) == 3 and len({b.group for b in batches}) == 1
     assert batches[0].group and len({b.hash for b in batches}) == 3
-    # what each compiles: noise off, then on twice (the runner's threads order by it)
+    # one program for the three: the noise-free batch compiles noise in at zero (planned on
+    # JAX: it joins the two noisy batches' program instead of compiling its own)
+    assert [b.models for b in batches] == [("noise",), (), ()]
     programs = [b.program for b in batches]
-    assert programs[0] and programs[0] != programs[1] == programs[2]
+    assert programs[0] and programs[0] == programs[1] == programs[2]
     batching._SHARED.clear()
     traced = []  # the chunks traced (the discovery's abstract round is traced per batch)
     monitoring.register_event_duration_secs_listener(
@@ -150,10 +153,10 @@ def test_batches_of_one_group_share_the_compiled_program_and_give_the_same_numbe
     for i, b in enumerate(batches):
         before = len(traced)
         shared.update(run_batch(b)["cells"])
-        if i < 2:  # the first batch traces its chunks; the second too: a noisy program (the
-            assert len(traced) > before  # noise-free batch's would perceive no noise)
+        if i == 0:  # the first batch traces its chunks, the others reuse them
+            assert len(traced) > before
         else:
-            assert len(traced) == before  # the third reuses the second's
+            assert len(traced) == before
     alone = {}
     for b in batches:  # each with its own program, traced again
         batching._SHARED.clear()
@@ -178,3 +181,62 @@ def test_share_compiled_refuses_another_shape():
     )
     with pytest.raises(ValueError, match=r"\(replicas, devices, backend\) = \(3, 9, 'numpy'\)"):
         b.share_compiled(a)
+
+
+def test_promote_moves_a_lone_program_to_the_bigger_one_of_its_size():
+    from macroswarm.experiments.batching import _promote
+
+    noise, both, fail = (True, False, 0, False), (True, True, 5, False), (False, False, 0, True)
+    # a formation group: noise only, then noise + loss four times, then the failure cells
+    sw, extra = _promote([noise, both, both, both, both, fail], [64] * 5 + [48], [5] * 6)
+    assert sw == [both] * 5 + [fail] and extra == [("loss",)] + [()] * 5
+    # the failures model is never added, nor a program of another size joined
+    sw, extra = _promote([fail, both, noise], [64, 64, 48], [5] * 3)
+    assert sw == [fail, both, noise] and extra == [()] * 3
+    # the rescue mission: none, then loss and noise three times each: the cheaper (noise)
+    none, loss = (False, False, 0, False), (False, True, 5, False)
+    sw, _ = _promote([none, loss, loss, loss, noise, noise, noise], [64] * 7, [5] * 7)
+    assert sw == [noise, loss, loss, loss, noise, noise, noise]
+    # loss only where the ring would be as long as the batch's retention needs
+    sw, extra = _promote([noise, both, both], [64] * 3, [3, 5, 5])
+    assert sw == [noise, both, both] and extra == [()] * 3
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_models_switched_on_at_zero_give_the_same_numbers(backend):
+    from macroswarm.experiments.batching import build_cell
+    from macroswarm.scenarios import get
+
+    runs = []
+    for models in ((), ("noise", "loss")):
+        params = get("v-shape").resolve({"record_every": 5.0})
+        sim, run, _ = build_cell("v-shape", params, (3, 4), backend, 30.0)
+        sim.always_on = models
+        assert sim.switches[:2] == (bool(models), bool(models))
+        runs.append(sim.run(duration=30.0, **run))
+    for m, v in runs[0].metrics.items():
+        np.testing.assert_array_equal(np.asarray(v), np.asarray(runs[1].metrics[m]), err_msg=m)
+    np.testing.assert_array_equal(np.asarray(runs[0].positions), np.asarray(runs[1].positions))
+    sim.always_on = ("failures",)
+    with pytest.raises(ValueError, match="'noise' and/or 'loss'"):
+        _ = sim.switches
+
+
+def test_a_jax_batch_joins_the_program_of_its_group_and_keeps_its_numbers():
+    exp = Experiment(
+        "v-shape",
+        grid=[{"noise": 2.0}, {"noise": 3.0}, {"noise": 2.0, "loss": 0.2}, {"loss": 0.3}],
+        seeds=1,
+        duration=10.0,
+        base=BASE,
+        backend="jax",
+    )
+    batches, _ = plan(exp, max_replicas=1)
+    assert [b.models for b in batches] == [("loss",), ("loss",), (), ("noise",)]
+    assert len({b.program for b in batches}) == 1
+    promoted = _run_all(batches[:1])
+    (own,) = plan(exp, max_replicas=1, share=False)[0][:1]
+    assert own.models == ()
+    alone = _run_all([own])
+    for m, v in promoted[own.cells[0].key]["metrics"].items():
+        np.testing.assert_array_equal(v, alone[own.cells[0].key]["metrics"][m], err_msg=m)
