@@ -68,7 +68,8 @@ def summarise(
         by: grouping columns (default: the grid's keys).
     Returns:
         One dict per group, sorted by the ``by`` values: the ``by`` values, ``times``
-        ``(T,)``, ``mean``, ``std``, ``lo``, ``hi`` ``(T,)`` and ``n`` (seeds).
+        ``(T,)``, ``mean``, ``std``, ``lo``, ``hi`` (the mean's 95 % Student interval), ``min``,
+        ``max`` (over the seeds) ``(T,)`` and ``n`` (seeds).
     """
     ds = ds if isinstance(ds, Dataset) else Dataset(ds)
     table = ds.timeseries()
@@ -113,6 +114,8 @@ def summarise(
                 "std": std,
                 "lo": mean - half,
                 "hi": mean + half,
+                "min": np.nanmin(grid, axis=0),
+                "max": np.nanmax(grid, axis=0),
                 "n": int(len(seeds)),
             }
         )

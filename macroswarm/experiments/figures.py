@@ -134,9 +134,7 @@ def plot_timeseries(
         colour = cmap(i / max(1, len(rows) - 1))
         label = f"{hue} = {_fmt(r[hue])}" if hue else "all cells"
         ax.plot(r["times"], r["mean"], color=colour, label=label, lw=1.5)
-        ax.fill_between(
-            r["times"], r["mean"] - r["std"], r["mean"] + r["std"], color=colour, alpha=0.2, lw=0
-        )
+        ax.fill_between(r["times"], *std_band(r), color=colour, alpha=0.2, lw=0)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(metric_label(metric))
     where = ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items())
@@ -144,13 +142,29 @@ def plot_timeseries(
     ax.set_title(
         f"{_name(ds)}: {metric}"
         + (f" ({where})" if where else "")
-        + f", mean ± std over {n} seeds",
+        + f", mean ± std over {n} seeds (within their range)",
         fontsize=9,
     )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def std_band(row: dict[str, Any]) -> tuple[Any, Any]:
+    """The band of a :func:`~.aggregate.summarise` row: mean ± std, kept within the seeds'
+    smallest and largest values (a distance's band does not go below 0 where the seeds never
+    do, nor a fraction's above 1)."""
+    lower = np.maximum(row["mean"] - row["std"], row["min"])
+    upper = np.minimum(row["mean"] + row["std"], row["max"])
+    return lower, upper
+
+
+def label_colour(rgba: Any) -> str:
+    """Black or white text, whichever reads on a cell of colour ``rgba`` (relative luminance
+    above or below 0.4: white on magma's dark end, black on its pale yellow)."""
+    r, g, b = (float(c) for c in rgba[:3])
+    return "k" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.4 else "w"
 
 
 def plot_heatmap(
@@ -180,7 +194,8 @@ def plot_heatmap(
     ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
     for (i, j), v in np.ndenumerate(z):
         if np.isfinite(v):
-            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
+            colour = label_colour(im.cmap(im.norm(v)))
+            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color=colour)
     ax.set_xlabel(param_label(x))
     ax.set_ylabel(param_label(y))
     bar = fig.colorbar(im, ax=ax)

@@ -14,7 +14,15 @@ from pathlib import Path
 from typing import Any
 
 from .dataset import Dataset
-from .figures import _plt, plot_choices, plot_heatmap, plot_timeseries, plot_trajectories, save
+from .figures import (
+    _plt,
+    plot_choices,
+    plot_heatmap,
+    plot_timeseries,
+    plot_trajectories,
+    save,
+    std_band,
+)
 from .lmcs2025 import Study
 
 MAIN = {"separation": "nearest"}
@@ -77,13 +85,13 @@ def _rescue(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
         for r in summarise(ds, metric, ["loss", "noise"]):
             label = f"D = {r['loss']:g}, P = {r['noise']:g}"
             ax.plot(r["times"], r["mean"], label=label, lw=1.3)
-            ax.fill_between(r["times"], r["mean"] - r["std"], r["mean"] + r["std"], alpha=0.2)
+            ax.fill_between(r["times"], *std_band(r), alpha=0.2)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"{metric} ({unit})")
         ax.grid(alpha=0.3)
     axes[0].axhline(50.0, color="k", lw=0.8, ls="--")
     axes[0].legend(fontsize=7)
-    fig.suptitle("rescue: mean ± std over seeds", fontsize=9)
+    fig.suptitle("rescue: mean ± std over seeds (within their range)", fontsize=9)
     fig.tight_layout()
     return {"rescue-panels": _png(save(fig, folder / "rescue-panels"))}
 

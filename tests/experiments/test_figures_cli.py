@@ -172,3 +172,30 @@ def test_plot_with_an_unknown_metric_or_key(dataset, capsys):
     assert "metrics: " in capsys.readouterr().err
     assert run(["plot", str(dataset.folder), "--hue", "radius"]) == 2
     assert "not a grid key" in capsys.readouterr().err
+
+
+def test_bands_stay_within_the_seeds_range_and_labels_read_on_their_cells(dataset):
+    # three seeds of a distance at 0, 0 and 9 m: mean 3, std 5.2: the band stops at 0, not -2.2
+    grid = np.array([[0.0, 1.0], [0.0, 1.0], [9.0, 1.0]])
+    row = {"mean": grid.mean(0), "std": grid.std(0, ddof=1), "min": grid.min(0)}
+    row["max"] = grid.max(0)
+    lower, upper = figures.std_band(row)
+    np.testing.assert_allclose(lower, [0.0, 1.0])
+    np.testing.assert_allclose(upper, [3.0 + grid[:, 0].std(ddof=1), 1.0])
+    rows = summarise(dataset, "in_slot")
+    for r in rows:
+        lower, upper = figures.std_band(r)
+        assert (lower >= r["min"] - 1e-12).all() and (upper <= r["max"] + 1e-12).all()
+    fig = figures.plot_timeseries(dataset, "in_slot", hue="noise")
+    for coll, r in zip(fig.axes[0].collections, [x for x in rows if x["loss"] == 0], strict=True):
+        ys = coll.get_paths()[0].vertices[:, 1]
+        assert ys.min() >= r["min"].min() - 1e-9 and ys.max() <= r["max"].max() + 1e-9
+    assert figures.label_colour((0.0, 0.0, 0.02, 1.0)) == "w"  # magma's dark end
+    assert figures.label_colour((0.99, 0.99, 0.75, 1.0)) == "k"  # its pale yellow
+    fig = figures.plot_heatmap(dataset, "in_slot", "loss", "noise")
+    ax = fig.axes[0]
+    im = ax.images[0]
+    for t in ax.texts:  # each label's colour from its own cell's colour
+        j, i = (round(c) for c in t.get_position())
+        want = figures.label_colour(im.cmap(im.norm(im.get_array()[i, j])))
+        assert t.get_color() == want
