@@ -88,7 +88,8 @@ class BatchSpec:
     models: tuple[str, ...] = ()
     """Simulator models compiled in although its cells have them at zero (``"noise"``,
     ``"loss"``; :attr:`~macroswarm.sim.Simulation.always_on`): the batch then runs the program
-    of the other batches of its group (:func:`plan_jobs`). Same numbers; not in :attr:`hash`."""
+    of the other batches of its group (:func:`plan_jobs`). The same numbers (numpy: bit for
+    bit; JAX: up to the rounding of another compiled program); not in :attr:`hash`."""
 
     @property
     def replicas(self) -> int:
@@ -210,8 +211,9 @@ def _promote(
 
     A batch whose switches (noise, loss, ring ticks, failures) are a subset of those of another
     batch of the same group and size can run that batch's program with the missing models at
-    zero (:attr:`~macroswarm.sim.Simulation.always_on`: same numbers), which saves compiling
-    its own (7-35 s on one core) for a few per cent of its run. All batches of a program move
+    zero (:attr:`~macroswarm.sim.Simulation.always_on`: the same numbers, on JAX up to the
+    rounding of another compiled program), which saves compiling its own (7-35 s on one core)
+    for a few per cent of its run. All batches of a program move
     together, to the program with the most batches (ties: the cheaper models added); failures
     are never added (they change the events), loss only where the ring length agrees.
 
