@@ -178,8 +178,9 @@ class Simulation:
         """Models compiled in even where every replica has them at zero: ``"noise"``,
         ``"loss"`` (results unchanged — a zero σ perceives exact positions, a zero loss
         delivers every message — bit for bit on numpy; on JAX the bigger program may round a
-        few operations differently, as XLA fuses it otherwise). A batch sets it to run the compiled program of the other
-        batches of its group, which use them, instead of compiling its own."""
+        few operations differently, as XLA fuses it otherwise). A batch sets it to run the
+        compiled program of the other batches of its group, which use them, instead of
+        compiling its own."""
         self.consts = self._consts(sensors or {}, params or {})
         self._fail = [f.resolve(self.seeds, n, e) for e, f in enumerate(self.failures)]
         self.initial_positions = self.deployment.positions(self.seeds.astype(np.uint64))
