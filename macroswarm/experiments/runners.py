@@ -163,7 +163,11 @@ class LocalRunner:
                 for proc in procs:
                     proc.terminate()
                 for proc in procs:
-                    proc.join(5.0)
+                    proc.join(3.0)
+                for proc in procs:  # (one still starting up may outlive SIGTERM a while)
+                    if proc.is_alive():
+                        proc.kill()
+                        proc.join(5.0)
                 pool.shutdown(wait=False, cancel_futures=True)
             else:
                 pool.shutdown(wait=True, cancel_futures=True)

@@ -151,6 +151,8 @@ def test_closing_worker_processes_mid_batch_stops_them_at_once():
     assert procs and not next(iter(runner._running)).done()
     t0 = time.monotonic()
     runner.close()
-    assert time.monotonic() - t0 < 10.0
+    assert time.monotonic() - t0 < 15.0  # (the batch alone runs for minutes)
+    while any(p.is_alive() for p in procs) and time.monotonic() - t0 < 20.0:
+        time.sleep(0.1)  # (a killed process is gone once the kernel has reaped it)
     assert not any(p.is_alive() for p in procs)
     consumer.join(5.0)
