@@ -322,14 +322,15 @@ class Simulation:
         on them: ``(noise, loss, retention ticks, failures)`` (with loss, the exports' ring
         has one slot per tick of the longest retention; without, one slot)."""
         ticks = int(np.max(np.floor(self.retention / self.dt + 1e-9)))
-        unknown = set(self.always_on) - {"noise", "loss"}
+        on = {self.always_on} if isinstance(self.always_on, str) else set(self.always_on)
+        unknown = on - {"noise", "loss"}
         if unknown:
             raise ValueError(
                 f"always_on: {sorted(unknown)} are not models that can be switched on at zero; "
                 "use 'noise' and/or 'loss'"
             )
-        noise = "noise" in self.always_on or bool(np.any(self.noise > 0))
-        loss = "loss" in self.always_on or bool(np.any(self.loss > 0))
+        noise = "noise" in on or bool(np.any(self.noise > 0))
+        loss = "loss" in on or bool(np.any(self.loss > 0))
         return noise, loss, ticks, bool(self._fail)
 
     def _spec(

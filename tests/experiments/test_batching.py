@@ -217,6 +217,8 @@ def test_models_switched_on_at_zero_give_the_same_numbers(backend):
     for m, v in runs[0].metrics.items():
         np.testing.assert_array_equal(np.asarray(v), np.asarray(runs[1].metrics[m]), err_msg=m)
     np.testing.assert_array_equal(np.asarray(runs[0].positions), np.asarray(runs[1].positions))
+    sim.always_on = "loss"  # (one model by name)
+    assert sim.switches[:2] == (False, True)
     sim.always_on = ("failures",)
     with pytest.raises(ValueError, match="'noise' and/or 'loss'"):
         _ = sim.switches
