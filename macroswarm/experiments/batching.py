@@ -213,9 +213,10 @@ def _promote(
     batch of the same group and size can run that batch's program with the missing models at
     zero (:attr:`~macroswarm.sim.Simulation.always_on`: the same numbers, on JAX up to the
     rounding of another compiled program), which saves compiling its own (7-35 s on one core)
-    for a few per cent of its run. All batches of a program move
-    together, to the program with the most batches (ties: the cheaper models added); failures
-    are never added (they change the events), loss only where the ring length agrees.
+    for a few per cent of its run. All batches of a program move together, to the program with
+    the most batches (ties: the cheaper models added); failures are never added (they change
+    the events); a lossy program is joined only where the batch's own retention gives its ring
+    length.
 
     Returns:
         The switches each batch compiles and the models it turns on at zero.
@@ -236,7 +237,7 @@ def _promote(
                     for k, on, to in (("noise", s[0], t[0]), ("loss", s[1], t[1]))
                     if to and not on
                 )
-                if "loss" in add and any(
+                if t[1] and any(  # the ring the batch's own retention gives must be t's
                     r != t[2]
                     for r, x, y in zip(raw_ticks, sw, sizes, strict=True)
                     if (x, y) == (s, n)

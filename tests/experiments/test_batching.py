@@ -200,6 +200,9 @@ def test_promote_moves_a_lone_program_to_the_bigger_one_of_its_size():
     # loss only where the ring would be as long as the batch's retention needs
     sw, extra = _promote([noise, both, both], [64] * 3, [3, 5, 5])
     assert sw == [noise, both, both] and extra == [()] * 3
+    short = (True, True, 3, False)  # lossy too, with a shorter ring: stays on its own
+    sw, extra = _promote([short, both, both], [64] * 3, [3, 5, 5])
+    assert sw == [short, both, both] and extra == [()] * 3
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
