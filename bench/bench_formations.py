@@ -62,6 +62,14 @@ def run_case(spec: dict) -> dict:
     out: dict = {"case": spec["name"], "backend": spec["backend"], "n": sim.n}
     out["bytes_per_export"] = export_bytes(sim)
     t0, c0 = time.perf_counter(), time.process_time()
+
+    def note(msg: str) -> None:  # progress on stderr (the long cases run for most of an hour)
+        print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    def progress(done: float, total: float) -> None:
+        note(f"simulated {done:.0f} / {total:.0f} s")
+
+    run.update(chunk=spec.get("chunk"), on_event=note, progress=progress)
     res = sim.run(duration, **run)
     first = time.perf_counter() - t0
     wall, cpu = first, time.process_time() - c0
@@ -92,10 +100,10 @@ def cases(quick: bool) -> list[dict]:
     q = 0.1 if quick else 1.0
     v = "v-shape-large"
 
-    def case(name, backend, duration, replicas=1, steady=True, **over):
+    def case(name, backend, duration, replicas=1, steady=True, chunk=None, **over):
         return {"name": name, "scenario": v, "backend": backend, "set": over,
                 "duration": duration * q, "record_every": 20.0, "replicas": replicas,
-                "steady": steady}  # fmt: skip
+                "steady": steady, "chunk": chunk}  # fmt: skip
 
     return [
         case("V N=1000 tree", "jax", 3200, steady=False, n=1000),
@@ -107,7 +115,17 @@ def cases(quick: bool) -> list[dict]:
         case("V 49 B=80 id", "jax", 600, replicas=80, n=49, allocation="id"),
         # the 10 000-drone V until it forms (paper geometry: arms ~150 km; long, run it alone
         # with --case "V N=10000 tree, to form")
-        case("V N=10000 tree, to form", "jax", 30000, steady=False, n=10000),
+        # chunks of 500 s: a capacity growth redoes one chunk, not 1/20 of the run
+        case("V N=10000 tree, to form", "jax", 30000, steady=False, chunk=25, n=10000),
+        case(
+            "V N=10000 tree, unit disk, to form",
+            "jax",
+            30000,
+            steady=False,
+            chunk=25,
+            n=10000,
+            adaptive_range=0,
+        ),  # fmt: skip
     ]
 
 
@@ -171,7 +189,8 @@ def main() -> None:
         t0 = time.perf_counter()
         proc = subprocess.run(
             [sys.executable, __file__, "--spec", json.dumps(spec)],
-            capture_output=True,
+            stdout=subprocess.PIPE,
+            stderr=None if args.case else subprocess.PIPE,  # a named case shows its progress
             text=True,
             env=os.environ.copy(),
         )

@@ -172,6 +172,7 @@ def structure_key(sim: Any, run_kwargs: dict[str, Any], backend: str) -> tuple[s
             "planar": sim.planar,
             "capacity": sim.capacity,
             "search": sim.neighbour_search,
+            "adaptive_range": sim.adaptive_range,
             "backend": backend,
         }
     )
@@ -424,6 +425,7 @@ def merge(sims: Sequence[Any]) -> Any:
         backend=s0.backend,
         capacity=s0.capacity,
         neighbour_search=s0.neighbour_search,
+        adaptive_range=s0.adaptive_range,
     )
 
 

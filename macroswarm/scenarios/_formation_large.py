@@ -64,6 +64,13 @@ def large_params(**extra: Param) -> dict[str, Param]:
         ),
         "settle": Param(10.0, "tree allocation: seconds before a bad freeze is redone", float),
         "capacity": Param(32, "neighbour slots per device, self included", int, min=2),
+        "adaptive_range": Param(
+            20,
+            "transmit power control: a drone with more than this many in range lowers its "
+            "range toward that many (0: everyone in range, the unit disk)",
+            int,
+            min=0,
+        ),
         "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),
         "leader_heading": Param(90.0, "the leader's heading, degrees from +x", float),
         "failure_fraction": Param(
@@ -152,6 +159,7 @@ def build_large(p: dict[str, Any], shape: Any) -> tuple[Any, dict[str, Any]]:
         backend=p["backend"],
         capacity=p["capacity"],
         neighbour_search="cells" if p["backend"] == "jax" and p["n"] > 512 else None,
+        adaptive_range=p["adaptive_range"] or None,
     )
     run = {
         "record_every": p["record_every"],

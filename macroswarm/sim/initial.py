@@ -22,6 +22,7 @@ from ..core.tree import tree_map
 from ..engine import inbox
 from ..engine.pytree import replace
 from . import kinematics, search, tick
+from .search.ranges import settled_ranges
 from .state import SimState, World
 
 
@@ -168,12 +169,23 @@ def initial_state(
         maxdeg=np.int64(0),
         lo=p.min(axis=0),
         hi=p.max(axis=0),
+        ranges=_initial_ranges(spec, world, pos0),
     )
-    exact = dc_replace(spec, plan=search.SearchPlan(k, "exact"))
+    exact = dc_replace(spec, plan=search.SearchPlan(k, "exact", adapt=spec.plan.adapt))
     s = replace(s, **tick.links(exact, np, world, s, np.int64(0), pos0))
     if s.idx.shape[2] != k:
         raise RuntimeError(f"initial neighbour capacity {k} too small; please report this")
     return replace(s, maxdeg=np.int64(s.valid.sum(axis=2).max() - 1))
+
+
+def _initial_ranges(spec: tick.Spec, world: World, pos0: np.ndarray) -> np.ndarray:
+    """``(B, N)`` squared ranges of the first tick: the radio's, lowered where a device has more
+    than ``adaptive_range`` devices within it (:mod:`.search.ranges`)."""
+    r2 = (np.asarray(world.radius, float) ** 2)[:, None]
+    b, n = spec.b, spec.n
+    if not spec.plan.adapt:
+        return np.broadcast_to(r2, (b, n)).copy()
+    return settled_ranges(pos0, np.asarray(world.radius, float), spec.plan.adapt)
 
 
 def bare_state(xp: Any, positions: np.ndarray, env_state: dict) -> SimState:

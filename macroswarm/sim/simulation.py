@@ -102,6 +102,12 @@ class Simulation:
             batches slot for slot.
         neighbour_search: JAX only: ``"dense"`` (all pairs per replica) or ``"cells"`` (a cell
             grid); default dense up to 512 devices.
+        adaptive_range: transmit power control: a device with more than this many devices
+            within ``radius`` lowers its own range toward that many, and a link needs each end
+            within the other's range (:mod:`macroswarm.sim.search.ranges`). None (default):
+            everyone in range, the unit disk. Where nobody has more than ``m`` devices in range
+            the two are identical; a crowding swarm keeps ``K`` (and the cost of a tick)
+            bounded instead of growing it.
     """
 
     def __init__(
@@ -127,6 +133,7 @@ class Simulation:
         backend: str = "numpy",
         capacity: int | None = None,
         neighbour_search: str | None = None,
+        adaptive_range: int | None = None,
     ) -> None:
         if not callable(program):
             raise ValueError(f"program must be a zero-argument function, got {program!r}")
@@ -174,6 +181,9 @@ class Simulation:
                 f"neighbour_search must be 'dense', 'cells' or None, got {neighbour_search!r}"
             )
         self.neighbour_search = neighbour_search
+        self.adaptive_range = (
+            None if adaptive_range is None else positive_int(adaptive_range, "adaptive_range")
+        )
         self.always_on: tuple[str, ...] = ()
         """Models compiled in even where every replica has them at zero: ``"noise"``,
         ``"loss"`` (results unchanged — a zero σ perceives exact positions, a zero loss
@@ -300,6 +310,7 @@ class Simulation:
                 "backend": self.backend,
                 "capacity": self.capacity,
                 "neighbour_search": self.neighbour_search,
+                **({"adaptive_range": self.adaptive_range} if self.adaptive_range else {}),
                 "planar": self.planar,
             }
         )
@@ -363,10 +374,18 @@ class Simulation:
 
     def _first_plan(self) -> search.SearchPlan:
         if self.xp is np:
-            idx0, _ = search.unit_disk_neighbours(self.initial_positions, self.radius)
-            return search.SearchPlan(max(idx0.shape[2], self.capacity or 1), "exact")
+            idx0, _ = search.unit_disk_neighbours(
+                self.initial_positions, self.radius, adapt=self.adaptive_range
+            )
+            return search.SearchPlan(
+                max(idx0.shape[2], self.capacity or 1), "exact", adapt=self.adaptive_range or 0
+            )
         plan, _ = search.initial_plan(
-            self.initial_positions, self.radius, self.capacity, self.neighbour_search
+            self.initial_positions,
+            self.radius,
+            self.capacity,
+            self.neighbour_search,
+            self.adaptive_range or 0,
         )
         # a later run of the same simulation starts from the capacities an earlier one grew
         # to (no second overflow, and the compiled program is reused)

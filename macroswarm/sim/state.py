@@ -86,6 +86,8 @@ class SimState:
         overflow: ``(B,)`` the fixed-capacity search truncated something (JAX).
         maxdeg: the largest degree seen (scalar; trustworthy up to the first overflow).
         lo, hi: ``(3,)`` range of the positions seen, m (to refit a cell grid).
+        ranges: ``(B, N)`` every device's squared range for this tick's network, m²
+            (``adaptive_range``; else the radio's, unused).
     """
 
     tick: Any
@@ -115,3 +117,4 @@ class SimState:
     maxdeg: Any
     lo: Any
     hi: Any
+    ranges: Any

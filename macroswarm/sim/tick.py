@@ -38,6 +38,7 @@ from . import faults, kinematics, perception
 from .environment import Environment
 from .recording import Frame
 from .search import SearchPlan, dense_jax, search
+from .search.ranges import next_ranges
 from .state import SimState, World
 
 
@@ -135,14 +136,17 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
     alive = faults.alive_at(xp, w.fail, t) if spec.failures else s.alive
     out: dict[str, Any] = {"alive": alive}
     edge = None
+    ranges = s.ranges if spec.plan.adapt else None
     if spec.plan.method == "exact":
         plan = _replace(spec.plan, capacity=s.idx.shape[2])
-        idx, valid, _, _ = search(pos, w.radius, alive, plan)
+        idx, valid, _, _ = search(pos, w.radius, alive, plan, ranges)
     else:
         if spec.plan.method == "dense" and s.idx.shape[2] == spec.plan.capacity:
-            idx, valid, overflow, degree, edge = _dense_links(spec, xp, s, pos, w.radius, alive)
+            idx, valid, overflow, degree, edge = _dense_links(
+                spec, xp, s, pos, w.radius, alive, ranges
+            )
         else:
-            idx, valid, overflow, degree = search(pos, w.radius, alive, spec.plan)
+            idx, valid, overflow, degree = search(pos, w.radius, alive, spec.plan, ranges)
         out["overflow"] = s.overflow | overflow
         # the degree is only trustworthy up to the first overflow (a truncated topology makes
         # the rest of the chunk wrong): the re-allocation sizes itself on that tick's degree
@@ -155,10 +159,16 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
         edge = inbox.carry_edges(xp, s.idx, s.valid, s.edge, idx, valid)
     flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age)
     out.update(idx=idx, valid=valid, edge=edge, flat=flat, fresh=fresh)
+    if spec.plan.adapt:  # the ranges of the next tick, from this one's degrees
+        deg = valid.sum(axis=2, dtype=xp.int32) - 1
+        r2 = (w.radius * w.radius)[:, None]
+        out["ranges"] = next_ranges(xp, s.ranges, deg, r2, spec.plan.adapt)
     return out
 
 
-def _dense_links(spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive: Any) -> tuple:
+def _dense_links(
+    spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive: Any, ranges: Any = None
+) -> tuple:
     """JAX, dense search: ``(idx, valid, overflow, degree, edge)``, the previous tick's slots and
     arrival ticks kept as they are when no replica's topology changed (then the neighbour
     bitmasks equal the old slots'), else the slots picked from the bitmasks and the edges
@@ -166,7 +176,7 @@ def _dense_links(spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive:
     tick's network cost) are skipped while a formation holds together."""
     import jax
 
-    words, degree = dense_jax.neighbour_words(pos, radius, alive)
+    words, degree = dense_jax.neighbour_words(pos, radius, alive, ranges)
     same = xp.array_equal(words, inbox.slot_words(xp, s.idx, s.valid))
 
     def kept(_: Any) -> tuple:

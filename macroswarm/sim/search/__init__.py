@@ -9,6 +9,9 @@ both alive) by ascending id — plus an overflow flag per replica and the larges
 * ``"dense"`` (:mod:`.dense_jax`): JAX, all pairs of a replica, fixed ``K``;
 * ``"cells"`` (:mod:`.cells_jax`): JAX, a static cell grid, fixed ``K`` and cell capacity.
 
+With a plan's ``adapt`` = m > 0 every device has its own range, lowered in a crowd toward
+``m`` neighbours (:mod:`.ranges`): the tick passes the ranges, the same on every backend.
+
 A :class:`SearchPlan` (:mod:`.plan`) holds the method and its static capacities; under JAX an
 overflow makes the runner redo the chunk with :meth:`SearchPlan.grown`.
 """
@@ -28,22 +31,28 @@ from .slots import pad_slots
 class Search(Protocol):
     """One neighbour-search method."""
 
-    def __call__(self, pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, ...]:
+    def __call__(
+        self, pos: Any, radius: Any, alive: Any, plan: SearchPlan, ranges: Any = None
+    ) -> tuple[Any, ...]:
         """Neighbours of every device.
 
         Args:
             pos: ``(B, N, 3)`` positions, m. radius: ``(B,)`` communication range, m.
             alive: ``(B, N)`` devices that take part (the others have no neighbours).
             plan: the method's static parameters.
+            ranges: ``(B, N)`` every device's squared range, m² (``plan.adapt``; links need
+                both ends within range), or None (the unit disk of ``radius``).
         Returns:
             ``(idx (B, N, K) int64, valid (B, N, K) bool, overflow (B,) bool, max_degree)``.
         """
         ...
 
 
-def exact(pos: np.ndarray, radius: np.ndarray, alive: np.ndarray, plan: SearchPlan) -> tuple:
+def exact(
+    pos: np.ndarray, radius: np.ndarray, alive: np.ndarray, plan: SearchPlan, ranges: Any = None
+) -> tuple:
     """The ``"exact"`` method: the numpy cell list, padded to at least ``plan.capacity``."""
-    idx, valid = unit_disk_neighbours(pos, radius, active=alive)
+    idx, valid = unit_disk_neighbours(pos, radius, active=alive, ranges=ranges)
     idx, valid = pad_slots(np, idx, valid, plan.capacity)
     degree = int(valid.sum(axis=2).max()) - 1 if valid.size else 0
     return idx, valid, np.zeros(pos.shape[0], bool), degree
@@ -56,9 +65,11 @@ SEARCHES: dict[str, Search] = {
 }
 
 
-def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
+def search(
+    pos: Any, radius: Any, alive: Any, plan: SearchPlan, ranges: Any = None
+) -> tuple[Any, Any, Any, Any]:
     """Run the plan's method (see :class:`Search`)."""
-    return SEARCHES[plan.method](pos, radius, alive, plan)
+    return SEARCHES[plan.method](pos, radius, alive, plan, ranges)
 
 
 __all__ = [

@@ -47,7 +47,9 @@ def column_counts(positions: np.ndarray, alive: np.ndarray | None, plan: SearchP
     return int(three.max()) if three.size else 0
 
 
-def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
+def search(
+    pos: Any, radius: Any, alive: Any, plan: SearchPlan, ranges: Any = None
+) -> tuple[Any, Any, Any, Any]:
     """Cell-list search on a static grid (cells of side >= radius, numbered column by column).
 
     Devices are sorted by cell and processed in that order: the 3 cells of a column around a
@@ -93,6 +95,13 @@ def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, An
     )
     me = jnp.arange(n, dtype=jnp.int64)
     ok = in_run & (at != me[None, :, None]) & (d2 <= (radius * radius)[:, None, None])
+    if ranges is not None:  # (B, N) squared ranges (:mod:`.ranges`), here in sorted order
+        rs = jnp.take_along_axis(ranges, order, axis=1)
+        rho_j = jnp.take_along_axis(rs, at.reshape(b, -1), axis=1).reshape(at.shape)
+        # a range known before the pass: one consumer of the candidates. Counting them first
+        # (to lower the range in the same tick) made XLA redo the candidates' gathers for
+        # every consumer: the search 3-4x slower in a crowd
+        ok = ok & (d2 <= jnp.minimum(rs[..., None], rho_j))
     slots = plan.capacity - 1
     sel, degree = lowest_ids(jnp, ok, slots)  # candidate numbers, 3·rcap where none
     c = 3 * rcap

@@ -156,13 +156,14 @@ def _lookup(sorted_keys: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, n
 
 def _cell_list_pairs(
     pos: np.ndarray, r: np.ndarray, act: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """All ordered neighbour pairs as ``(g_i, j)`` with ``g_i = b * N + i`` and local ``j``."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All ordered neighbour pairs as ``(g_i, j, d2)`` with ``g_i = b * N + i``, local ``j``
+    and their squared distance."""
     n_rep, n_dev, _ = pos.shape
     sel = np.flatnonzero(act.reshape(-1))  # global ids of active devices, ascending
     empty = np.zeros(0, dtype=np.int64)
     if sel.size < 2:
-        return empty, empty
+        return empty, empty, np.zeros(0)
     p = pos.reshape(-1, 3)[sel]
     rep = sel // n_dev
 
@@ -208,6 +209,7 @@ def _cell_list_pairs(
     xy_offsets = [(0, 0), (0, 1), (1, -1), (1, 0), (1, 1)]
     out_i: list[np.ndarray] = []
     out_j: list[np.ndarray] = []
+    out_d: list[np.ndarray] = []
     point_ids = np.arange(sel.size)
     for dx, dy in xy_offsets:
         qxy = kxy + dx * ry + dy
@@ -241,13 +243,15 @@ def _cell_list_pairs(
             keep = d2 <= (r2[qi] if r2 is not None else r2_scalar)
             out_i.append(qi[keep])
             out_j.append(qj[keep])
+            out_d.append(d2[keep])
     if not out_i:
-        return empty, empty
+        return empty, empty, np.zeros(0)
     ai = np.concatenate(out_i)
     aj = np.concatenate(out_j)
+    ad = np.concatenate(out_d)
     gi = np.concatenate([sel[ai], sel[aj]])
     gj = np.concatenate([sel[aj], sel[ai]])
-    return gi, gj % n_dev
+    return gi, gj % n_dev, np.concatenate([ad, ad])
 
 
 def _pack(
@@ -292,6 +296,8 @@ def unit_disk_neighbours(
     *,
     capacity: int | None = None,
     active: np.ndarray | None = None,
+    adapt: int | None = None,
+    ranges: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact unit-disk neighbour lists with a vectorised cell list.
 
@@ -312,6 +318,11 @@ def unit_disk_neighbours(
         active: Optional ``(B, N)`` bool mask (``(N,)`` allowed for ``(N, 3)`` positions).
             Inactive devices have no neighbours and are nobody's neighbour; they still get slot
             0 = self. Their positions are ignored (they may be non-finite).
+        adapt: a device with more devices in range lowers its range toward this many (the
+            first tick's ranges at these positions, :func:`.ranges.settled_ranges`); None:
+            the unit disk.
+        ranges: ``(B, N)`` every device's squared range, m² (links need both within range;
+            overrides ``adapt``).
 
     Returns:
         ``(idx, valid)``: ``idx`` is ``(B, N, K)`` int64 and ``valid`` is ``(B, N, K)`` bool.
@@ -328,5 +339,12 @@ def unit_disk_neighbours(
     cap = None if capacity is None else _check_capacity(capacity)
     pos, r, act = _validate_inputs(positions, radius, active)
     n_rep, n_dev, _ = pos.shape
-    gi, j = _cell_list_pairs(pos, r, act)
+    if ranges is not None or adapt is not None:  # (this module also loads on its own)
+        from .ranges import prune_pairs, settled_ranges
+    if ranges is None and adapt is not None:
+        ranges = settled_ranges(pos, r, _check_capacity(adapt, "adapt"), act)
+    gi, j, d2 = _cell_list_pairs(pos, r, act)
+    if ranges is not None:
+        rho2 = np.broadcast_to(np.asarray(ranges, float), (n_rep, n_dev)).reshape(-1)
+        gi, j = prune_pairs(gi, j, d2, rho2, n_dev)
     return _pack(gi, j, n_rep, n_dev, cap)

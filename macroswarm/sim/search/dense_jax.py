@@ -11,15 +11,18 @@ from typing import Any
 from .plan import SearchPlan
 
 
-def search(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
+def search(
+    pos: Any, radius: Any, alive: Any, plan: SearchPlan, ranges: Any = None
+) -> tuple[Any, Any, Any, Any]:
     """``(idx (B,N,K) int64, valid, overflow (B,), max_degree ())`` inside jit."""
-    w, degree = neighbour_words(pos, radius, alive)
+    w, degree = neighbour_words(pos, radius, alive, ranges)
     return slots_of(w, degree, plan.capacity)
 
 
-def neighbour_words(pos: Any, radius: Any, alive: Any) -> tuple[Any, Any]:
+def neighbour_words(pos: Any, radius: Any, alive: Any, ranges: Any = None) -> tuple[Any, Any]:
     """Every device's unit-disk neighbours as id bitmasks: ``(words (B, N, W) uint64, degree
-    (B, N))``, bit ``j % 64`` of word ``j // 64`` set for neighbour ``j``, ``W = ceil(N / 64)``."""
+    (B, N))``, bit ``j % 64`` of word ``j // 64`` set for neighbour ``j``, ``W = ceil(N / 64)``;
+    with ``ranges`` ``(B, N)`` (squared, m²) only the pairs within both ranges (:mod:`.ranges`)."""
     import jax.numpy as jnp
 
     n = pos.shape[1]
@@ -32,6 +35,8 @@ def neighbour_words(pos: Any, radius: Any, alive: Any) -> tuple[Any, Any]:
         & alive[:, :, None]
         & alive[:, None, :]
     )
+    if ranges is not None:
+        ok = ok & (d2 <= jnp.minimum(ranges[:, :, None], ranges[:, None, :]))
     return pack_bits(jnp, ok)
 
 

@@ -29,6 +29,8 @@ class SearchPlan:
         cell_capacity: devices in 3 adjacent cells of a column (``"cells"``).
         box_min, box_max: ``(x, y)`` corners of the cell grid, m (``"cells"``).
         cell_size: the cells' side, m (``>=`` every replica's radius).
+        adapt: a device with more devices in range lowers its range toward this many
+            (:mod:`.ranges`); 0: every device in range (the unit disk).
     """
 
     capacity: int
@@ -37,6 +39,7 @@ class SearchPlan:
     box_min: tuple[float, float] = (0.0, 0.0)
     box_max: tuple[float, float] = (0.0, 0.0)
     cell_size: float = 1.0
+    adapt: int = 0
 
     def grown(
         self,
@@ -63,20 +66,32 @@ class SearchPlan:
             need = max(needed or 0, self.capacity + 1)
             return replace(self, capacity=min(n, max(need + 8, int(np.ceil(need * 1.5)))))
         box_min, box_max = self.box_min, self.box_max
+        escaped = False
         if lo is not None:
-            box_min, box_max = _box(np.asarray(lo), np.asarray(hi), self.cell_size)
-        # grow what overflowed: the slots when a degree went past them (the degree counted
-        # among the candidates is a lower bound of the true one), the cells' runs when the
-        # end of the chunk needs longer ones, else (a run overflowed mid-chunk) the runs x2.
-        # Doubling the runs at every slot growth made a 10 000-drone V's devices scan 8x the
-        # candidates after three growths (slots 32 -> 48 -> 72), a tick several times slower
+            lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+            # how far the swarm went past the old box this chunk (devices outside are clamped
+            # into the border cells: exact, but their runs grow). The new box leaves room for
+            # four more such chunks or half the span, whichever is more, so that a swarm
+            # spreading at a steady pace refits (recompiles, redoes a chunk) a few times in
+            # all; and a run overflowed by the clamping does not double the runs (a 10 000-drone
+            # V's arms: runs 62 -> 124 -> 248 -> 496 in 2 000 s, each refit taken for a crowd)
+            past = max(
+                0.0,
+                self.box_min[0] - lo[0],
+                self.box_min[1] - lo[1],
+                hi[0] - self.box_max[0],
+                hi[1] - self.box_max[1],
+            )
+            escaped = past > 0.0
+            room = max(4.0 * past, 0.5 * float(max(hi[0] - lo[0], hi[1] - lo[1]))) if escaped else 0
+            box_min, box_max = _box(lo, hi, self.cell_size, room)
         need = needed or 0
         run_need = 0
         if seen is not None:  # what the end of the chunk needs (on the refitted grid)
             from .cells_jax import column_counts
 
             pos, alive, radius = (np.asarray(a) for a in seen)
-            _, valid = unit_disk_neighbours(pos, radius, active=alive)
+            _, valid = unit_disk_neighbours(pos, radius, active=alive, adapt=self.adapt or None)
             need = max(need, int(valid.sum(axis=2).max()) if valid.size else 0)
             refit = replace(self, box_min=box_min, box_max=box_max)
             run_need = column_counts(pos, alive, refit)
@@ -85,7 +100,7 @@ class SearchPlan:
             capacity = min(n, max(need + 8, int(np.ceil(need * 1.5))))
         if run_need > self.cell_capacity:
             cell_capacity = min(n, max(run_need + 4, int(np.ceil(run_need * 1.5))))
-        if (capacity, cell_capacity) == (self.capacity, self.cell_capacity):
+        if (capacity, cell_capacity) == (self.capacity, self.cell_capacity) and not escaped:
             cell_capacity = min(n, 2 * self.cell_capacity)  # a run overflowed mid-chunk
         return replace(
             self,
@@ -97,6 +112,8 @@ class SearchPlan:
 
     def config(self) -> dict[str, Any]:
         out: dict[str, Any] = {"capacity": self.capacity, "method": self.method}
+        if self.adapt:
+            out["adapt"] = self.adapt
         if self.method == "cells":
             out.update(
                 cell_capacity=self.cell_capacity,
@@ -107,8 +124,8 @@ class SearchPlan:
         return out
 
 
-def _box(lo: np.ndarray, hi: np.ndarray, cell: float) -> tuple[tuple, tuple]:
-    margin = 2.0 * cell
+def _box(lo: np.ndarray, hi: np.ndarray, cell: float, extra: float = 0.0) -> tuple[tuple, tuple]:
+    margin = 2.0 * cell + extra
     return (
         (float(lo[0] - margin), float(lo[1] - margin)),
         (float(hi[0] + margin), float(hi[1] + margin)),
@@ -116,11 +133,15 @@ def _box(lo: np.ndarray, hi: np.ndarray, cell: float) -> tuple[tuple, tuple]:
 
 
 def initial_plan(
-    positions: np.ndarray, radius: np.ndarray, capacity: int | None, method: str | None
+    positions: np.ndarray,
+    radius: np.ndarray,
+    capacity: int | None,
+    method: str | None,
+    adapt: int = 0,
 ) -> tuple[SearchPlan, int]:
     """A JAX plan with headroom from the initial positions; also the initial max degree."""
     b, n, _ = positions.shape
-    idx, valid = unit_disk_neighbours(positions, radius)
+    idx, valid = unit_disk_neighbours(positions, radius, adapt=adapt or None)
     need = int(valid.sum(axis=2).max())  # max degree + 1
     if capacity is None:
         k = min(n, max(need + 4, int(np.ceil(need * 1.5))))
@@ -133,11 +154,11 @@ def initial_plan(
             f"the JAX neighbour search method must be 'dense' or 'cells', got {method!r}"
         )
     if method == "dense":
-        return SearchPlan(k), need
+        return SearchPlan(k, adapt=adapt), need
     cell = float(radius.max())
     lo, hi = positions.reshape(-1, 3).min(axis=0), positions.reshape(-1, 3).max(axis=0)
     box_min, box_max = _box(lo, hi, cell)
-    plan = SearchPlan(k, "cells", 1, box_min, box_max, cell)
+    plan = SearchPlan(k, "cells", 1, box_min, box_max, cell, adapt)
     from .cells_jax import column_counts
 
     occ = column_counts(positions, None, plan)
