@@ -11,6 +11,14 @@ must stay small for the trees to follow the motion, so a V of ``n`` followers, w
 allocation is the scalable :data:`~macroswarm.swarm.pattern.tree_ranked` (O(K) messages; ``--set
 allocation=id`` ships the whole swarm's membership in every message, O(N)).
 
+The radios use an adaptive range (``adaptive_range``, default 20; see
+:mod:`macroswarm.sim.search.ranges`): flying straight to their slots, the followers bound for
+the far end of a long arm converge on it and crowd (a 10 000-drone V at the paper's geometry:
+up to ~100 devices within 200 m, where the lattice has 4–8), and with a neighbour capacity
+shared by every device one crowd made every device's tick pay for it. A crowded drone lowers
+its range toward 20 neighbours; elsewhere (the lattice, the formed V: at most ~14 within
+200 m) it is the unit disk. ``--set adaptive_range=0`` keeps the unit disk throughout.
+
 Metrics: ``in_slot``, ``slot_error``, ``lost`` as in :mod:`._formation`, with the leader's id
 taken from the recorded ``leader`` column. Recorded: ``offset``, ``lost``, ``leader``.
 """

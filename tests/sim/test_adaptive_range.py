@@ -60,9 +60,6 @@ def test_numpy_links_equal_an_all_pairs_computation() -> None:
 
 @pytest.mark.parametrize("m", [12, 20])
 def test_adapt_bounds_the_degree_of_a_uniform_crowd_and_keeps_it_connected(m: int) -> None:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     rng = np.random.default_rng(3)
     pos = np.concatenate([rng.uniform(0, 400, (1, 900, 2)), np.zeros((1, 900, 1))], axis=2)
     r = 100.0
@@ -74,10 +71,17 @@ def test_adapt_bounds_the_degree_of_a_uniform_crowd_and_keeps_it_connected(m: in
     deg = valid.sum(axis=2) - 1
     assert (v0.sum(axis=2) - 1).mean() > 4 * m  # crowded at the radio's range
     assert deg.mean() <= 1.2 * m and deg.max() <= 3 * m
-    rows = np.repeat(np.arange(900), idx.shape[2])
-    ok = valid[0].ravel()
-    graph = coo_matrix((np.ones(ok.sum()), (rows[ok], idx[0].ravel()[ok])), shape=(900, 900))
-    assert connected_components(graph, directed=False)[0] == 1
+    assert n_components(idx[0], valid[0]) == 1
+
+
+def n_components(idx: np.ndarray, valid: np.ndarray) -> int:
+    """Connected components of a slot layout ``(N, K)`` (label propagation to the minimum)."""
+    label = np.arange(len(idx))
+    while True:
+        new = np.where(valid, label[idx], len(idx)).min(axis=1)
+        if (new == label).all():
+            return len(np.unique(label))
+        label = new
 
 
 def test_a_table_as_large_as_the_crowd_is_the_unit_disk() -> None:

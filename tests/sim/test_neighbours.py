@@ -433,3 +433,21 @@ def test_cells_plan_grows_for_the_crowd_at_the_end_of_the_chunk() -> None:
     roomy = SearchPlan(40, "cells", 40, (-20.0, -20.0), (120.0, 120.0), 10.0)
     calm = roomy.grown(200, 5, None, None, (spread, alive, radius))
     assert calm.capacity == 40 and calm.cell_capacity == 80
+
+
+def test_cells_plan_refits_a_box_the_swarm_left_without_doubling_the_runs() -> None:
+    """Devices past the grid's box are clamped into its border cells (exact, but their runs
+    overflow): the refit box leaves room for the spreading to go on, and the runs stay."""
+    from macroswarm.sim.search.cells_jax import column_counts
+
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(0.0, 300.0, (1, 400, 3)) * [1, 1, 0]  # spread past the old box
+    alive = np.ones((1, 400), bool)
+    radius = np.array([20.0])
+    plan = SearchPlan(32, "cells", 30, (-40.0, -40.0), (240.0, 240.0), 20.0)
+    lo, hi = pos.min(axis=(0, 1)), pos.max(axis=(0, 1))
+    grown = plan.grown(400, 8, lo, hi, (pos, alive, radius))
+    past = max(hi[0] - 240.0, hi[1] - 240.0)
+    assert grown.box_max[0] >= hi[0] + 4 * past and grown.box_min[0] <= lo[0] - 4 * past
+    assert grown.cell_capacity == 30 >= column_counts(pos, alive, grown)
+    assert grown.capacity == 32
