@@ -66,10 +66,13 @@ def run_case(spec: dict) -> dict:
     def note(msg: str) -> None:  # progress on stderr (the long cases run for most of an hour)
         print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    def progress(done: float, total: float) -> None:
-        note(f"simulated {done:.0f} / {total:.0f} s")
+    def chunk_done(c: dict) -> None:
+        import numpy as np
 
-    run.update(chunk=spec.get("chunk"), on_event=note, progress=progress)
+        ins = np.asarray(c["metrics"]["in_slot"])[-1].mean()
+        note(f"simulated {float(c['times'][-1]):.0f} / {duration:.0f} s, in_slot {ins:.3f}")
+
+    run.update(chunk=spec.get("chunk"), on_event=note, on_chunk=chunk_done)
     res = sim.run(duration, **run)
     first = time.perf_counter() - t0
     wall, cpu = first, time.process_time() - c0
@@ -168,6 +171,9 @@ def main() -> None:
         help="run only this case ('NAME [backend]', e.g. 'V 49 B=80 id'); repeatable; prints "
         "the rows, leaves the results files alone",
     )
+    ap.add_argument(
+        "--duration", type=float, help="with --case: simulated seconds instead of the case's"
+    )
     args = ap.parse_args()
     if args.spec:
         spec = json.loads(args.spec)
@@ -180,6 +186,8 @@ def main() -> None:
         if bad:
             raise SystemExit(f"unknown case(s) {bad}; known: {sorted(known)}")
         specs = [known[c] for c in args.case]
+        if args.duration:
+            specs = [{**sp, "duration": args.duration} for sp in specs]
     if not args.case:  # the long formation case runs only when named
         specs = [s for s in specs if not s["name"].endswith(", to form")]
     rows = []
