@@ -51,7 +51,7 @@ def hops_tree_ranks(pos: np.ndarray, leader: int) -> np.ndarray:
     first = np.argmax(nb_hops == nb_hops.min(axis=1, keepdims=True), axis=1)  # lowest id
     parent = np.where(np.arange(n) == leader, -1, idx[np.arange(n), first])
     children: list[list[int]] = [[] for _ in range(n)]
-    for i in np.argsort(np.arange(n)):  # ids ascending
+    for i in range(n):  # ids ascending: children in id order
         if parent[i] >= 0:
             children[parent[i]].append(int(i))
     rank = np.full(n, -1)

@@ -31,7 +31,7 @@ import numpy as np
 def initial_ranges(xp: Any, count: Any, r2: Any, m: int) -> Any:
     """``ρ²`` from the number of devices within range: ``r2 · m / count`` where ``count > m``,
     else ``r2`` (``count``, ``r2`` broadcast: ``(B, N)``, ``(B, 1)``)."""
-    return xp.where(count > m, (r2 * m) / xp.maximum(count, 1), r2 + 0.0 * count)
+    return xp.where(count > m, (r2 * m) / xp.maximum(count, 1), r2)
 
 
 SETTLE = 3
