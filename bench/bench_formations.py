@@ -69,8 +69,12 @@ def run_case(spec: dict) -> dict:
     def chunk_done(c: dict) -> None:
         import numpy as np
 
-        ins = np.asarray(c["metrics"]["in_slot"])[-1].mean()
-        note(f"simulated {float(c['times'][-1]):.0f} / {duration:.0f} s, in_slot {ins:.3f}")
+        m = {k: float(np.asarray(v)[-1].mean()) for k, v in c["metrics"].items()}
+        note(
+            f"simulated {float(c['times'][-1]):.0f} / {duration:.0f} s, in_slot "
+            f"{m['in_slot']:.3f}, placed {m.get('placed', float('nan')):.3f}, lost "
+            f"{m.get('lost', float('nan')):.0f}"
+        )
 
     run.update(chunk=spec.get("chunk"), on_event=note, on_chunk=chunk_done)
     res = sim.run(duration, **run)

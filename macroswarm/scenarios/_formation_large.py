@@ -20,7 +20,8 @@ its range toward 20 neighbours; elsewhere (the lattice, the formed V: at most ~1
 200 m) it is the unit disk. ``--set adaptive_range=0`` keeps the unit disk throughout.
 
 Metrics: ``in_slot``, ``slot_error``, ``lost`` as in :mod:`._formation`, with the leader's id
-taken from the recorded ``leader`` column. Recorded: ``offset``, ``lost``, ``leader``.
+taken from the recorded ``leader`` column, and ``placed`` (the fraction of the followers that
+have a slot). Recorded: ``offset``, ``lost``, ``leader``.
 """
 
 from __future__ import annotations
@@ -123,7 +124,14 @@ def _metrics(eps: float) -> dict[str, Callable]:
     def lost(frame: Any, xp: Any) -> Any:
         return (frame.outputs["lost"] & frame.alive).sum(axis=-1) * 1.0
 
-    return {"in_slot": in_slot, "slot_error": slot_error, "lost": lost}
+    def placed(frame: Any, xp: Any) -> Any:
+        # a follower without a slot has a zero offset (no slot is at the leader)
+        off = frame.outputs["offset"]
+        has = (off != 0.0).any(axis=-1)
+        follower = frame.alive & ~frame.outputs["leader"]
+        return mean(has * 1.0, follower, xp)
+
+    return {"in_slot": in_slot, "slot_error": slot_error, "lost": lost, "placed": placed}
 
 
 def build_large(p: dict[str, Any], shape: Any) -> tuple[Any, dict[str, Any]]:
@@ -181,6 +189,7 @@ LARGE_METRICS = {
     "in_slot": "fraction of the followers within eps of their slot, 0..1",
     "slot_error": "mean distance of the followers from their slot (leader position + offset), m",
     "lost": "number of devices cut off from the leader (moving by dead reckoning)",
+    "placed": "fraction of the followers that have a slot (the rest hold still), 0..1",
 }
 """What the large formations' metrics mean (for ``macroswarm list -v``)."""
 

@@ -151,6 +151,11 @@ def test_v_reforms_after_30_percent_failures() -> None:
     times = np.asarray(res.times)
     assert in_slot[times == 490.0][0] >= 0.95  # formed before the failures
     assert in_slot[-1] >= 0.95  # re-formed after
+    # `placed`: nobody has a slot before the first go, everyone once formed, and a follower
+    # in its slot has one
+    placed = np.asarray(res.metrics["placed"])[:, 0]
+    assert placed[0] == 0.0 and placed[times == 490.0][0] == 1.0 and placed[-1] == 1.0
+    assert (in_slot <= placed).all()
     # the slots are those of the V for the number of alive followers
     alive = np.asarray(res.alive)[-1, 0]
     lead = np.asarray(res.outputs["leader"])[-1, 0]
@@ -196,6 +201,74 @@ def test_ranks_settle_on_a_moving_swarm() -> None:
     off = np.asarray(res.outputs["offset"])[-1, 0]
     err = np.linalg.norm(p - p[lid] - off, axis=-1)[followers]
     assert (err <= 2.0).mean() >= 0.95
+
+
+def _run_phases(layout_at, rounds: int, replicas: int) -> np.ndarray:
+    """Ranks ``(rounds, B, N)`` of :func:`ranking_program` when replica ``b`` sits at
+    ``layout_at(t, b)`` (``(N, 2)`` metres) in round ``t``, radius 30 m."""
+    prog, state, ranks = ranking_program(0), None, []
+    for t in range(rounds):
+        pos = np.stack([layout_at(t, b) for b in range(replicas)])
+        r = Network(pos, 30.0, capacity=6).run(prog, 1, state=state)
+        state = r.state
+        ranks.append(r.outputs["rank"])
+    return np.array(ranks)
+
+
+def _slot_changes(rank: np.ndarray) -> np.ndarray:
+    """``(N,)`` how often each device's rank changed once it had one (``rank``: ``(T, N)``)."""
+    out = []
+    for j in range(rank.shape[1]):
+        got = rank[:, j][rank[:, j] >= 0]
+        out.append(int((np.diff(got) != 0).sum()))
+    return np.array(out)
+
+
+def test_a_follower_cut_off_while_the_go_spreads_still_takes_its_slot() -> None:
+    """Leader 0; followers 1, 2 (the first branch: ranks 0, 1) and a path 3..12. The pair
+    {1, 2} is cut off for settle + 6 s, starting at round k, around the time the leader's go
+    spreads; the epoch expires meanwhile (its count is short), and the pair comes back under
+    device 4, where the tree's live ranks differ from the frozen ones. Whenever the cut
+    falls, nobody may change slot and the final slots are a permutation (measured before
+    the fix: for k = 47, 48 the pair had missed the go, held no slot, and the next freeze
+    re-ranked every follower)."""
+    a = np.zeros((13, 2))
+    a[1], a[2] = [-20.0, 0.0], [-40.0, 0.0]
+    a[3:, 0] = 20.0 * np.arange(1, 11)
+    gone, back = a.copy(), a.copy()
+    gone[1], gone[2] = [-1000.0, 0.0], [-1020.0, 0.0]  # a connected pair, far away
+    back[1], back[2] = [40.0, 25.0], [40.0, 50.0]  # under device 4
+    ks = np.arange(30, 60)
+    cut = int(SETTLE) + 6
+
+    def layout(t: int, b: int) -> np.ndarray:
+        k = ks[b]
+        return a if t < k else gone if t < k + cut else back
+
+    ranks = _run_phases(layout, 200, len(ks))
+    followers = np.arange(13) != 0
+    for b, k in enumerate(ks):
+        final = ranks[-1, b]
+        assert sorted(final[followers].tolist()) == list(range(12)), (k, final)
+        assert _slot_changes(ranks[:, b, followers]).max() == 0, k
+
+
+def test_a_round_without_neighbours_does_not_unlatch() -> None:
+    """Follower 3 (a leaf) has no neighbour for 2 rounds, then comes back elsewhere in the
+    tree (its live rank is then another's slot): it keeps its slot and nobody changes slot
+    (before the fix it re-latched its new live rank, a collision, and the swarm re-ranked)."""
+    base = np.array([[0, 0], [20, 0], [40, 0], [60, 0], [-20, 0], [-40, 0], [-60, 0]], float)
+    alone, moved = base.copy(), base.copy()
+    alone[3] = [1000.0, 0.0]
+    moved[3] = [-40.0, 25.0]  # under device 5
+
+    def layout(t: int, b: int) -> np.ndarray:
+        return base if t < 80 else alone if t < 82 else moved
+
+    ranks = _run_phases(layout, 150, 1)[:, 0]
+    assert sorted(ranks[-1, 1:].tolist()) == list(range(6))
+    assert (ranks[-1] == ranks[79]).all()
+    assert _slot_changes(ranks[:, 1:]).max() == 0
 
 
 def test_tree_ranked_validates_its_arguments() -> None:

@@ -16,8 +16,10 @@ message (O(N) per device, O(K·N) work per round). :data:`tree_ranked` does not 
    once the live ranks it collects are a permutation of ``0 .. n−1`` (it checks ``C(sum)`` of
    ``1, r, r², r³`` against the closed forms), broadcasting an epoch; every follower latches
    its live rank when it first hears the epoch frozen, and keeps it; followers hold still until
-   the leader has seen every latched rank (a "go" broadcast), so that nobody changes the tree
-   under those still latching. The leader keeps checking
+   the leader has seen every latched rank (a "go"), so that nobody changes the tree under those
+   still latching. The leader broadcasts the last epoch that had its go, through the epochs
+   after it, so that a follower cut off while the go spread takes its slot when it hears of
+   it, whatever epoch the leader is in by then. The leader keeps checking
    the latched ranks the same way; when they stop being a permutation of ``0 .. n−1`` (a
    membership change, a collision from latching while the tree changed, a corrupted state)
    for ``settle`` seconds, it opens a new epoch and the followers track the live ranks again
@@ -210,11 +212,11 @@ def stable_ranks(
     now = timestamp()
 
     def step(state: tuple) -> tuple:
-        epoch, frozen, go, keep, n_fz, bad_for, full_at, small_at, lat_e, lat_r, out = state
-        o_r, o_n = out
+        epoch, frozen, keep, n_fz, went, n_went, bad_for, full_at, small_at = state[:9]
+        lat_e, lat_r, (o_r, o_n) = state[9:]
         # what the leader says (its state of the previous round), along the potential
-        h_epoch, h_frozen, h_go, h_keep, h_n = broadcast_along(
-            potential, (epoch, frozen, go, keep, n_fz), metric
+        h_epoch, h_frozen, h_keep, h_n, h_went, h_n_went = broadcast_along(
+            potential, (epoch, frozen, keep, n_fz, went, n_went), metric
         )
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
         frozen_ok, _ = permutation_check(parent, latched, lat_r, h_n)
@@ -242,25 +244,36 @@ def stable_ranks(
         l_epoch = mux(expire, epoch + 1, epoch)
         l_frozen = mux(expire, False, frozen | freeze)
         # followers hold still until every one has latched (else the first to move change
-        # the tree under those still latching): "go" once the latched ranks pass the check
-        l_go = frozen & ~expire & (go | frozen_ok)
+        # the tree under those still latching): "go" once the latched ranks pass the check.
+        # The leader tells the last epoch that had its go (`went`) and its count, through
+        # the epochs after it: a follower that hears of the go only once its epoch is over
+        # (cut off meanwhile: common while a large swarm flies out) still takes its slot,
+        # or it would hold still for good, and the next freeze could not keep the slots
+        go = frozen & ~expire & frozen_ok
+        l_went = mux(go, epoch, went)
+        l_n_went = mux(go, n_fz, n_went)
         l_n = mux(freeze, n_now, n_fz)
-        # a follower latches its live rank on first hearing a frozen epoch
+        # a follower latches its live rank (or, keeping, its slot) on first hearing a
+        # frozen epoch, and keeps it until it latches another: not hearing the leader for a
+        # round (no neighbour: it hears its own export, never frozen) or a new epoch do not
+        # unlatch it (re-latching a live rank of the tree as it is by then takes someone
+        # else's slot), and its latch of an epoch that had its go is its slot
         source = mux(h_keep, o_r, live)
         take = follower & h_frozen & (lat_e != h_epoch) & (source >= 0)
-        f_e = mux(take, h_epoch, mux(h_frozen, lat_e, -1))
-        f_r = mux(take, source, mux(h_frozen, lat_r, -1))
-        mine = follower & h_frozen & h_go & (f_e == h_epoch) & (f_r >= 0) & (f_r < h_n)
+        f_e = mux(take, h_epoch, lat_e)
+        f_r = mux(take, source, lat_r)
+        mine = follower & (f_e == h_went) & (h_went >= 0) & (f_r >= 0) & (f_r < h_n_went)
         # the slot a follower flies to: its latched rank once the leader says go; until the
         # next go after a new epoch, the last one (a spurious re-epoch costs nothing)
         out_r = mux(mine, f_r, mux(follower, o_r, -1))
-        out_n = mux(mine, h_n, mux(follower, o_n, 0))
+        out_n = mux(mine, h_n_went, mux(follower, o_n, 0))
         return (
             mux(root, l_epoch, h_epoch),
             mux(root, l_frozen, False),
-            mux(root, l_go, False),
             mux(root, l_keep, False),
             mux(root, l_n, 0),
+            mux(root, l_went, h_went),
+            mux(root, l_n_went, h_n_went),
             mux(root, bad_for2, 0.0),
             mux(root, full_at2, now),
             mux(root, small_at2, now),
@@ -269,9 +282,9 @@ def stable_ranks(
             (out_r, out_n),
         )
 
-    init = (0, False, False, False, 0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
+    init = (0, False, False, 0, -1, 0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
     st = rep(init, step)
-    rank, n = st[10]
+    rank, n = st[11]
     return rank, n
 
 
