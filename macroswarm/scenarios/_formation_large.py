@@ -19,6 +19,12 @@ shared by every device one crowd made every device's tick pay for it. A crowded 
 its range toward 20 neighbours; elsewhere (the lattice, the formed V: at most ~14 within
 200 m) it is the unit disk. ``--set adaptive_range=0`` keeps the unit disk throughout.
 
+``leader − me`` is corrected for the followers' motion (``compensate``, default true; see
+:func:`~macroswarm.swarm.leader.vector_to_leader`): summed as they are, the hop vectors along an
+arm whose followers all fly outward are off by 5.5 m a hop, and a group cut off meanwhile
+dead-reckons from that estimate to a point hundreds of metres beside its slots, out of range
+of the arm for good (23.5 % of a 10 000-drone V).
+
 Metrics: ``in_slot``, ``slot_error``, ``lost`` as in :mod:`._formation`, with the leader's id
 taken from the recorded ``leader`` column, and ``placed`` (the fraction of the followers that
 have a slot). Recorded: ``offset``, ``lost``, ``leader``.
@@ -32,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import ZERO, mid, mux
+from ..core import ZERO, mid, mux, sense
 from ._formation import leader_velocity
 from .registry import Param
 
@@ -79,6 +85,12 @@ def large_params(**extra: Param) -> dict[str, Param]:
             "range toward that many (0: everyone in range, the unit disk)",
             int,
             min=0,
+        ),
+        "compensate": Param(
+            True,
+            "correct leader − me for the followers' motion since their last round (false: the "
+            "reference's plain sum of hop vectors)",
+            bool,
         ),
         "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),
         "leader_heading": Param(90.0, "the leader's heading, degrees from +x", float),
@@ -155,6 +167,7 @@ def build_large(p: dict[str, Any], shape: Any) -> tuple[Any, dict[str, Any]]:
             max_speed=p["max_speed"],
             gain=p["gain"],
             n_ids=len(positions),  # the swarm's ids, not the field's width (N = 1 on a device)
+            sensed_velocity=sense("velocity") if p["compensate"] else None,
         )
         return {"velocity": st.velocity, "offset": st.offset, "lost": st.lost, "leader": leader}
 

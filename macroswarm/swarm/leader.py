@@ -16,7 +16,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..core import Field, cross, mux, nbr_vector, norm, normalize, rep, vec
+from ..core import (
+    Field,
+    as_field,
+    cross,
+    mux,
+    nbr,
+    nbr_vector,
+    norm,
+    normalize,
+    rep,
+    timestamp,
+    vec,
+)
 from ..core.vector import ZERO
 from ..lib import G, G_along, broadcast
 from ..lib.distances import DistanceMetric
@@ -49,13 +61,25 @@ def align_with_leader(source: Any, velocity: Any) -> Any:
 
 
 def vector_to_leader(
-    source: Any, metric: DistanceMetric | None = None, *, potential: Any = None
+    source: Any,
+    metric: DistanceMetric | None = None,
+    *,
+    potential: Any = None,
+    velocity: Any = None,
 ) -> Field:
     """The vector from the device to its nearest leader, accumulated hop by hop.
 
     ``G(source, zero, v → v + nbr_vector)``: the sum of the hop vectors along the gradient,
     i.e. ``leader − me`` in metres, without any device knowing absolute positions. Zero at
     leaders and at devices no leader reaches.
+
+    A neighbour's value is as old as its last round, but ``nbr_vector`` is measured now: where
+    the devices along the chain move, the sum is off by what each of them moved since its last
+    round, and along a chain of h hops all flying the same way that adds up (at the paper's
+    20 km/h: 5.5 m a hop a round, hundreds of metres along a long arm). With ``velocity``, each
+    neighbour's value is advanced by its velocity over its age (``v − velocity_nbr · (now −
+    time_nbr)``), which is exact while the devices keep their velocity; what is left is what
+    they changed it by in a round.
 
     Args:
         source: boolean field ``(B, N)``, true at leaders.
@@ -64,6 +88,9 @@ def vector_to_leader(
         potential: an already computed gradient from ``source`` on ``metric`` (``(B, N)``):
             the hop vectors are then summed along it (``G_along``) instead of a gradient-cast of
             its own — how :func:`~macroswarm.swarm.pattern.formation` shares one potential.
+        velocity: ``(B, N, 3)`` m/s, every device's velocity as it moves after its round (e.g.
+            the simulator's ``sense("velocity")``, the velocity applied in the last tick); None
+            (default, the reference): no correction.
     Returns:
         Vector field ``(B, N, 3)``, metres.
 
@@ -71,10 +98,21 @@ def vector_to_leader(
         >>> to_leader = vector_to_leader(mid() == 0)
         >>> far = norm(to_leader) > 100.0
         >>> along = vector_to_leader(lead, hops, potential=gradient(lead, hops))
+        >>> moving = vector_to_leader(lead, hops, velocity=sense("velocity"))
     """
+    if velocity is None:
+        acc = lambda v: v + nbr_vector()  # noqa: E731
+    else:
+        now = timestamp()
+        nb_vel, nb_time = nbr((as_field(velocity), now))
+        age = now - nb_time
+
+        def acc(v: Any) -> Any:
+            return v - nb_vel * age + nbr_vector()
+
     if potential is None:
-        return G(source, ZERO, lambda v: v + nbr_vector(), metric)
-    return G_along(potential, ZERO, lambda v: v + nbr_vector(), metric)
+        return G(source, ZERO, acc, metric)
+    return G_along(potential, ZERO, acc, metric)
 
 
 def sink_at(source: Any) -> Field:

@@ -52,6 +52,36 @@ def test_vector_to_leader_is_exact_on_a_fixed_network(backend: str) -> None:
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_vector_to_leader_corrected_for_motion_along_a_moving_chain(backend: str) -> None:
+    """A static leader and a chain of 9 followers flying sideways at 1 m/s: summed as they
+    are, the hop vectors are off by what every device up the chain moved in a round (h − 1
+    metres at hop h); advanced by the neighbours' velocities they are exact (against the
+    positions the devices sensed in that round)."""
+    from macroswarm.sim import Simulation
+
+    n = 10
+    pos = np.stack([20.0 * np.arange(n), np.zeros(n), np.zeros(n)], -1)
+
+    def program():
+        lead = mid() == 0
+        pot = gradient(lead, hops)
+        return {
+            "velocity": mux(lead, ZERO, vec(0.0, 1.0, 0.0)),
+            "raw": vector_to_leader(lead, hops, potential=pot),
+            "moving": vector_to_leader(lead, hops, potential=pot, velocity=sense("velocity")),
+        }
+
+    sim = Simulation(program, pos, radius=30.0, dt=1.0, max_speed=2.0, backend=backend)
+    res = sim.run(15.0, record=("raw", "moving", "position"))
+    p = np.asarray(res.outputs["position"])[-1, 0]
+    want = p[0] - p
+    raw = np.linalg.norm(np.asarray(res.outputs["raw"])[-1, 0] - want, axis=-1)
+    moving = np.linalg.norm(np.asarray(res.outputs["moving"])[-1, 0] - want, axis=-1)
+    np.testing.assert_allclose(raw[1:], np.arange(n - 1), atol=1e-9)
+    np.testing.assert_allclose(moving, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
 def test_align_with_leader_and_heading_on_a_fixed_network(backend: str) -> None:
     net = Network(START, 40.0)
     rng = np.random.default_rng(0)

@@ -347,6 +347,7 @@ def formation(
     patience: float | None = 5.0,
     metric: DistanceMetric | None = hops,
     n_ids: int | None = None,
+    sensed_velocity: Any = None,
 ) -> FormationState:
     """Form ``shape`` around ``leader`` (MacroSwarm ``formShape``), returning all the state.
 
@@ -382,6 +383,12 @@ def formation(
             it, as the reference). Keep ``max_speed`` within the platform's.
         metric: the neighbour distance of the potential (see :func:`formation_potential`).
         n_ids: number of possible device ids M (ids are ``0..M-1``; default: N).
+        sensed_velocity: ``(B, N, 3)`` m/s, each device's velocity (e.g. ``sense("velocity")``
+            in the simulator): ``leader − me`` is then corrected for how far the devices along
+            the chain moved since their last round (see
+            :func:`~macroswarm.swarm.leader.vector_to_leader`). Worth it when many followers
+            fly the same way along long chains (the large formations); None (default, the
+            reference) sums the hop vectors as they are.
     Returns:
         A :class:`FormationState`; ``.velocity`` is what
         :func:`~macroswarm.swarm.pattern.form_shape` returns.
@@ -406,7 +413,7 @@ def formation(
     lv = as_field(leader_velocity)
 
     potential = formation_potential(lead, metric)
-    relative = vector_to_leader(lead, metric, potential=potential)
+    relative = vector_to_leader(lead, metric, potential=potential, velocity=sensed_velocity)
     own_heading = last_heading(lv)
 
     scalable = getattr(allocation, "scalable", False)
