@@ -39,7 +39,7 @@ def export_bytes(sim) -> float:
 
     pos = np.asarray(sim.initial_positions)[:1]
     net = Network(pos, float(np.asarray(sim.radius).reshape(-1)[0]))
-    st = net.initial_state(sim.program)
+    st = net.initial_state(sim.program, sensors={"velocity": np.zeros(pos.shape)})
     export = st.export
     b, n = pos.shape[:2]
     total = sum(np.asarray(v).nbytes for leaves, _ in export.values() for v in leaves)
