@@ -67,8 +67,6 @@ def run_case(spec: dict) -> dict:
         print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     def chunk_done(c: dict) -> None:
-        import numpy as np
-
         m = {k: float(np.asarray(v)[-1].mean()) for k, v in c["metrics"].items()}
         note(
             f"simulated {float(c['times'][-1]):.0f} / {duration:.0f} s, in_slot "

@@ -168,6 +168,16 @@ def test_v_reforms_after_30_percent_failures() -> None:
     np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
 
 
+def _slot_changes(rank: np.ndarray) -> np.ndarray:
+    """``(N,)`` how often each device's rank changed once it had one (``rank``: ``(T, N)``;
+    99 for a device that never had one)."""
+    out = []
+    for j in range(rank.shape[1]):
+        got = rank[:, j][rank[:, j] >= 0]
+        out.append(int((np.diff(got) != 0).sum()) if got.size else 99)
+    return np.array(out)
+
+
 def test_ranks_settle_on_a_moving_swarm() -> None:
     """The leader flies at 2 m/s while the V forms: count every follower's slot changes once
     it has its first slot."""
@@ -188,11 +198,7 @@ def test_ranks_settle_on_a_moving_swarm() -> None:
     rank = np.asarray(res.outputs["rank"])[:, 0]  # (T, N)
     followers = np.arange(49) != lid
     r = rank[:, followers]
-    changes = []
-    for j in range(r.shape[1]):
-        got = r[:, j][r[:, j] >= 0]
-        changes.append(int((np.diff(got) != 0).sum()) if got.size else 99)
-    changes = np.array(changes)
+    changes = _slot_changes(r)
     assert (rank[-1, followers] >= 0).all()
     assert sorted(rank[-1, followers].tolist()) == list(range(48))
     assert changes.max() <= 1, changes
@@ -213,15 +219,6 @@ def _run_phases(layout_at, rounds: int, replicas: int) -> np.ndarray:
         state = r.state
         ranks.append(r.outputs["rank"])
     return np.array(ranks)
-
-
-def _slot_changes(rank: np.ndarray) -> np.ndarray:
-    """``(N,)`` how often each device's rank changed once it had one (``rank``: ``(T, N)``)."""
-    out = []
-    for j in range(rank.shape[1]):
-        got = rank[:, j][rank[:, j] >= 0]
-        out.append(int((np.diff(got) != 0).sum()))
-    return np.array(out)
 
 
 def test_a_follower_cut_off_while_the_go_spreads_still_takes_its_slot() -> None:
