@@ -22,6 +22,7 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +78,29 @@ def components(pos: np.ndarray, leader: int) -> tuple[np.ndarray, int]:
     return valid.sum(axis=1) - 1, int((label != label[leader]).sum())
 
 
-def fly(n: int, order: str, lanes: bool, every: float, duration: float) -> list[tuple]:
+def positions_at(n: int, times: list[int], order: str = "tree") -> dict[int, np.ndarray]:
+    """The model's ``(n, 3)`` positions at each of ``times`` (s), straight flight."""
+    out: dict[int, np.ndarray] = {}
+
+    def keep(t: int, p: np.ndarray) -> bool:
+        if t in times:
+            out[t] = p.copy()
+        return t >= max(times)
+
+    fly(n, order, False, 1.0, float(max(times)), keep)
+    return out
+
+
+def fly(
+    n: int,
+    order: str,
+    lanes: bool,
+    every: float,
+    duration: float,
+    visit: Any = None,
+) -> list[tuple]:
+    """Fly the model; a row ``(t, max degree, mean degree, cut off, in slot)`` every ``every``
+    s (none with ``visit``: ``visit(t, positions)`` each second instead, True to stop)."""
     pos, leader = lattice(n, 150.0, 12.5, 0)
     follower = np.arange(n) != leader
     if order == "tree":
@@ -90,7 +113,10 @@ def fly(n: int, order: str, lanes: bool, every: float, duration: float) -> list[
     p = pos.copy()
     rows = []
     for t in range(int(duration) + 1):
-        if t % int(every) == 0:
+        if visit is not None:
+            if visit(t, p):
+                break
+        elif t % int(every) == 0:
             deg, cut = components(p, leader)
             err = np.linalg.norm(target - p, axis=1)[follower]
             rows.append((t, int(deg.max()), float(deg.mean()), cut, float((err <= 2.0).mean())))

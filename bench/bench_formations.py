@@ -120,8 +120,9 @@ def cases(quick: bool) -> list[dict]:
         case("V 49 B=80 id", "jax", 600, replicas=80, n=49, allocation="id"),
         # the 10 000-drone V until it forms (paper geometry: arms ~150 km; long, run it alone
         # with --case "V N=10000 tree, to form")
-        # chunks of 500 s: a capacity growth redoes one chunk, not 1/20 of the run
-        case("V N=10000 tree, to form", "jax", 30000, steady=False, chunk=25, n=10000),
+        # chunks of 200 s: a capacity growth redoes one chunk (~20 s of wall time), not 1/20
+        # of the run (chunks of 500 s: 9 growths cost ~540 s of a 2 000-s first half)
+        case("V N=10000 tree, to form", "jax", 30000, steady=False, chunk=10, n=10000),
         case(
             "V N=10000 tree, unit disk, to form",
             "jax",
@@ -188,7 +189,11 @@ def main() -> None:
         if bad:
             raise SystemExit(f"unknown case(s) {bad}; known: {sorted(known)}")
         specs = [known[c] for c in args.case]
-        if args.duration:
+        if args.duration is not None:
+            if not args.duration > 0 or args.duration == float("inf"):
+                raise SystemExit(
+                    f"--duration must be a positive number of seconds, got {args.duration}"
+                )
             specs = [{**sp, "duration": args.duration} for sp in specs]
     if not args.case:  # the long formation case runs only when named
         specs = [s for s in specs if not s["name"].endswith(", to form")]

@@ -82,12 +82,11 @@ def run_jax(
         if not bool(np.any(np.asarray(new.overflow))):
             return new, jax.tree_util.tree_map(np.asarray, part), spec
         needed = int(np.asarray(new.maxdeg)) + 1
-        lo = np.asarray(new.lo if spec.plan.method == "cells" else s.lo)
-        hi = np.asarray(new.hi if spec.plan.method == "cells" else s.hi)
         seen = None
-        if spec.plan.method == "cells":  # size the grid's runs and the slots for the end too
-            seen = (np.asarray(new.pos), np.asarray(new.alive), np.asarray(w.radius))
-        plan = spec.plan.grown(n, needed, lo, hi, seen)
+        if spec.plan.method == "cells":  # size the candidates and the slots for the end too
+            ranges = np.asarray(new.ranges) if spec.plan.adapt else None
+            seen = (np.asarray(new.pos), np.asarray(new.alive), np.asarray(w.radius), ranges)
+        plan = spec.plan.grown(n, needed, seen)
         reallocs.append(
             {"at_tick": int(np.asarray(s.tick)), "from": spec.plan.config(), "to": plan.config()}
         )
@@ -98,8 +97,12 @@ def run_jax(
             )
         if on_event is not None:
             what = f"neighbour capacity {spec.plan.capacity} → {plan.capacity}"
-            if plan.method == "cells" and plan.cell_capacity != spec.plan.cell_capacity:
-                what += f", cell runs {spec.plan.cell_capacity} → {plan.cell_capacity}"
+            if plan.method == "cells" and plan.candidates != spec.plan.candidates:
+                old, to = (
+                    "/".join(map(str, spec.plan.candidates)),
+                    "/".join(map(str, plan.candidates)),
+                )
+                what += f", candidates per device {old} → {to}"
             on_event(f"{what}, recompiling")
         s = pad_state(s, plan.capacity)
         spec = _replace(spec, plan=plan)

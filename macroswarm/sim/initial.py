@@ -140,7 +140,6 @@ def initial_state(
     valid = np.zeros((b, n, k), bool)
     valid[:, :, 0] = True
     pos0 = positions.copy()
-    p = pos0.reshape(-1, 3)
     s = SimState(
         tick=np.int64(0),
         pos=pos0,
@@ -167,8 +166,6 @@ def initial_state(
         bad=np.zeros((b, n), bool),
         overflow=np.zeros((b,), bool),
         maxdeg=np.int64(0),
-        lo=p.min(axis=0),
-        hi=p.max(axis=0),
         ranges=_initial_ranges(spec, world, pos0),
     )
     exact = dc_replace(spec, plan=search.SearchPlan(k, "exact", adapt=spec.plan.adapt))

@@ -85,7 +85,6 @@ class SimState:
         bad: ``(B, N)`` the devices whose goal was NaN/inf at ``bad_tick``.
         overflow: ``(B,)`` the fixed-capacity search truncated something (JAX).
         maxdeg: the largest degree seen (scalar; trustworthy up to the first overflow).
-        lo, hi: ``(3,)`` range of the positions seen, m (to refit a cell grid).
         ranges: ``(B, N)`` every device's squared range for this tick's network, m²
             (``adaptive_range``; else the radio's, unused).
     """
@@ -115,6 +114,4 @@ class SimState:
     bad: Any
     overflow: Any
     maxdeg: Any
-    lo: Any
-    hi: Any
     ranges: Any

@@ -151,10 +151,6 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
         # the degree is only trustworthy up to the first overflow (a truncated topology makes
         # the rest of the chunk wrong): the re-allocation sizes itself on that tick's degree
         out["maxdeg"] = xp.where(s.overflow.any(), s.maxdeg, xp.maximum(s.maxdeg, degree))
-        if spec.plan.method == "cells":
-            p = xp.where(alive[..., None], pos, pos[0, 0]).reshape(-1, 3)
-            out["lo"] = xp.minimum(s.lo, p.min(axis=0))
-            out["hi"] = xp.maximum(s.hi, p.max(axis=0))
     if edge is None:
         edge = inbox.carry_edges(xp, s.idx, s.valid, s.edge, idx, valid)
     flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import jax
@@ -15,7 +16,7 @@ from hypothesis import strategies as st
 
 from macroswarm.sim import search
 from macroswarm.sim.deployments import grid_positions, random_positions
-from macroswarm.sim.search import SearchPlan, unit_disk_neighbours
+from macroswarm.sim.search import SearchPlan, initial_plan, unit_disk_neighbours
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference import brute_force_neighbours  # noqa: E402
@@ -332,12 +333,12 @@ def _x64():
 
 
 def jax_plan(
-    method: str, k: int, pos: np.ndarray, radius: float, cell_capacity: int = 64
+    method: str, k: int, pos: np.ndarray, radius: float, candidates: tuple = (64,)
 ) -> SearchPlan:
     if method == "dense":
         return SearchPlan(k)
-    lo, hi = pos.reshape(-1, 3).min(axis=0), pos.reshape(-1, 3).max(axis=0)
-    return SearchPlan(k, "cells", cell_capacity, (lo[0], lo[1]), (hi[0], hi[1]), float(radius))
+    lo = pos.reshape(-1, 3).min(axis=0)
+    return SearchPlan(k, "cells", candidates, (lo[0], lo[1]), float(radius))
 
 
 def run_jax(pos, radius, plan, alive=None):
@@ -385,9 +386,11 @@ def test_jax_overflow_flags(method: str) -> None:
     np.testing.assert_array_equal(overflow, [False, False])
     assert int(degree) == 8
     assert_same((idx, valid), brute_force_neighbours(pos, 1.5))
-    if method == "cells":  # cell capacity too small: 3 cells of a column hold up to 6 points
-        _, _, overflow, _ = run_jax(pos, 1.5, jax_plan(method, 9, pos, 1.5, cell_capacity=2))
+    if method == "cells":  # too few candidates: a window of 5 x 5 cells of 0.75 holds up to 16
+        _, _, overflow, _ = run_jax(pos, 1.5, jax_plan(method, 9, pos, 1.5, candidates=(15,)))
         np.testing.assert_array_equal(overflow, [True, False])
+        _, _, overflow, _ = run_jax(pos, 1.5, jax_plan(method, 9, pos, 1.5, candidates=(16,)))
+        np.testing.assert_array_equal(overflow, [False, False])
 
 
 def test_exact_method_pads_and_never_overflows() -> None:
@@ -401,53 +404,89 @@ def test_exact_method_pads_and_never_overflows() -> None:
 
 
 def test_cells_plan_grows_what_overflowed() -> None:
-    """A degree past the slots grows the slots only; otherwise the cells' runs double."""
-    plan = SearchPlan(10, "cells", 12, (0.0, 0.0), (100.0, 100.0), 10.0)
+    """A degree past the slots grows the slots only; otherwise every group's candidates grow."""
+    plan = SearchPlan(10, "cells", (8, 12), (0.0, 0.0), 10.0)
     slots = plan.grown(1000, 14)  # a degree of 13 > 9 slots
-    assert (slots.capacity, slots.cell_capacity) == (22, 12)
-    runs = plan.grown(1000, 7)  # the degree fits: a run of a column overflowed
-    assert (runs.capacity, runs.cell_capacity) == (10, 24)
+    assert (slots.capacity, slots.candidates) == (22, (8, 12))
+    runs = plan.grown(1000, 7)  # the degree fits: a group's candidates overflowed
+    assert (runs.capacity, runs.candidates) == (10, (12, 18))
     assert plan.grown(16, 14).capacity == 16  # capped at the devices
     dense = SearchPlan(10).grown(1000, 7)  # dense: the slots always grow
     assert dense.capacity == 19  # at least one more than before, with headroom
 
 
+def _group_needs(pos, alive, radius, plan, ranges=None):
+    """What each group of ``plan`` must hold at ``pos``: the largest count in the group."""
+    from macroswarm.sim.search.cells_jax import candidate_counts, group_ends
+
+    t = np.sort(candidate_counts(pos, alive, radius, plan, ranges), axis=1)
+    return [int(t[:, e - 1].max()) for e in group_ends(pos.shape[1], len(plan.candidates))]
+
+
 def test_cells_plan_grows_for_the_crowd_at_the_end_of_the_chunk() -> None:
     """Given the end of the overflowing chunk, both capacities fit it (with headroom): a swarm
-    that crowds does not overflow again at once."""
-    from macroswarm.sim.search.cells_jax import column_counts
-
+    that crowds does not overflow again at once; the groups of sparse devices stay small."""
     rng = np.random.default_rng(3)
     spread = rng.uniform(0.0, 100.0, (1, 200, 3)) * [1, 1, 0]
     crowd = spread.copy()
     crowd[0, :60, :2] = rng.uniform(40.0, 45.0, (60, 2))  # 60 devices in a 5 m square
     radius = np.array([10.0])
     alive = np.ones((1, 200), bool)
-    plan = SearchPlan(12, "cells", 16, (-20.0, -20.0), (120.0, 120.0), 10.0)
-    grown = plan.grown(200, 12, spread.min(axis=(0, 1)), spread.max(axis=(0, 1)),
-                       (crowd, alive, radius))  # fmt: skip
+    plan = SearchPlan(12, "cells", (16, 16, 16, 16), (-20.0, -20.0), 10.0)
+    grown = plan.grown(200, 12, (crowd, alive, radius))
     idx, valid = unit_disk_neighbours(crowd, radius)
     assert grown.capacity >= int(valid.sum(axis=2).max()) >= 60
-    assert grown.cell_capacity >= column_counts(crowd, alive, grown) >= 60
-    # nothing larger needed at the end (the overflow was mid-chunk): the runs double
-    roomy = SearchPlan(40, "cells", 40, (-20.0, -20.0), (120.0, 120.0), 10.0)
-    calm = roomy.grown(200, 5, None, None, (spread, alive, radius))
-    assert calm.capacity == 40 and calm.cell_capacity == 80
+    need = _group_needs(crowd, alive, radius, grown)
+    assert all(c >= t for c, t in zip(grown.candidates, need, strict=True)) and need[-1] >= 60
+    assert grown.candidates[0] == 16  # the sparse devices' group did not grow
+    assert list(grown.candidates) == sorted(grown.candidates)
+    # nothing larger needed at the end (the overflow was mid-chunk): every group grows
+    roomy = SearchPlan(40, "cells", (30, 40), (-20.0, -20.0), 10.0)
+    calm = roomy.grown(200, 5, (spread, alive, radius))
+    assert calm.capacity == 40 and calm.candidates == (45, 60)
 
 
-def test_cells_plan_refits_a_box_the_swarm_left_without_doubling_the_runs() -> None:
-    """Devices past the grid's box are clamped into its border cells (exact, but their runs
-    overflow): the refit box leaves room for the spreading to go on, and the runs stay."""
-    from macroswarm.sim.search.cells_jax import column_counts
+@pytest.mark.parametrize("adapt", [None, 6])
+def test_cells_search_has_no_box_to_leave(adapt) -> None:
+    """The cells tile the plane: a swarm far from where its plan was made (200 km away, on
+    either side of the origin, and spread 10 times wider) is searched exactly with the same
+    candidates, with and without adaptive ranges."""
+    from macroswarm.sim.search.ranges import settled_ranges
 
     rng = np.random.default_rng(4)
-    pos = rng.uniform(0.0, 300.0, (1, 400, 3)) * [1, 1, 0]  # spread past the old box
-    alive = np.ones((1, 400), bool)
-    radius = np.array([20.0])
-    plan = SearchPlan(32, "cells", 30, (-40.0, -40.0), (240.0, 240.0), 20.0)
-    lo, hi = pos.min(axis=(0, 1)), pos.max(axis=(0, 1))
-    grown = plan.grown(400, 8, lo, hi, (pos, alive, radius))
-    past = max(hi[0] - 240.0, hi[1] - 240.0)
-    assert grown.box_max[0] >= hi[0] + 4 * past and grown.box_min[0] <= lo[0] - 4 * past
-    assert grown.cell_capacity == 30 >= column_counts(pos, alive, grown)
-    assert grown.capacity == 32
+    start = rng.uniform(0.0, 300.0, (2, 400, 3)) * [1, 1, 0.1]
+    radius = np.array([20.0, 16.0])
+    plan, _ = initial_plan(start, radius, 40, "cells")
+    away = start * [10, 10, 1] + [[[2e5, -2e5, 0.0]], [[-2e5, 3e5, 5.0]]]
+    away[:, :100] = start[:, :100] + [[[2e5, -2e5, 0.0]], [[-2e5, 3e5, 5.0]]]  # a dense part
+    ranges = settled_ranges(away, radius, adapt) if adapt else None
+    plan = replace(plan, adapt=adapt or 0)
+    fn = jax.jit(lambda p, r, a, g: search.search(p, r, a, plan, g))
+    args = (jnp.asarray(away), jnp.asarray(radius), jnp.ones((2, 400), bool))
+    out = fn(*args, None if ranges is None else jnp.asarray(ranges))
+    idx, valid, overflow, _ = (np.asarray(x) for x in out)
+    assert not overflow.any()
+    want = unit_disk_neighbours(away, radius, capacity=plan.capacity, ranges=ranges)
+    assert_same((idx, valid), want)
+
+
+def test_cells_groups_follow_the_density_and_stay_exact() -> None:
+    """A sparse swarm with a dense core: the devices are grouped by their candidates, so the
+    sparse groups scan far fewer than the core's; the result is the unit disk all the same, and
+    a last group one candidate short of the core's largest count overflows."""
+    from macroswarm.sim.search.cells_jax import candidate_counts
+
+    rng = np.random.default_rng(11)
+    pos = rng.uniform(0.0, 400.0, (2, 600, 3)) * [1, 1, 0]
+    pos[:, :120, :2] = rng.uniform(190.0, 210.0, (2, 120, 2))  # 120 devices in a 20 m square
+    radius = np.array([15.0, 12.0])
+    plan, _ = initial_plan(pos, radius, None, "cells")
+    assert len(plan.candidates) == 4 and plan.candidates[0] * 4 < plan.candidates[-1]
+    idx, valid, overflow, degree = run_jax(pos, radius, plan)
+    assert not overflow.any()
+    assert_same((idx, valid), unit_disk_neighbours(pos, radius, capacity=plan.capacity))
+    most = int(candidate_counts(pos, None, radius, plan).max())
+    tight = replace(plan, candidates=(*plan.candidates[:-1], most - 1))
+    assert run_jax(pos, radius, tight)[2].any()
+    exact = replace(plan, candidates=(*plan.candidates[:-1], most))
+    assert not run_jax(pos, radius, exact)[2].any()

@@ -1,7 +1,20 @@
-"""JAX cell-grid search (``"cells"``): a static grid of cells over a box, for large swarms.
+"""JAX cell-list search (``"cells"``): the devices sorted by cell, for large swarms.
 
-Devices outside the box are clamped into the border cells (still exact). A run above the cell
-capacity or a degree above ``K - 1`` sets the replica's overflow flag.
+The cells are squares of half the plan's ``cell_size`` (``>=`` every range) over the whole
+plane, from the plan's ``origin``: no box to outgrow. A device scans the cells within its own
+range: ``±1`` cell where its range is at most half the cell size (a crowded device under the
+adaptive range), ``±2`` otherwise — 5 columns of cells, each a contiguous run of the devices
+sorted by cell (found by binary search). Its *candidates* are the devices in those runs, ``T``
+of them.
+
+What a tick costs follows the local density, not the most crowded place: the devices are
+sorted by ``T`` and split into ``G = len(plan.candidates)`` equal groups, group ``g`` scanning
+``plan.candidates[g]`` candidates per device (ascending capacities). A sparse lattice and a
+dense stream of the same swarm pay for their own candidates (a 10 000-drone V forming: 0.9 M
+candidates a tick instead of 3.2 M with one capacity for all).
+
+A device with more candidates than its group holds, or a degree above ``K - 1``, sets the
+replica's overflow flag.
 """
 
 from __future__ import annotations
@@ -13,112 +26,175 @@ import numpy as np
 from .dense_jax import lowest_ids
 from .plan import SearchPlan
 
-
-def _grid(plan: SearchPlan) -> tuple[float, int, int]:
-    """(cell side, columns nx, rows ny) of a plan's static cell grid."""
-    span = max(plan.box_max[0] - plan.box_min[0], plan.box_max[1] - plan.box_min[1])
-    side = plan.cell_size * (1.0 + 1e-6) + 8.0 * float(np.finfo(np.float64).eps) * span
-    nx = max(1, int(np.ceil((plan.box_max[0] - plan.box_min[0]) / side)))
-    ny = max(1, int(np.ceil((plan.box_max[1] - plan.box_min[1]) / side)))
-    return side, nx, ny
+WIDTH = 5
+"""Columns of a device's window (``±2`` cells of half the cell size)."""
 
 
-def _cell_of(xp: Any, pos: Any, plan: SearchPlan) -> tuple[Any, Any]:
-    """Integer cell coordinates ``(cx, cy)`` ``(B, N)``, clamped into the grid."""
-    side, nx, ny = _grid(plan)
+_LIMIT = 2**29  # cell coordinates are clipped to ±this (positions beyond 5e8 cell sides)
+_BIAS = 2**30  # added to the coordinates: keys are non-negative, a window's never borrows
+_DEAD = np.int64(2**62)  # the key of a device that takes no part (after every live key)
 
-    def coord(x: Any, origin: float, m: int) -> Any:
+
+def _side(plan: SearchPlan) -> float:
+    """The cells' side, m: half ``cell_size``, widened by 1e-6 (a link within half the cell
+    size then never spans more than one cell boundary, rounding included)."""
+    return 0.5 * plan.cell_size * (1.0 + 1e-6)
+
+
+def _cells(xp: Any, pos: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any]:
+    """``(key, cx, cy)`` ``(B, N)`` int64: every device's cell coordinates (biased) and its
+    sort key ``cx · 2³¹ + cy`` (:data:`_DEAD` where not alive)."""
+    side = _side(plan)
+
+    def coord(x: Any, origin: float) -> Any:
         u = xp.floor((x - origin) / side)
         u = xp.where(xp.isfinite(u), u, 0.0)
-        return xp.clip(u, 0, m - 1).astype(np.int64)
+        return xp.clip(u, -_LIMIT, _LIMIT).astype(np.int64) + _BIAS
 
-    return coord(pos[..., 0], plan.box_min[0], nx), coord(pos[..., 1], plan.box_min[1], ny)
+    cx, cy = coord(pos[..., 0], plan.origin[0]), coord(pos[..., 1], plan.origin[1])
+    return xp.where(alive, (cx << 31) | cy, _DEAD), cx, cy
 
 
-def column_counts(positions: np.ndarray, alive: np.ndarray | None, plan: SearchPlan) -> int:
-    """The most devices in 3 vertically adjacent cells (what ``cell_capacity`` must hold)."""
-    _, nx, ny = _grid(plan)
-    cx, cy = _cell_of(np, positions, plan)
-    b = positions.shape[0]
-    ok = np.ones(cx.shape, bool) if alive is None else alive
-    counts = np.zeros((b, nx, ny + 2), np.int64)
-    np.add.at(counts, (np.broadcast_to(np.arange(b)[:, None], cx.shape)[ok], cx[ok], cy[ok] + 1), 1)
-    three = counts[:, :, :-2] + counts[:, :, 1:-1] + counts[:, :, 2:]
-    return int(three.max()) if three.size else 0
+def _reach(xp: Any, radius: Any, ranges: Any, plan: SearchPlan, shape: tuple) -> Any:
+    """Every device's window half-width in cells, ``(B, N)``: 1 where its range is at most
+    half the cell size (then every link is within one cell of half that size), else 2."""
+    r2 = (radius * radius)[:, None] if ranges is None else ranges
+    near = 4.0 * r2 <= plan.cell_size * plan.cell_size
+    return xp.broadcast_to(xp.where(near, 1, 2), shape)
+
+
+def _windows(xp: Any, cx: Any, cy: Any, h: Any) -> tuple[Any, Any]:
+    """The keys bounding every device's window, ``(lo, hi)`` ``(B, N, WIDTH)``: column ``dx``
+    holds the cells ``(cx + dx, cy − h .. cy + h)``, keys ``lo <= key < hi``."""
+    dx = xp.arange(-(WIDTH // 2), WIDTH // 2 + 1)
+    col = (cx[..., None] + dx) << 31
+    return col | (cy - h)[..., None], col | (cy + h + 1)[..., None]
+
+
+def _in_reach(xp: Any, ok: Any, h: Any) -> Any:
+    """``(B, N, WIDTH)``: the columns a device's window has (``|dx| <= h``; none if dead)."""
+    dx = xp.arange(-(WIDTH // 2), WIDTH // 2 + 1)
+    return ok[..., None] & (xp.abs(dx) <= h[..., None])
+
+
+def group_ends(n: int, groups: int) -> list[int]:
+    """End (exclusive) of each of ``groups`` equal groups of ``n`` devices sorted by ``T``."""
+    return [int(round(n * (g + 1) / groups)) for g in range(groups)]
+
+
+def candidate_counts(
+    positions: np.ndarray,
+    alive: np.ndarray | None,
+    radius: np.ndarray,
+    plan: SearchPlan,
+    ranges: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(B, N)`` candidates ``T`` of every device (numpy; what the capacities
+    ``plan.candidates`` must hold, group by group, once sorted)."""
+    b, n, _ = positions.shape
+    ok = np.ones((b, n), bool) if alive is None else np.asarray(alive, bool)
+    key, cx, cy = _cells(np, positions, ok, plan)
+    h = _reach(np, np.asarray(radius, float).reshape(b), ranges, plan, (b, n))
+    lo, hi = _windows(np, cx, cy, h)
+    skey = np.sort(key, axis=1)
+    length = np.stack(
+        [np.searchsorted(k, e, side="left") - np.searchsorted(k, s_, side="left")
+         for k, s_, e in zip(skey, lo, hi, strict=True)]
+    )  # fmt: skip
+    return np.where(_in_reach(np, ok, h), length, 0).sum(axis=2)
+
+
+def capacities_for(counts: np.ndarray, groups: int, n: int) -> tuple[int, ...]:
+    """The smallest ascending capacities of ``groups`` groups for the counts ``(B, N)``."""
+    t = np.sort(counts, axis=1)
+    need = [int(t[:, e - 1].max()) if t.size else 0 for e in group_ends(t.shape[1], groups)]
+    return tuple(min(n, int(c)) for c in np.maximum.accumulate(need))
 
 
 def search(
     pos: Any, radius: Any, alive: Any, plan: SearchPlan, ranges: Any = None
 ) -> tuple[Any, Any, Any, Any]:
-    """Cell-list search on a static grid (cells of side >= radius, numbered column by column).
+    """Cell-list search over the whole plane, each device's cost its own candidates.
 
-    Devices are sorted by cell and processed in that order: the 3 cells of a column around a
-    device are consecutive, so each device scans 3 contiguous runs (at most ``cell_capacity``
-    devices each) of the sorted positions — cache-friendly reads. Devices outside the box are
-    clamped into border cells (still exact). The ``K - 1`` first neighbours found are selected
-    by counting bits, mapped to ids, sorted, and the rows put back in id order.
+    Devices are sorted by cell key (column by column), so a column of cells around a device is
+    a contiguous run of the sorted devices (its ends found by binary search on the keys); a
+    device's candidates are up to ``WIDTH`` such runs, numbered ``0 .. T - 1`` one after the
+    other. The devices are then sorted by ``T`` and each group scans its capacity of candidate
+    numbers (a number is turned into a sorted position by adding the gaps between the runs
+    before it: no gather). The ``K - 1`` first neighbours found are selected by counting bits,
+    mapped to ids, sorted, and the rows put back in id order.
     """
+    import jax
     import jax.numpy as jnp
 
     b, n, _ = pos.shape
-    _, nx, ny = _grid(plan)
-    n_cells = nx * ny
-    rcap = plan.cell_capacity
-    cx, cy = _cell_of(jnp, pos, plan)
-    cell = jnp.where(alive, cx * ny + cy, n_cells)
-    order = jnp.argsort(cell, axis=1, stable=True)  # sorted position -> device id
+    key, cx, cy = _cells(jnp, pos, alive, plan)
+    order = jnp.argsort(key, axis=1, stable=True)  # cell-sorted position -> device id
     bi = jnp.arange(b)[:, None]
-    counts = jnp.zeros((b, n_cells + 1), jnp.int64).at[bi, cell].add(1)
-    starts = jnp.concatenate([jnp.zeros((b, 1), jnp.int64), jnp.cumsum(counts, axis=1)], axis=1)
-    scell = jnp.take_along_axis(cell, order, axis=1)  # (B, N) in sorted order
-    spos = jnp.take_along_axis(pos, order[..., None], axis=1)
-    salive = scell < n_cells
-    scx, scy = scell // ny, scell % ny
-    col = scx[..., None] + jnp.arange(-1, 2)  # (B, N, 3): the 3 columns around a device
-    inside = (col >= 0) & (col < nx) & salive[..., None]
-    lo = col * ny + jnp.maximum(scy - 1, 0)[..., None]
-    hi = col * ny + jnp.minimum(scy + 1, ny - 1)[..., None] + 1  # exclusive
-    # outside the grid: an empty run [0, 0). No elementwise work after the gathers: XLA would
-    # fuse it into the per-candidate loop below and redo it for every candidate (5x slower)
-    lo, hi = jnp.where(inside, lo, 0), jnp.where(inside, hi, 0)
-    ends = jnp.take_along_axis(starts, jnp.concatenate([lo, hi], axis=2).reshape(b, -1), axis=1)
-    ends = ends.reshape(b, n, 6)
-    first, last = ends[..., :3], ends[..., 3:]
-    r = jnp.arange(rcap)
-    at = first[..., None] + r  # (B, N, 3, rcap) sorted positions of the candidates
-    in_run = (at < last[..., None]).reshape(b, n, 3 * rcap)
-    at = jnp.minimum(at, n - 1).reshape(b, n, 3 * rcap)
-    other = jnp.take_along_axis(spos, at.reshape(b, -1, 1), axis=1).reshape(b, n, -1, 3)
-    delta = other - spos[:, :, None, :]
-    d2 = (delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1]) + (
-        delta[..., 2] * delta[..., 2]
-    )
-    me = jnp.arange(n, dtype=jnp.int64)
-    ok = in_run & (at != me[None, :, None]) & (d2 <= (radius * radius)[:, None, None])
-    if ranges is not None:  # (B, N) squared ranges (:mod:`.ranges`), here in sorted order
-        rs = jnp.take_along_axis(ranges, order, axis=1)
-        rho_j = jnp.take_along_axis(rs, at.reshape(b, -1), axis=1).reshape(at.shape)
-        # a range known before the pass: one consumer of the candidates. Counting them first
-        # (to lower the range in the same tick) made XLA redo the candidates' gathers for
-        # every consumer: the search 3-4x slower in a crowd
-        ok = ok & (d2 <= jnp.minimum(rs[..., None], rho_j))
+
+    def by_cell(x: Any) -> Any:  # everything below in cell-sorted order
+        return jnp.take_along_axis(x, order.reshape(order.shape + (1,) * (x.ndim - 2)), axis=1)
+
+    skey, spos = by_cell(key), by_cell(pos)
+    rs = None if ranges is None else by_cell(ranges)
+    h = _reach(jnp, radius, rs, plan, (b, n))
+    # the candidates' positions and ranges side by side: one gather per candidate, not two
+    spack = spos if rs is None else jnp.concatenate([spos, rs[..., None]], axis=2)
+    lo, hi = _windows(jnp, by_cell(cx), by_cell(cy), h)
+    find = jax.vmap(lambda k, q: jnp.searchsorted(k, q, side="left", method="scan"))
+    ends = find(skey, jnp.concatenate([lo, hi], axis=2).reshape(b, -1)).reshape(b, n, -1)
+    reach = _in_reach(jnp, by_cell(alive), h)
+    first = jnp.where(reach, ends[..., :WIDTH], 0)
+    length = jnp.where(reach, ends[..., WIDTH:] - ends[..., :WIDTH], 0)
+    total = length.sum(axis=2)
+    tord = jnp.argsort(total, axis=1, stable=True)  # T-sorted position -> cell-sorted one
+    ttot = jnp.take_along_axis(total, tord, axis=1)
+    cum = jnp.cumsum(length, axis=2) - length  # where each run starts among the candidates
+    jump = first[..., 1:] - (first[..., :-1] + length[..., :-1])  # gap before each next run
     slots = plan.capacity - 1
-    sel, degree = lowest_ids(jnp, ok, slots)  # candidate numbers, 3·rcap where none
-    c = 3 * rcap
-    q = jnp.take_along_axis(at, jnp.minimum(sel, c - 1), axis=2)  # sorted positions
-    nbr = jnp.take_along_axis(order, q.reshape(b, -1), axis=1).reshape(q.shape)
-    rows = jnp.sort(jnp.where(sel < c, nbr, n), axis=2)  # ids, ascending
-    # back to id order: row of device order[p] is rows[p]
-    inv = jnp.zeros((b, n), jnp.int64).at[bi, order].set(me[None, :])
-    best = jnp.take_along_axis(rows, inv[..., None], axis=1)
-    deg = jnp.take_along_axis(degree, inv, axis=1)
+    rows, degrees = [], []
+    overflow = radius > plan.cell_size * (1.0 + 5e-7)
+    a = 0
+    for e, c in zip(group_ends(n, len(plan.candidates)), plan.candidates, strict=True):
+        dev = tord[:, a:e]  # (B, m): the group's devices, cell-sorted positions
+        m = e - a
+
+        def of(x: Any, dev: Any = dev) -> Any:
+            return jnp.take_along_axis(x, dev[..., None], axis=1)
+
+        tot = ttot[:, a:e]
+        k = jnp.arange(c)
+        at = of(first[..., :1]) + k  # (B, m, c): candidate number -> sorted position
+        starts_of, gaps = of(cum[..., 1:]), of(jump)
+        for r in range(WIDTH - 1):
+            at = at + jnp.where(k >= starts_of[..., r : r + 1], gaps[..., r : r + 1], 0)
+        in_run = k < tot[..., None]
+        at = jnp.where(in_run, at, 0)
+        other = jnp.take_along_axis(spack, at.reshape(b, -1, 1), axis=1)  # one gather
+        other = other.reshape(b, m, c, spack.shape[2])
+        delta = other[..., :3] - of(spos)[:, :, None, :]
+        d2 = (delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1]) + (
+            delta[..., 2] * delta[..., 2]
+        )
+        ok = in_run & (at != dev[..., None]) & (d2 <= (radius * radius)[:, None, None])
+        if rs is not None:  # (B, N) squared ranges (:mod:`.ranges`), both ends within range
+            rho_i = jnp.take_along_axis(rs, dev, axis=1)[..., None]
+            ok = ok & (d2 <= jnp.minimum(rho_i, other[..., 3]))
+        sel, degree = lowest_ids(jnp, ok, slots)  # candidate numbers, c where none
+        q = jnp.take_along_axis(at, jnp.minimum(sel, c - 1), axis=2)  # sorted positions
+        nbr = jnp.take_along_axis(order, q.reshape(b, -1), axis=1).reshape(q.shape)
+        rows.append(jnp.sort(jnp.where(sel < c, nbr, n), axis=2))  # ids, ascending
+        degrees.append(degree)
+        overflow = overflow | (tot[:, -1] > c)  # the group's largest T (sorted ascending)
+        a = e
+    me = jnp.arange(n, dtype=jnp.int64)
+    ids = jnp.take_along_axis(order, tord, axis=1)  # T-sorted position -> device id
+    inv = jnp.zeros((b, n), jnp.int64).at[bi, ids].set(me[None, :])
+    best = jnp.take_along_axis(jnp.concatenate(rows, axis=1), inv[..., None], axis=1)
+    deg = jnp.take_along_axis(jnp.concatenate(degrees, axis=1), inv, axis=1)
     selfs = jnp.broadcast_to(me[None, :, None], (b, n, 1))
     nv = best < n
     idx = jnp.concatenate([selfs, jnp.where(nv, best, selfs)], axis=2)
     valid = jnp.concatenate([jnp.ones((b, n, 1), bool), nv], axis=2)
-    overflow = (
-        jnp.any((last - first) > rcap, axis=(1, 2))
-        | jnp.any(deg > slots, axis=1)
-        | (radius > plan.cell_size * (1.0 + 5e-7))
-    )
+    overflow = overflow | jnp.any(deg > slots, axis=1)
     return idx, valid, overflow, jnp.max(deg)
