@@ -247,7 +247,8 @@ def run_scenario(
                 "metrics": mean,
                 "metrics_per_replica": per,
                 "stats": dict(getattr(result, "stats", {}) or {}),
-                "neighbours": dict(getattr(result, "config", {}).get("neighbours", {}) or {}),
+                # the neighbour search the run ended with (capacity; under JAX its method too)
+                "neighbours": dict(getattr(result, "outcome", {}).get("neighbours", {}) or {}),
                 "warnings": warnings,
             }
             write_json(tmp / "run.json", config)

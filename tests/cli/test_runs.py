@@ -78,6 +78,7 @@ def test_run_scenario_separates_configuration_from_outcome(tmp_path: Path) -> No
         outcome
     )
     assert outcome["stats"]["rounds"] == [6 * 12, 6 * 12]
+    assert outcome["neighbours"]["capacity"] >= 2  # the slots the run ended with
     assert s["metrics"] == outcome["metrics"]
 
 
