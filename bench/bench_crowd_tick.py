@@ -55,11 +55,10 @@ def main() -> None:
         sim.run(args.seconds, **run)
         first = time.perf_counter() - t0
         t0 = time.perf_counter()
-        sim.run(args.seconds, **run)
+        res = sim.run(args.seconds, **run)
         wall = time.perf_counter() - t0
-        learned = sim._learned  # the plan the runs ended with (sized for this crowd)
-        plan = {k: v for k, v in learned.config().items() if k in ("capacity", "candidates",
-                "cell_capacity")}  # fmt: skip
+        ended = res.outcome["neighbours"]  # the plan the run ended with (sized for this crowd)
+        plan = {k: ended[k] for k in ("capacity", "candidates", "cell_capacity") if k in ended}
         print(
             f"| {t} | {plan} | {1e3 * wall / args.seconds:.1f} ms | "
             f"{args.seconds / wall:.1f} sim s / wall s | first run {first:.1f} s |",

@@ -415,12 +415,12 @@ def test_cells_plan_grows_what_overflowed() -> None:
     assert dense.capacity == 19  # at least one more than before, with headroom
 
 
-def _group_needs(pos, alive, radius, plan, ranges=None):
-    """What each group of ``plan`` must hold at ``pos``: the largest count in the group."""
-    from macroswarm.sim.search.cells_jax import candidate_counts, group_ends
+def _group_needs(pos, alive, radius, plan):
+    """What each group of ``plan`` must hold at ``pos`` (ascending, without headroom)."""
+    from macroswarm.sim.search.cells_jax import candidate_counts, capacities_for
 
-    t = np.sort(candidate_counts(pos, alive, radius, plan, ranges), axis=1)
-    return [int(t[:, e - 1].max()) for e in group_ends(pos.shape[1], len(plan.candidates))]
+    counts = candidate_counts(pos, alive, radius, plan)
+    return capacities_for(counts, len(plan.candidates), pos.shape[1])
 
 
 def test_cells_plan_grows_for_the_crowd_at_the_end_of_the_chunk() -> None:

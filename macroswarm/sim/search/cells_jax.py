@@ -143,7 +143,7 @@ def search(
     lo, hi = _windows(jnp, by_cell(cx), by_cell(cy), h)
     find = jax.vmap(lambda k, q: jnp.searchsorted(k, q, side="left", method="scan"))
     ends = find(skey, jnp.concatenate([lo, hi], axis=2).reshape(b, -1)).reshape(b, n, -1)
-    reach = _in_reach(jnp, by_cell(alive), h)
+    reach = _in_reach(jnp, skey != _DEAD, h)  # alive, in cell-sorted order
     first = jnp.where(reach, ends[..., :WIDTH], 0)
     length = jnp.where(reach, ends[..., WIDTH:] - ends[..., :WIDTH], 0)
     total = length.sum(axis=2)

@@ -76,9 +76,7 @@ class SearchPlan:
         if need > self.capacity:
             capacity = min(n, max(need + 8, int(np.ceil(need * 1.5))))
         if fit and any(f > c for f, c in zip(fit, candidates, strict=True)):
-            grown = [
-                _roomy((f,), n)[0] if f > c else c for f, c in zip(fit, candidates, strict=True)
-            ]
+            grown = [_room(f, n) if f > c else c for f, c in zip(fit, candidates, strict=True)]
             candidates = tuple(int(c) for c in np.maximum.accumulate(grown))
         if (capacity, candidates) == (self.capacity, self.candidates):
             candidates = _roomy(candidates, n)  # a group overflowed mid-chunk
@@ -140,6 +138,11 @@ GROUPS = 4
 the density better, and lengthen the compilation)."""
 
 
+def _room(c: int, n: int) -> int:
+    """A capacity with headroom: at least 1.5× and 4 more, at most ``n``."""
+    return min(n, max(c + 4, int(np.ceil(c * 1.5))))
+
+
 def _roomy(caps: tuple[int, ...], n: int) -> tuple[int, ...]:
-    """Capacities with headroom (at least 1.5× and 4 more), ascending, at most ``n``."""
-    return tuple(min(n, max(c + 4, int(np.ceil(c * 1.5)))) for c in caps)
+    """Every capacity of ``caps`` with headroom (:func:`_room`; ascending stays ascending)."""
+    return tuple(_room(c, n) for c in caps)
