@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ...core.backend import computed_once
 from .plan import SearchPlan
 
 
@@ -26,8 +27,11 @@ def neighbour_words(pos: Any, radius: Any, alive: Any, ranges: Any = None) -> tu
     import jax.numpy as jnp
 
     n = pos.shape[1]
-    d = pos[:, None, :, :] - pos[:, :, None, :]  # (B, N, N, 3): p_j - p_i at [i, j]
-    d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+    # p_j - p_i at [i, j], one coordinate at a time: (B, N, N) arrays whose rows are
+    # contiguous, not (B, N, N, 3) read with a stride of 3 (the same arithmetic, in order)
+    x, y, z = pos[..., 0], pos[..., 1], pos[..., 2]
+    dx, dy, dz = (c[:, None, :] - c[:, :, None] for c in (x, y, z))
+    d2 = (dx * dx + dy * dy) + dz * dz
     ids = jnp.arange(n, dtype=jnp.int64)
     ok = (
         (d2 <= (radius * radius)[:, None, None])
@@ -47,7 +51,11 @@ def slots_of(w: Any, degree: Any, capacity: int) -> tuple[Any, Any, Any, Any]:
     b, n, _ = w.shape
     ids = jnp.arange(n, dtype=jnp.int64)
     slots = capacity - 1
-    best = lowest_in_words(jnp, w, degree, n, slots)
+    # into memory once: XLA would otherwise repeat the bit search in each consumer (the slot
+    # ids, the valid mask, the matching of the old slots): three times the search's cost
+    best = computed_once(
+        jnp, lambda _, w, d: lowest_in_words(jnp, w, d, n, slots), degree[0, 0], w, degree
+    )
     selfs = jnp.broadcast_to(ids[None, :, None], (b, n, 1))
     nv = best < n
     idx = jnp.concatenate([selfs, jnp.where(nv, best, selfs)], axis=2)
@@ -74,11 +82,16 @@ def pack_bits(jnp: Any, ok: Any) -> tuple[Any, Any]:
 
     b, n, c = ok.shape
     words = -(-c // 64)
-    okp = jnp.pad(ok, ((0, 0), (0, 0), (0, words * 64 - c))).reshape(b, n, words, 64)
-    w = okp.astype(jnp.uint64) << jnp.arange(64, dtype=jnp.uint64)
-    for half in (32, 16, 8, 4, 2, 1):  # OR the 64 disjoint bits together (a tree of 6 steps)
-        w = w[..., :half] | w[..., half : 2 * half]
-    w = w[..., 0]  # (B, N, W)
+    bit = jnp.uint64(1) << jnp.arange(64, dtype=jnp.uint64)
+    zero = jnp.uint64(0)
+    # the words as sums of disjoint bits (no carry): one reduction that XLA fuses with the
+    # computation of ``ok``; the row counts then come from the words (a popcount per word),
+    # not from a second pass over ``ok`` (which would compute it once more)
+    if words == 1:
+        w = jnp.where(ok, bit[:c], zero).sum(axis=2, dtype=jnp.uint64)[..., None]
+    else:
+        okp = jnp.pad(ok, ((0, 0), (0, 0), (0, words * 64 - c))).reshape(b, n, words, 64)
+        w = jnp.where(okp, bit, zero).sum(axis=3, dtype=jnp.uint64)  # (B, N, W)
     return w, jax.lax.population_count(w).astype(jnp.int64).sum(axis=2)
 
 
