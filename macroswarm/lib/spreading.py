@@ -53,8 +53,10 @@ def gradient_classic(source: FieldLike, metric: DistanceMetric | None = None) ->
 def G(
     source: FieldLike,
     value: Value,
-    acc: Callable[[Value], Value],
+    acc: Callable[..., Value],
     metric: DistanceMetric | None = None,
+    *,
+    slotwise: tuple[NbrField, ...] | None = None,
 ) -> Value:
     """Gradient-cast (ScaFi ``G``, share-based): spread ``value`` from the nearest source,
     transforming it with ``acc`` hop by hop.
@@ -66,6 +68,12 @@ def G(
         source: boolean field. value: the source's value (field, or tuple/dict of fields).
         acc: function of neighbour fields (the neighbours' values) → neighbour fields; e.g.
             ``lambda v: v + nbr_vector()`` accumulates hop vectors.
+        slotwise: neighbour fields that ``acc`` reads besides the neighbours' values, for an
+            ``acc`` that works slot by slot (arithmetic, ``mux``: no reduction over the
+            neighbours). Given, ``acc(v, *slotwise)`` is applied to the chosen neighbour's
+            values only (local fields): the same result, without computing ``acc`` at every
+            one of the K slots; e.g. ``acc=lambda v, hop: v + hop,
+            slotwise=(nbr_vector(),)``.
     Returns:
         The value received from the nearest source (same structure as ``value``).
     """
@@ -74,7 +82,7 @@ def G(
     def step(dv: Any) -> Any:
         d, v = dv
         key = d + m
-        (best_d, best_v), empty = key.min_select_with_empty((key, acc(v)), include_self=False)
+        best_d, best_v, empty = _choose(key, key, v, acc, slotwise)
         # no neighbour at all: (+inf, value), not the device's own previous pair (ScaFi's
         # minHoodSelector(...).getOrElse((inf, field)))
         best_d = mux(empty, np.inf, best_d)
@@ -87,23 +95,38 @@ def G(
 def G_along(
     potential: FieldLike,
     value: Value,
-    acc: Callable[[Value], Value],
+    acc: Callable[..., Value],
     metric: DistanceMetric | None = None,
+    *,
+    slotwise: tuple[NbrField, ...] | None = None,
 ) -> Value:
     """Gradient-cast along an existing potential (ScaFi ``G_along``).
 
     Where ``potential == 0`` keep ``value``; elsewhere take ``acc`` of the value of the
     neighbour minimising ``potential_nbr + metric`` (self excluded), defaulting to ``value``.
+    ``slotwise`` as in :func:`G`.
     """
     m = metric_field(metric)
     pot = nbr(potential)
 
     def step(v: Any) -> Any:
         key = pot + m
-        got, empty = key.min_select_with_empty(acc(v), include_self=False)
+        _, got, empty = _choose(key, None, v, acc, slotwise)
         return mux(potential == 0, value, mux(empty, value, got))
 
     return share(value, step)
+
+
+def _choose(key: NbrField, d: Any, v: Any, acc: Callable[..., Value], slotwise: Any) -> tuple:
+    """``(d, acc(v), empty)`` at the neighbour (self excluded) where ``key`` is smallest; ``d``
+    may be None (not selected). With ``slotwise``, ``acc`` runs on the chosen slot only."""
+    sel = (d, acc(v)) if slotwise is None else (d, v, tuple(slotwise))
+    got, empty = key.min_select_with_empty(sel[1:] if d is None else sel, include_self=False)
+    if d is None:
+        got = (None, *got)
+    if slotwise is None:
+        return got[0], got[1], empty
+    return got[0], acc(got[1], *got[2]), empty
 
 
 def broadcast(source: FieldLike, value: Value, metric: DistanceMetric | None = None) -> Value:

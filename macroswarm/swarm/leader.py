@@ -100,19 +100,23 @@ def vector_to_leader(
         >>> along = vector_to_leader(lead, hops, potential=gradient(lead, hops))
         >>> moving = vector_to_leader(lead, hops, velocity=sense("velocity"))
     """
+    # acc works slot by slot: it runs on the chosen neighbour's values only (``slotwise``)
     if velocity is None:
-        acc = lambda v: v + nbr_vector()  # noqa: E731
+        slotwise: tuple = (nbr_vector(),)
+
+        def acc(v: Any, hop: Any) -> Any:
+            return v + hop
     else:
         now = timestamp()
         nb_vel, nb_time = nbr((as_field(velocity), now))
-        age = now - nb_time
+        slotwise = (nb_vel, now - nb_time, nbr_vector())
 
-        def acc(v: Any) -> Any:
-            return v - nb_vel * age + nbr_vector()
+        def acc(v: Any, vel: Any, age: Any, hop: Any) -> Any:
+            return v - vel * age + hop
 
     if potential is None:
-        return G(source, ZERO, acc, metric)
-    return G_along(potential, ZERO, acc, metric)
+        return G(source, ZERO, acc, metric, slotwise=slotwise)
+    return G_along(potential, ZERO, acc, metric, slotwise=slotwise)
 
 
 def sink_at(source: Any) -> Field:
