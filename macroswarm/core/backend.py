@@ -96,6 +96,20 @@ def computed_once(xp: Any, fn: Any, *args: Any) -> Any:
     return jax.lax.cond(args[0] >= 0, fn, fn, *args)
 
 
+def prefix_sum(xp: Any, a: Any, axis: int = -1) -> Any:
+    """Inclusive prefix sums of ``a`` along ``axis`` (``cumsum``).
+
+    On JAX a parallel scan (``associative_scan``): XLA's CPU cumsum of ``(80, 49, 31)`` int32
+    took 720 µs, the scan 254 µs (the same integers; for floats the sums are associated
+    differently, so this is for exact types).
+    """
+    if xp is np:
+        return np.cumsum(a, axis=axis)
+    import jax
+
+    return jax.lax.associative_scan(xp.add, a, axis=axis % a.ndim)
+
+
 def namespace_of(a: Any) -> Any:
     """The array namespace that owns ``a``: numpy for numpy arrays and scalars and Python
     numbers, else ``jax.numpy`` (the one namespace helper of the package)."""

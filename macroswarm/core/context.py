@@ -173,13 +173,16 @@ class Context:
         full = xp.concatenate(
             [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
         )
+        pickers = getattr(self.env.inbox, "pickers", None)
+        picks = pickers(path, [f.data for f in own]) if pickers else [None] * len(own)
         return [
             NbrField(
                 xp.concatenate([f.data[:, :, None], _cast(v, f.data.dtype)], axis=2),
                 full,
                 self.scope,
+                pick,
             )
-            for f, v in zip(own, vals, strict=True)
+            for f, v, pick in zip(own, vals, picks, strict=True)
         ]
 
     def export(self, path: str, leaves: list[Field]) -> None:

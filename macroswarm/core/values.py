@@ -296,12 +296,16 @@ class NbrField(_FieldOps):
     captured from outside a side only sees the neighbours that took the same side.
     """
 
-    __slots__ = ("data", "_mask", "_scope")
+    __slots__ = ("data", "_mask", "_scope", "_pick")
 
-    def __init__(self, data: Any, mask: Any, scope: Any = None) -> None:
+    def __init__(self, data: Any, mask: Any, scope: Any = None, pick: Any = None) -> None:
         self.data = data
         self._mask = mask
         self._scope = scope
+        # the inbox's reader of one slot (``pick(slot (B, N)) -> (B, N, ...)``), for fields
+        # read from neighbours as they are (nbr, share): a selection then reads one row per
+        # device instead of the (B, N, K, ...) data; None for computed fields
+        self._pick = pick
 
     @property
     def mask(self) -> Array:
@@ -322,7 +326,21 @@ class NbrField(_FieldOps):
     def keep(self, slots: Array) -> NbrField:
         """The same field with only the slots where ``slots`` ``(B, N, K)`` is true still valid
         (a neighbourhood query's narrowing); the field keeps its scope."""
-        return NbrField(self.data, self._mask & slots, self._scope)
+        return NbrField(self.data, self._mask & slots, self._scope, self._pick)
+
+    def at(self, slot: Any) -> Field:
+        """The value at one slot per device: ``slot`` ``(B, N)`` int in ``0..K-1`` (0: the
+        device itself) → ``(B, N, ...)``. Whether the slot is valid is the caller's to check
+        (:attr:`mask`). A field read from neighbours as it is (``nbr``, ``share``) is read
+        from the inbox at that slot alone, not at all K.
+        """
+        k = _data(slot)
+        return Field(self._take(k))
+
+    def _take(self, k: Any) -> Any:
+        if self._pick is not None:
+            return self._pick(k)
+        return _slots.take(self.xp, self.data, k)
 
     @property
     def value_shape(self) -> tuple[int, ...]:
@@ -437,7 +455,9 @@ class NbrField(_FieldOps):
             vd = v.data
             if vd.shape[:3] != d.shape[:2] + (self.data.shape[2],):
                 vd = xp.broadcast_to(vd, self.data.shape[:3] + vd.shape[3:])
-            out = _slots.take(xp, vd, k)
+                out = _slots.take(xp, vd, k)
+            else:
+                out = v._take(k)
             e = empty.reshape(empty.shape + (1,) * (out.ndim - 2))
             return Field(xp.where(e, vd[:, :, 0] if default is None else default, out))
 

@@ -76,6 +76,14 @@ class GatherInbox:
         out = [take_rows(self.xp, v.reshape((b * n,) + v.shape[2:]), self.flat) for v in vals]
         return out, take_rows(self.xp, mask.reshape(b * n), self.flat)
 
+    def pickers(self, path: str, leaves: list[Any]) -> list[Any]:
+        """Per leaf, ``pick(slot)``: the value at one slot ``(B, N)`` (0: ``leaves``' own),
+        read from the exports directly (see :func:`one_slot`)."""
+        vals, mask = self.export[path]
+        b, n = mask.shape
+        rows = [v.reshape((b * n,) + v.shape[2:]) for v in vals]
+        return [one_slot(self.xp, r, self.flat, own) for r, own in zip(rows, leaves, strict=True)]
+
 
 class RingInbox:
     """What every device received, read through its edge slots.
@@ -97,6 +105,36 @@ class RingInbox:
         vals, mask = self.ring[path]
         out = [take_rows(self.xp, v.reshape((-1,) + v.shape[3:]), self.flat) for v in vals]
         return out, take_rows(self.xp, mask.reshape(-1), self.flat) & self.fresh
+
+    def pickers(self, path: str, leaves: list[Any]) -> list[Any]:
+        """Per leaf, ``pick(slot)``: the value at one slot ``(B, N)`` (0: ``leaves``' own),
+        read from the ring directly (see :func:`one_slot`)."""
+        vals, _ = self.ring[path]
+        rows = [v.reshape((-1,) + v.shape[3:]) for v in vals]
+        return [one_slot(self.xp, r, self.flat, own) for r, own in zip(rows, leaves, strict=True)]
+
+
+def one_slot(xp: Any, rows: Any, flat: Any, own: Any) -> Any:
+    """``pick(slot)`` for one exported leaf: ``slot`` ``(B, N)`` int in ``0..K-1`` → the value
+    ``(B, N, ...)`` at that slot: ``own`` at slot 0, ``rows[flat[..., slot - 1]]`` elsewhere.
+
+    What a selection (``min_select``, :meth:`~macroswarm.core.values.NbrField.at`) reads of a
+    received neighbour field: one row per device from the inbox, not the field's ``(B, N, K,
+    ...)`` data, which XLA writes whole where it is built by concatenating the own value and
+    the received ones (a tree rank's two 32-wide messages: 2 × 17 MB a tick at B = 80,
+    N = 49, K = 33, for one slot read of each).
+    """
+
+    def pick(slot: Any) -> Any:
+        if flat.shape[2] == 0:
+            return own
+        at = take_along(xp, flat, xp.maximum(slot - 1, 0)[..., None], axis=2)[..., 0]
+        got = take_rows(xp, rows, at)
+        got = got if got.dtype == own.dtype else got.astype(own.dtype)
+        mine = (slot == 0).reshape(slot.shape + (1,) * (own.ndim - 2))
+        return xp.where(mine, own, got)
+
+    return pick
 
 
 def empty_ring(xp: Any, export: dict[str, Any], h: int) -> dict[str, Any]:

@@ -44,7 +44,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ...core import Field, delta_time, mid, mux, nbr, rep, share, timestamp
-from ...core.backend import take_along
+from ...core.backend import computed_once, prefix_sum, take_along
 from ...lib import broadcast_along
 from ...lib.accumulation import find_parent
 from ...lib.distances import DistanceMetric, hops
@@ -105,31 +105,24 @@ def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Fiel
     nb_parent, nb_size, nb_id = nbr((parent, size, me))
     child = (nb_parent == me).data[:, :, 1:] & nb_parent.mask[:, :, 1:]  # (B, N, K-1)
     child_size = xp.where(child, nb_size.data[:, :, 1:], 0.0).astype(np.int32)
-    before = xp.cumsum(child_size, axis=-1) - child_size  # neighbour slots are in id order
-    # the j-th child (in id order) goes to entry j of the W-wide message: its slot is the
-    # j-th true of `child` (found by counting bits; a (B, N, K-1, W) one-hot was written whole)
-    slot = first_true(child, width, xp)  # (B, N, W), K-1 where there is no j-th child
-    has = slot < child.shape[2]
-    at_slot = xp.minimum(slot, max(child.shape[2] - 1, 0))
-    if child.shape[2] == 0:
-        w_before = xp.zeros(has.shape, np.int32)
-        w_ids = xp.full(has.shape, -1, np.int64)
-    else:
-        w_before = xp.where(has, take_along(xp, before, at_slot, axis=2), 0)
-        w_ids = xp.where(has, take_along(xp, nb_id.data[:, :, 1:], at_slot, axis=2), -1)
+    # computed once into memory: XLA fused the prefix sums and the bit search into each of
+    # their consumers (the offers, every round of the share below), a third of the tick
+    has, w_before, w_ids = computed_once(
+        xp, lambda _, c, s, i: _places(xp, c, s, i, width), parent.data[0, 0], child,
+        child_size, nb_id.data[:, :, 1:],
+    )  # fmt: skip
     root = potential == 0.0
 
     def step(state: tuple) -> tuple:
         offers, ids, _ = state  # neighbour fields: (B, N, K, W) each
-        # my parent's message, as a masked sum over the slots (ids are distinct: one slot at
-        # most): XLA fuses it with the inbox reads, where picking the slot with a gather
-        # made it write every neighbour's two W-vectors first (2 x 17 MB a tick at B=80,
-        # N=49, K=33)
+        # my parent's message, read at its slot alone (ids are distinct: one slot at most);
+        # reading all K neighbours' two W-vectors cost most of the tick (2 × 17 MB at B = 80,
+        # N = 49, K = 33)
         at_p = (nb_id.data[:, :, 1:] == parent.data[..., None]) & nb_id.mask[:, :, 1:]
-        at_p = at_p[..., None]
-        hit = at_p.any(axis=2)
-        p_offers = xp.where(hit, xp.where(at_p, offers.data[:, :, 1:], 0).sum(axis=2), -1)
-        p_ids = xp.where(hit, xp.where(at_p, ids.data[:, :, 1:], 0).sum(axis=2), -1)
+        hit = at_p.any(axis=2)[..., None]
+        k = Field(xp.argmax(at_p, axis=2) + 1)  # the parent's slot (1 where none: unused)
+        p_offers = xp.where(hit, offers.at(k).data, -1)
+        p_ids = xp.where(hit, ids.at(k).data, -1)
         match = (p_ids == me.data[..., None]) & (p_offers >= 0)
         found = match.any(axis=-1) & (parent.data >= 0)
         start = xp.where(match, p_offers, 0).sum(axis=-1)
@@ -142,6 +135,28 @@ def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Fiel
     minus = Field(xp.full(follower.data.shape + (width,), -1, dtype=np.int32))
     _, _, rank = share((minus, minus, -1), step)
     return rank, size, parent
+
+
+def _places(xp: Any, child: Any, child_size: Any, ids: Any, width: int) -> tuple:
+    """Where my children's ranges go in my W-wide message: ``(has, before, ids)`` ``(B, N, W)``
+    — entry ``j`` is my ``j``-th child in id order (neighbour slots are in id order): whether
+    there is one, the sizes of the children before it, its id (−1 where none)."""
+    if child.shape[2] == 0:  # no neighbour slot: no child
+        no = xp.zeros(child.shape[:2] + (width,), bool)
+        return no, xp.zeros(no.shape, np.int32), xp.full(no.shape, -1, np.int64)
+    # the sizes of the children before each slot, and the j-th child's slot (the j-th true
+    # of `child`, found by counting bits: a (B, N, K-1, W) one-hot was written whole), K-1
+    # where there is no j-th child: each into memory once (XLA repeated the scan and the bit
+    # search in every consumer, for every element a gather read)
+    before = computed_once(
+        xp, lambda _, c: prefix_sum(xp, c, axis=-1) - c, child_size[0, 0, 0], child_size
+    )
+    slot = computed_once(xp, lambda _, c: first_true(c, width, xp), child_size[0, 0, 0], child)
+    has = slot < child.shape[2]
+    at_slot = xp.minimum(slot, child.shape[2] - 1)
+    w_before = xp.where(has, take_along(xp, before, at_slot, axis=2), 0)
+    w_ids = xp.where(has, take_along(xp, ids, at_slot, axis=2), -1)
+    return has, w_before, w_ids
 
 
 def _power_sums(n: Any, xp: Any) -> tuple[Any, Any, Any]:
