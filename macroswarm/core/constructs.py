@@ -34,11 +34,22 @@ def sense(name: str) -> Field:
     env = current().env
     if name not in env.sensors:
         known = ", ".join(sorted(env.sensors)) or "(none)"
+        hint = _SENSOR_HINTS.get(name, "")
         raise UnknownSensorError(
             f"unknown sensor {name!r}; this platform provides: {known}. Pass it to the runner, "
-            f"e.g. run(program, rounds, sensors={{{name!r}: array}})."
+            f"e.g. run(program, rounds, sensors={{{name!r}: array}}).{hint}"
         )
     return Field(env.sensors[name])
+
+
+_SENSOR_HINTS = {
+    "velocity": (
+        " The simulator (Simulation) and the device runtime provide 'velocity' (the velocity "
+        "applied since the last tick); a static Network does not: give it zeros there, or run "
+        "without the motion correction that reads it (the large formations: --set "
+        "compensate=false; formation(sensed_velocity=None))."
+    ),
+}
 
 
 def delta_time() -> Field:

@@ -434,18 +434,8 @@ class NbrField(_FieldOps):
                 f"min_select/max_select rank neighbours by a number field, got value shape "
                 f"{self.value_shape}; select a component first (e.g. key[0])"
             )
-        d, m = self._view(include_self)
-        ctx = _active.top()
-        if xp is not np and ctx is not None and not isinstance(ctx.env.tick, int):
-            # the index, computed once: XLA would repeat the K-slot chain in every take
-            def index(_: Any, d: Any, m: Any) -> Any:
-                return _slots.select(xp, d, m, largest)
-
-            k, empty = computed_once(xp, index, ctx.env.tick, d, m)
-        else:
-            k, empty = _slots.select(xp, d, m, largest)
-        if not include_self and d.shape[2] > 0:  # (with no neighbour slot, k = 0 is empty)
-            k = k + 1
+        d, _ = self._view(include_self)
+        k, empty = self._index(include_self, largest)
 
         def pick(v: Any) -> Any:
             if not isinstance(v, NbrField):
@@ -463,6 +453,46 @@ class NbrField(_FieldOps):
 
         picked = tree_map(pick, values)
         return (picked, Field(empty)) if with_empty else picked
+
+    def _index(self, include_self: bool, largest: bool) -> tuple[Any, Any]:
+        """``(slot, empty)`` ``(B, N)`` of the first valid slot with the smallest (largest)
+        value, slots counted from 0 (the device itself); 0 where empty."""
+        xp = self.xp
+        d, m = self._view(include_self)
+        ctx = _active.top()
+        if xp is not np and ctx is not None and not isinstance(ctx.env.tick, int):
+            # the index, computed once: XLA would repeat the K-slot chain in every take
+            def index(_: Any, d: Any, m: Any) -> Any:
+                return _slots.select(xp, d, m, largest)
+
+            k, empty = computed_once(xp, index, ctx.env.tick, d, m)
+        else:
+            k, empty = _slots.select(xp, d, m, largest)
+        if not include_self and d.shape[2] > 0:  # (with no neighbour slot, k = 0 is empty)
+            k = k + 1
+        return k, empty
+
+    def min_slot(self, include_self: bool = True) -> tuple[Field, Field]:
+        """Where this field is smallest: ``(slot, empty)``, ``(B, N)`` int and bool.
+
+        The slot (0 is the device itself; ties go to the lowest) that :meth:`min_select`
+        picks, for reading several fields there with :meth:`at`; ``empty`` where no slot is
+        valid (the slot is then 0).
+        """
+        if self.value_shape:
+            raise FieldShapeError(
+                f"min_slot ranks neighbours by a number field, got value shape "
+                f"{self.value_shape}; select a component first (e.g. key[0])"
+            )
+        k, empty = self._index(include_self, largest=False)
+        return Field(k), Field(empty)
+
+    @property
+    def in_scope(self) -> bool:
+        """Whether the field was built in the alignment scope now current (its mask is then
+        its own: see the class docstring); True outside a round."""
+        ctx = _active.top()
+        return ctx is None or ctx.scope is self._scope
 
     def min_select(self, values: Value, include_self: bool = True, default: Value = None) -> Value:
         """The value(s) of ``values`` at the slot where this field is smallest.

@@ -22,10 +22,12 @@ from .hood import any_hood, every_hood, merge_hood, union_hood
 from .idmap import IdMap
 from .processes import Process, SpawnCapacityError, Spawned, run_growing, spawn
 from .spreading import (
+    Descent,
     G,
     G_along,
     broadcast,
     broadcast_along,
+    descent,
     distance_between,
     gradient,
     gradient_classic,
@@ -38,6 +40,7 @@ from .time import impulses_every, timer, timer_expired
 __all__ = [
     "C",
     "C_multipath",
+    "Descent",
     "DistanceMetric",
     "G",
     "G_along",
@@ -52,6 +55,7 @@ __all__ = [
     "bis_gradient",
     "broadcast",
     "broadcast_along",
+    "descent",
     "channel",
     "count_in",
     "crf_gradient",

@@ -8,7 +8,7 @@ ScaFi names: ``classicGradient`` → :func:`gradient_classic`, ``fastGradient`` 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -92,6 +92,39 @@ def G(
     return share((np.inf, value), step)[1]
 
 
+class Descent(NamedTuple):
+    """The neighbour each device reads along a potential: where ``potential_nbr + metric`` is
+    smallest, self excluded (:func:`descent`).
+
+    Attributes:
+        key: the neighbour field ``nbr(potential) + metric``.
+        slot: ``(B, N)`` int, that neighbour's slot. empty: ``(B, N)`` bool, no neighbour.
+    """
+
+    key: NbrField
+    slot: Field
+    empty: Field
+
+
+def descent(potential: FieldLike, metric: DistanceMetric | None = None) -> Descent:
+    """Where each device reads along ``potential``: the choice :func:`G_along` makes.
+
+    Several casts along the same potential and metric (a formation's hop vectors and its
+    leader's broadcast) choose the same neighbour: pass one ``descent`` to each (their
+    ``descent=``) and the choice is made, and the potential sent, once. Used in another
+    alignment scope (inside a ``branch`` side), the choice is made again there, among the
+    neighbours of that scope.
+
+    Example:
+        >>> d = descent(pot, hops)
+        >>> rel = vector_to_leader(lead, hops, potential=pot, descent=d)
+        >>> news = broadcast_along(pot, (heading, clock), hops, descent=d)
+    """
+    key = nbr(potential) + metric_field(metric)
+    slot, empty = key.min_slot(include_self=False)
+    return Descent(key, slot, empty)
+
+
 def G_along(
     potential: FieldLike,
     value: Value,
@@ -99,22 +132,50 @@ def G_along(
     metric: DistanceMetric | None = None,
     *,
     slotwise: tuple[NbrField, ...] | None = None,
+    descent: Descent | None = None,
 ) -> Value:
     """Gradient-cast along an existing potential (ScaFi ``G_along``).
 
     Where ``potential == 0`` keep ``value``; elsewhere take ``acc`` of the value of the
     neighbour minimising ``potential_nbr + metric`` (self excluded), defaulting to ``value``.
-    ``slotwise`` as in :func:`G`.
+    ``slotwise`` as in :func:`G`; ``descent``: that neighbour, already chosen for
+    ``potential`` and ``metric`` (:func:`descent`).
     """
-    m = metric_field(metric)
-    pot = nbr(potential)
+    if descent is None:
+        m = metric_field(metric)
+        pot = nbr(potential)
 
-    def step(v: Any) -> Any:
-        key = pot + m
-        _, got, empty = _choose(key, None, v, acc, slotwise)
+        def step(v: Any) -> Any:
+            key = pot + m
+            _, got, empty = _choose(key, None, v, acc, slotwise)
+            return mux(potential == 0, value, mux(empty, value, got))
+
+        return share(value, step)
+
+    def along(v: Any) -> Any:
+        key = descent.key
+        slot, empty = (descent.slot, descent.empty) if key.in_scope else key.min_slot(False)
+        if slotwise is None:
+            got = _at(acc(v), slot)
+        else:
+            got = acc(_at(v, slot), *(f.at(slot) for f in slotwise))
         return mux(potential == 0, value, mux(empty, value, got))
 
-    return share(value, step)
+    return share(value, along)
+
+
+def _at(values: Any, slot: Field) -> Any:
+    """Each neighbour field of ``values`` (a tree) at ``slot``."""
+
+    def at(f: Any) -> Any:
+        if not isinstance(f, NbrField):
+            raise TypeError(
+                f"G_along's acc must give neighbour fields (it reads the chosen neighbour's), "
+                f"got {type(f).__name__}"
+            )
+        return f.at(slot)
+
+    return tree_map(at, values)
 
 
 def _choose(key: NbrField, d: Any, v: Any, acc: Callable[..., Value], slotwise: Any) -> tuple:
@@ -135,10 +196,15 @@ def broadcast(source: FieldLike, value: Value, metric: DistanceMetric | None = N
 
 
 def broadcast_along(
-    potential: FieldLike, value: Value, metric: DistanceMetric | None = None
+    potential: FieldLike,
+    value: Value,
+    metric: DistanceMetric | None = None,
+    *,
+    descent: Descent | None = None,
 ) -> Value:
-    """Spread ``value`` down an existing potential (ScaFi ``broadcastAlong``)."""
-    return G_along(potential, value, lambda v: v, metric)
+    """Spread ``value`` down an existing potential (ScaFi ``broadcastAlong``); ``descent`` as
+    in :func:`G_along`."""
+    return G_along(potential, value, lambda v: v, metric, descent=descent)
 
 
 def distance_between(

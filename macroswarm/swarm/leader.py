@@ -30,7 +30,7 @@ from ..core import (
     vec,
 )
 from ..core.vector import ZERO
-from ..lib import G, G_along, broadcast
+from ..lib import Descent, G, G_along, broadcast
 from ..lib.distances import DistanceMetric
 
 UP = vec(0.0, 0.0, 1.0)
@@ -66,6 +66,7 @@ def vector_to_leader(
     *,
     potential: Any = None,
     velocity: Any = None,
+    descent: Descent | None = None,
 ) -> Field:
     """The vector from the device to its nearest leader, accumulated hop by hop.
 
@@ -91,6 +92,8 @@ def vector_to_leader(
         velocity: ``(B, N, 3)`` m/s, every device's velocity as it moves after its round (e.g.
             the simulator's ``sense("velocity")``, the velocity applied in the last tick); None
             (default, the reference): no correction.
+        descent: with ``potential``, the neighbour each device reads along it, already
+            chosen (:func:`~macroswarm.lib.descent` of ``potential`` and ``metric``).
     Returns:
         Vector field ``(B, N, 3)``, metres.
 
@@ -115,8 +118,13 @@ def vector_to_leader(
             return v - vel * age + hop
 
     if potential is None:
+        if descent is not None:
+            raise ValueError(
+                "vector_to_leader: a descent is the choice along a given potential; pass "
+                "potential= with it (or neither)"
+            )
         return G(source, ZERO, acc, metric, slotwise=slotwise)
-    return G_along(potential, ZERO, acc, metric, slotwise=slotwise)
+    return G_along(potential, ZERO, acc, metric, slotwise=slotwise, descent=descent)
 
 
 def sink_at(source: Any) -> Field:

@@ -219,6 +219,13 @@ def test_unknown_sensor_lists_the_known_ones(net):
     assert isinstance(e.value, KeyError)
 
 
+def test_unknown_velocity_sensor_says_who_provides_it_and_how_to_do_without(net):
+    with pytest.raises(UnknownSensorError) as e:
+        run(net, lambda: sense("velocity"))
+    msg = str(e.value)
+    assert "Simulation" in msg and "compensate=false" in msg and "sensed_velocity=None" in msg
+
+
 def test_nbr_vector_without_positions_is_an_unknown_sensor():
     env = RoundEnv(
         xp=np,

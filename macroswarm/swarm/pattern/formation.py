@@ -32,7 +32,7 @@ from ...core import (
     rep,
     timestamp,
 )
-from ...lib import C, IdMap, broadcast_along, gradient
+from ...lib import C, Descent, IdMap, broadcast_along, descent, gradient
 from ...lib.distances import DistanceMetric, hops
 from ...lib.idmap import count_ids, pack_ids, rank_in, unpack_ids
 from ..leader import NORTH, last_heading, vector_to_leader
@@ -192,6 +192,8 @@ def broadcast_slots(
     velocity: Field,
     slots: Field,
     metric: DistanceMetric | None = hops,
+    *,
+    descent: Descent | None = None,
 ) -> LeaderNews:
     """One broadcast, along ``potential``, of everything the leader tells its followers.
 
@@ -201,12 +203,14 @@ def broadcast_slots(
     Args:
         potential: ``(B, N)`` the formation's potential. leader: ``(B, N)`` bool.
         heading: ``(B, N, 3)``. velocity: ``(B, N, 3)`` m/s. slots: ranks or membership.
-        metric: the potential's metric.
+        metric: the potential's metric. descent: the neighbour each device reads along the
+            potential, already chosen (:func:`~macroswarm.lib.descent`).
     Returns:
         A :class:`LeaderNews`.
     """
     clock = mux(leader, timestamp(), -np.inf)
-    return LeaderNews(*broadcast_along(potential, (mid(), heading, velocity, slots, clock), metric))
+    value = (mid(), heading, velocity, slots, clock)
+    return LeaderNews(*broadcast_along(potential, value, metric, descent=descent))
 
 
 def slot_of(ranks: Field, shape: Shape, heading: Field) -> tuple[Field, Field, Field]:
@@ -413,13 +417,18 @@ def formation(
     lv = as_field(leader_velocity)
 
     potential = formation_potential(lead, metric)
-    relative = vector_to_leader(lead, metric, potential=potential, velocity=sensed_velocity)
+    # every cast along the potential reads the same neighbour: chosen (and the potential
+    # sent) once for the hop vectors, the leader's broadcast and the tree's
+    along = descent(potential, metric)
+    relative = vector_to_leader(
+        lead, metric, potential=potential, velocity=sensed_velocity, descent=along
+    )
     own_heading = last_heading(lv)
 
     scalable = getattr(allocation, "scalable", False)
     if scalable:  # O(K) ranks along the tree (ranking.TreeRanked): no id map at all
         follower = ~lead & (potential < np.inf)
-        tree_rank, tree_n = allocation.ranks(potential, lead, follower, metric)
+        tree_rank, tree_n = allocation.ranks(potential, lead, follower, metric, descent=along)
         message: Any = Field(xp.zeros(me.data.shape, dtype=bool))
     elif allocation.needs_positions:
         members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])
@@ -432,7 +441,7 @@ def formation(
         # device rank it, packed in bits (64 ids per word: 512x less than the leader's ranks)
         held, _ = collect_members(potential, members, None, hold)
         message = pack_ids(held)
-    news = broadcast_slots(potential, lead, own_heading, lv, message, metric)
+    news = broadcast_slots(potential, lead, own_heading, lv, message, metric, descent=along)
     by_id = isinstance(allocation, IdBased) and not scalable
     ranks = news.slots
     if allocation.needs_positions:

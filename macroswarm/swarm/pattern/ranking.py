@@ -45,7 +45,7 @@ import numpy as np
 
 from ...core import Field, delta_time, mid, mux, nbr, rep, share, timestamp
 from ...core.backend import computed_once, prefix_sum, take_along
-from ...lib import broadcast_along
+from ...lib import Descent, broadcast_along
 from ...lib.accumulation import find_parent
 from ...lib.distances import DistanceMetric, hops
 from ...lib.idmap import first_true
@@ -190,6 +190,7 @@ def stable_ranks(
     metric: DistanceMetric | None = hops,
     width: int = 32,
     recheck: float = 20.0,
+    descent: Descent | None = None,
 ) -> tuple[Field, Field]:
     """Ranks that are frozen once formed and re-allocated only when they stop being valid.
 
@@ -204,6 +205,8 @@ def stable_ranks(
             and checking take) without the frozen ranks passing :func:`permutation_check` after
             which they are redone (collisions from latching while the tree changed, corrupted
             state).
+        descent: the neighbour each device reads along ``potential`` (for the leader's
+            broadcast), already chosen (:func:`~macroswarm.lib.descent`); None: chosen here.
     Returns:
         ``(rank, n)``: ``(B, N)`` int, my rank (−1 if none), and ``(B, N)`` int, the number
         of followers the ranks are for.
@@ -231,7 +234,7 @@ def stable_ranks(
         lat_e, lat_r, (o_r, o_n) = state[9:]
         # what the leader says (its state of the previous round), along the potential
         h_epoch, h_frozen, h_keep, h_n, h_went, h_n_went = broadcast_along(
-            potential, (epoch, frozen, keep, n_fz, went, n_went), metric
+            potential, (epoch, frozen, keep, n_fz, went, n_went), metric, descent=descent
         )
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
         frozen_ok, _ = permutation_check(parent, latched, lat_r, h_n)
@@ -338,11 +341,16 @@ class TreeRanked:
             )
 
     def ranks(
-        self, potential: Field, leader: Field, follower: Field, metric: DistanceMetric | None
+        self,
+        potential: Field,
+        leader: Field,
+        follower: Field,
+        metric: DistanceMetric | None,
+        descent: Descent | None = None,
     ) -> tuple[Field, Field]:
         """``(rank, n)`` per device, ``(B, N)`` int each (see :func:`stable_ranks`)."""
         return stable_ranks(
-            potential, leader, follower, self.settle, metric, self.width, self.recheck
+            potential, leader, follower, self.settle, metric, self.width, self.recheck, descent
         )
 
     def __call__(self, present: Any, positions: Any, slots: Any, xp: Any) -> Any:
