@@ -477,7 +477,7 @@ class NbrField(_FieldOps):
 
         The slot (0 is the device itself; ties go to the lowest) that :meth:`min_select`
         picks, for reading several fields there with :meth:`at`; ``empty`` where no slot is
-        valid (the slot is then 0).
+        valid (the slot then points at no neighbour: mask what is read there).
         """
         if self.value_shape:
             raise FieldShapeError(
