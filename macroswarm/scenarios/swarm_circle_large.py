@@ -4,6 +4,13 @@ The large counterpart of ``circle`` (see :mod:`._formation_large`): follower ``i
 sits at angle ``2π·i/m``; the circle's radius is ``m × spacing / 2π``, so that neighbours on it
 are ``spacing`` metres apart whatever the size (a fixed radius would pack 10 000 drones
 centimetres apart). Scalable ``tree`` allocation by default.
+
+The leader sits at the centre. Once the radius is more than the range (from about 42
+followers at the defaults: 42 × 30 m / 2π = 200 m), the formed circle is out of the leader's
+reach: the followers hold their slots by dead reckoning and all count as ``lost``, and a
+membership change (``failure_fraction``) is not heard, so the survivors keep the slots of
+the first allocation (``in_slot`` measures against each follower's own slot, so it stays 1
+over a circle with gaps).
 """
 
 from __future__ import annotations
