@@ -275,3 +275,18 @@ def test_tree_ranked_validates_its_arguments() -> None:
         TreeRanked(width=0)
     with pytest.raises(TypeError, match="ranks"):
         tree_ranked(None, None, None, np)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_tree_allocation_runs_on_a_lone_leader_without_neighbour_slots(backend: str) -> None:
+    """One device: the neighbour capacity is 1 (no slot besides itself); the leader has no
+    follower and no rank (reading the parent's message must not need a neighbour slot)."""
+    net = Network(np.zeros((1, 3)), 10.0)
+
+    def program():
+        st = formation(mid() == 0, VShape(30.0, math.pi / 2), 1.0, allocation=tree_ranked)
+        return st.rank, st.velocity
+
+    rank, vel = net.run(program, rounds=3, backend=backend).outputs
+    np.testing.assert_array_equal(np.asarray(rank), [[-1]])
+    np.testing.assert_array_equal(np.asarray(vel), np.zeros((1, 1, 3)))

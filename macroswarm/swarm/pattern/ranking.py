@@ -120,7 +120,8 @@ def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Fiel
         # N = 49, K = 33)
         at_p = (nb_id.data[:, :, 1:] == parent.data[..., None]) & nb_id.mask[:, :, 1:]
         hit = at_p.any(axis=2)[..., None]
-        k = Field(xp.argmax(at_p, axis=2) + 1)  # the parent's slot (1 where none: unused)
+        # the parent's slot (1 where none: unused; 0 without neighbour slots at all)
+        k = Field(xp.argmax(at_p, axis=2) + 1 if at_p.shape[2] else xp.zeros(hit.shape[:2], int))
         p_offers = xp.where(hit, offers.at(k).data, -1)
         p_ids = xp.where(hit, ids.at(k).data, -1)
         match = (p_ids == me.data[..., None]) & (p_offers >= 0)
