@@ -340,7 +340,10 @@ class NbrField(_FieldOps):
     def _take(self, k: Any) -> Any:
         if self._pick is not None:
             return self._pick(k)
-        return _slots.take(self.xp, self.data, k)
+        vd = self.data
+        if vd.shape[:3] != self._mask.shape:  # data broadcast over devices or slots
+            vd = self.xp.broadcast_to(vd, self._mask.shape + vd.shape[3:])
+        return _slots.take(self.xp, vd, k)
 
     @property
     def value_shape(self) -> tuple[int, ...]:
@@ -445,9 +448,7 @@ class NbrField(_FieldOps):
             vd = v.data
             if vd.shape[:3] != d.shape[:2] + (self.data.shape[2],):
                 vd = xp.broadcast_to(vd, self.data.shape[:3] + vd.shape[3:])
-                out = _slots.take(xp, vd, k)
-            else:
-                out = v._take(k)
+            out = v._take(k)
             e = empty.reshape(empty.shape + (1,) * (out.ndim - 2))
             return Field(xp.where(e, vd[:, :, 0] if default is None else default, out))
 
@@ -513,8 +514,8 @@ class NbrField(_FieldOps):
         """:meth:`min_select` and whether the neighbourhood is empty, ``(B, N)`` bool.
 
         The emptiness comes with the selection (no second pass over the slots): it is
-        ``count(include_self) == 0``, which a block that treats "no neighbour" apart (``G``,
-        ``G_along``) would otherwise reduce once more over the K slots.
+        ``count(include_self) == 0``, which a block that treats "no neighbour" apart would
+        otherwise reduce once more over the K slots (:meth:`min_slot` gives the slot instead).
         """
         return self._select(values, include_self, None, largest=False, with_empty=True)
 

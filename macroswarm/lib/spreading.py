@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..core import Field, NbrField, mux, nbr, nbr_range, rep, share
+from ..core import Field, NbrField, NestedNeighbourFieldError, mux, nbr, nbr_range, rep, share
 from ..core.tree import tree_map
 from ..core.types import FieldLike, Value
 from .distances import DistanceMetric
@@ -82,7 +82,8 @@ def G(
     def step(dv: Any) -> Any:
         d, v = dv
         key = d + m
-        best_d, best_v, empty = _choose(key, key, v, acc, slotwise)
+        slot, empty = key.min_slot(include_self=False)
+        best_d, best_v = key.at(slot), _chosen(v, slot, acc, slotwise)
         # no neighbour at all: (+inf, value), not the device's own previous pair (ScaFi's
         # minHoodSelector(...).getOrElse((inf, field)))
         best_d = mux(empty, np.inf, best_d)
@@ -125,6 +126,9 @@ def descent(potential: FieldLike, metric: DistanceMetric | None = None) -> Desce
     return Descent(key, slot, empty)
 
 
+_descent = descent  # for the functions whose ``descent`` parameter hides it
+
+
 def G_along(
     potential: FieldLike,
     value: Value,
@@ -141,27 +145,22 @@ def G_along(
     ``slotwise`` as in :func:`G`; ``descent``: that neighbour, already chosen for
     ``potential`` and ``metric`` (:func:`descent`).
     """
-    if descent is None:
-        m = metric_field(metric)
-        pot = nbr(potential)
+    along = _descent(potential, metric) if descent is None else descent
 
-        def step(v: Any) -> Any:
-            key = pot + m
-            _, got, empty = _choose(key, None, v, acc, slotwise)
-            return mux(potential == 0, value, mux(empty, value, got))
+    def step(v: Any) -> Any:
+        key = along.key
+        slot, empty = (along.slot, along.empty) if key.in_scope else key.min_slot(False)
+        return mux(potential == 0, value, mux(empty, value, _chosen(v, slot, acc, slotwise)))
 
-        return share(value, step)
+    return share(value, step)
 
-    def along(v: Any) -> Any:
-        key = descent.key
-        slot, empty = (descent.slot, descent.empty) if key.in_scope else key.min_slot(False)
-        if slotwise is None:
-            got = _at(acc(v), slot)
-        else:
-            got = acc(_at(v, slot), *(f.at(slot) for f in slotwise))
-        return mux(potential == 0, value, mux(empty, value, got))
 
-    return share(value, along)
+def _chosen(v: Any, slot: Field, acc: Callable[..., Value], slotwise: Any) -> Any:
+    """``acc`` of the neighbours' values ``v`` (a tree of neighbour fields), at ``slot``: with
+    ``slotwise``, ``acc`` runs on the slot's values only."""
+    if slotwise is None:
+        return _at(acc(v), slot)
+    return acc(_at(v, slot), *(f.at(slot) for f in slotwise))
 
 
 def _at(values: Any, slot: Field) -> Any:
@@ -169,25 +168,13 @@ def _at(values: Any, slot: Field) -> Any:
 
     def at(f: Any) -> Any:
         if not isinstance(f, NbrField):
-            raise TypeError(
-                f"G_along's acc must give neighbour fields (it reads the chosen neighbour's), "
-                f"got {type(f).__name__}"
+            raise NestedNeighbourFieldError(
+                "G / G_along's acc gives the neighbours' values, neighbour fields (the chosen "
+                f"one's is read), got {type(f).__name__}: build it from its argument"
             )
         return f.at(slot)
 
     return tree_map(at, values)
-
-
-def _choose(key: NbrField, d: Any, v: Any, acc: Callable[..., Value], slotwise: Any) -> tuple:
-    """``(d, acc(v), empty)`` at the neighbour (self excluded) where ``key`` is smallest; ``d``
-    may be None (not selected). With ``slotwise``, ``acc`` runs on the chosen slot only."""
-    sel = (d, acc(v)) if slotwise is None else (d, v, tuple(slotwise))
-    got, empty = key.min_select_with_empty(sel[1:] if d is None else sel, include_self=False)
-    if d is None:
-        got = (None, *got)
-    if slotwise is None:
-        return got[0], got[1], empty
-    return got[0], acc(got[1], *got[2]), empty
 
 
 def broadcast(source: FieldLike, value: Value, metric: DistanceMetric | None = None) -> Value:
