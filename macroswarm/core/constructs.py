@@ -160,7 +160,8 @@ def nbr_vector() -> NbrField:
             "nbr_vector/nbr_range need device positions; run on a Network or Simulation with "
             "positions"
         )
-    return NbrField(ctx.env.nbr_vector, ctx.full_mask(), ctx.scope)
+    # (the platform's reader of one slot, if it has one: ``NbrField.at`` computes that slot)
+    return NbrField(ctx.env.nbr_vector, ctx.full_mask(), ctx.scope, ctx.env.nbr_at)
 
 
 def nbr_range() -> NbrField:

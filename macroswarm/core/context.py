@@ -69,6 +69,9 @@ class RoundEnv:
         active: ``(B, N)`` devices that compute at all (failed ones don't).
         nbr_distance: ``(B, N, K)`` norms of ``nbr_vector`` if the platform has them at hand
             (saves recomputing them in every ``nbr_range`` call), else None.
+        nbr_at: ``slot (B, N) -> (B, N, 3)``: ``nbr_vector`` at one slot per device, computed
+            there alone, bit for bit the same values (what :meth:`NbrField.at` of
+            ``nbr_vector()`` reads), or None.
     """
 
     xp: Namespace
@@ -83,6 +86,7 @@ class RoundEnv:
     inbox: Inbox
     active: Array | None = None
     nbr_distance: Array | None = None
+    nbr_at: Any = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 

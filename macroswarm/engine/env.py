@@ -43,6 +43,7 @@ def round_env(
     first_dt: Any = None,
     active: Any = None,
     nbr_distance: Any = None,
+    nbr_at: Any = None,
 ) -> RoundEnv:
     """What a round reads, for ``B`` replicas × ``N`` devices.
 
@@ -63,6 +64,8 @@ def round_env(
         first_dt: ``delta_time`` of a device's first round (a scalar or ``(B, 1)``), s.
         active: ``(B, N)`` devices that compute at all (None: everyone).
         nbr_distance: ``(B, N, K)`` norms of ``nbr_vector`` if at hand, else None.
+        nbr_at: ``slot (B, N) -> (B, N, 3)``, ``nbr_vector`` at one slot per device computed
+            there alone (bit for bit the same values), if the platform can; else None.
     Returns:
         The :class:`RoundEnv`, with ``time`` and ``dt`` ``(B, N)``.
     """
@@ -87,4 +90,5 @@ def round_env(
         inbox=inbox,
         active=active,
         nbr_distance=nbr_distance,
+        nbr_at=nbr_at,
     )

@@ -31,6 +31,7 @@ from .spreading import (
     distance_between,
     gradient,
     gradient_classic,
+    gradient_with_descent,
     metric_field,
 )
 from .state import delay, goes_down, goes_up, once, round_counter, stable_for
@@ -68,6 +69,7 @@ __all__ = [
     "goes_up",
     "gradient",
     "gradient_classic",
+    "gradient_with_descent",
     "hops",
     "impulses_every",
     "merge_hood",

@@ -17,6 +17,7 @@ from ..core import Field, NbrField, as_field, mid, mux, nbr, share
 from ..core.tree import flatten, unflatten
 from ..core.types import FieldLike, Value
 from .idmap import IdMap, or_over
+from .spreading import Descent
 
 Reducer = Callable[[Value, Value], Value]
 """A collection's reducer: ``(local value, neighbour field of contributions) -> value``."""
@@ -68,15 +69,32 @@ _NULLS = {
 }
 
 
-def find_parent(potential: FieldLike) -> Field:
+def find_parent(potential: FieldLike, descent: Descent | None = None) -> Field:
     """The id of the neighbour with the smallest potential if smaller than mine, else -1
-    (ScaFi ``findParent``)."""
-    pot = nbr(potential)
-    best, pid = pot.min_select((pot, nbr(mid())), include_self=False)
-    return mux(best < potential, pid, -1)
+    (ScaFi ``findParent``), ``(B, N)`` int.
+
+    With ``descent`` (:func:`~macroswarm.lib.descent` of ``potential``), the neighbour it
+    chose, if its potential is smaller than mine: the tree a broadcast along the descent
+    reads, so a collection and a broadcast share one tree and one choice. For a hop-count
+    metric (:func:`~macroswarm.lib.hops`) that is the same parent as without it.
+    """
+    if descent is None:
+        pot = nbr(potential)
+        best, pid = pot.min_select((pot, nbr(mid())), include_self=False)
+        return mux(best < potential, pid, -1)
+    slot, empty = descent.choice()
+    below = ~empty & (descent.potential.at(slot) < potential)
+    return mux(below, nbr(mid()).at(slot), -1)
 
 
-def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None) -> Value:
+def C(
+    potential: FieldLike,
+    acc: str | Reducer,
+    local: Value,
+    null: Value = None,
+    *,
+    descent: Descent | None = None,
+) -> Value:
     """Collect-cast (ScaFi ``C``): aggregate ``local`` values toward the potential's minimum.
 
     Args:
@@ -89,6 +107,9 @@ def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None
             my children).
         local: this device's contribution (field or tuple of fields; an IdMap for union).
         null: the neutral value (default: the reducer's identity).
+        descent: collect along this :func:`~macroswarm.lib.descent` of ``potential`` (the
+            parents :func:`find_parent` gives with it); None: each device's neighbour of
+            smallest potential, as ScaFi.
     Returns:
         The partial aggregate; at the source, the aggregate of everything that reaches it.
 
@@ -97,14 +118,14 @@ def C(potential: FieldLike, acc: str | Reducer, local: Value, null: Value = None
     """
     if isinstance(acc, str):
         if acc == "union":
-            return _collect_union(potential, local)
+            return _collect_union(potential, local, descent)
         fn = _named(acc)
         null = _NULLS[acc] if null is None else null
     else:
         fn = acc
         if null is None:
             raise ValueError("C with a custom reducer needs an explicit null value")
-    parent = find_parent(potential)
+    parent = find_parent(potential, descent)
 
     def step(v: Any) -> Any:
         mine = nbr(parent) == mid()
@@ -143,10 +164,10 @@ def C_multipath(potential: FieldLike, local: FieldLike) -> Field:
     return share(loc, step)
 
 
-def _collect_union(potential: FieldLike, local: IdMap) -> IdMap:
+def _collect_union(potential: FieldLike, local: IdMap, descent: Descent | None) -> IdMap:
     if not isinstance(local, IdMap):
         raise TypeError("C(..., 'union', local) needs an IdMap local value (see lib.idmap)")
-    parent = find_parent(potential)
+    parent = find_parent(potential, descent)
 
     def step(v: Any) -> Any:
         present, values = v

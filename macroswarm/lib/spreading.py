@@ -100,11 +100,20 @@ class Descent(NamedTuple):
     Attributes:
         key: the neighbour field ``nbr(potential) + metric``.
         slot: ``(B, N)`` int, that neighbour's slot. empty: ``(B, N)`` bool, no neighbour.
+        potential: the neighbour field ``nbr(potential)`` (what ``key`` was built from).
     """
 
     key: NbrField
     slot: Field
     empty: Field
+    potential: NbrField
+
+    def choice(self) -> tuple[Field, Field]:
+        """``(slot, empty)`` in the alignment scope now current: the descent's own where it
+        was made, chosen again among this scope's neighbours elsewhere (a ``branch`` side)."""
+        if self.key.in_scope:
+            return self.slot, self.empty
+        return self.key.min_slot(include_self=False)
 
 
 def descent(potential: FieldLike, metric: DistanceMetric | None = None) -> Descent:
@@ -121,9 +130,43 @@ def descent(potential: FieldLike, metric: DistanceMetric | None = None) -> Desce
         >>> rel = vector_to_leader(lead, hops, potential=pot, descent=d)
         >>> news = broadcast_along(pot, (heading, clock), hops, descent=d)
     """
-    key = nbr(potential) + metric_field(metric)
+    pot = nbr(potential)
+    key = pot + metric_field(metric)
     slot, empty = key.min_slot(include_self=False)
-    return Descent(key, slot, empty)
+    return Descent(key, slot, empty, pot)
+
+
+def gradient_with_descent(
+    source: FieldLike, metric: DistanceMetric | None = None
+) -> tuple[Field, Descent]:
+    """:func:`gradient` and its :func:`descent`, chosen in one pass over the neighbours.
+
+    The gradient's ``share`` already holds what the neighbours sent (their potentials) and
+    ranks them by ``potential_nbr + metric``: the neighbour it takes its minimum from is the
+    one :func:`descent` would choose, so it is kept rather than chosen again (and the
+    potential is not sent a second time).
+
+    Returns:
+        ``(potential, descent)``: the same ``(B, N)`` field as ``gradient(source, metric)``,
+        and the same choice as ``descent(potential, metric)``.
+
+    Example:
+        >>> pot, along = gradient_with_descent(mid() == 0, hops)
+        >>> news = broadcast_along(pot, heading, hops, descent=along)
+    """
+    m = metric_field(metric)
+    kept: list[Descent] = []
+
+    def step(d: NbrField) -> Field:
+        key = d + m
+        slot, empty = key.min_slot(include_self=False)
+        kept.append(Descent(key, slot, empty, d))
+        # the minimum, read as its two terms at the slot (the neighbour's potential from the
+        # inbox): a take of ``key`` would make XLA write the received field whole for it
+        best = d.at(slot) + m.at(slot)
+        return mux(source, 0.0, mux(empty, np.inf, best))
+
+    return share(np.inf, step), kept[-1]
 
 
 _descent = descent  # for the functions whose ``descent`` parameter hides it
@@ -148,8 +191,7 @@ def G_along(
     along = _descent(potential, metric) if descent is None else descent
 
     def step(v: Any) -> Any:
-        key = along.key
-        slot, empty = (along.slot, along.empty) if key.in_scope else key.min_slot(False)
+        slot, empty = along.choice()
         return mux(potential == 0, value, mux(empty, value, _chosen(v, slot, acc, slotwise)))
 
     return share(value, step)
@@ -210,5 +252,6 @@ __all__ = [
     "distance_between",
     "gradient",
     "gradient_classic",
+    "gradient_with_descent",
     "tree_map",
 ]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.backend import computed_once, take_rows
+from ..core.backend import computed_once, take_along, take_rows
 from ..core.random import hash_counters, mix, stable_hash, to_uniform
 
 _POS = stable_hash("noise.position")
@@ -59,30 +59,46 @@ def neighbour_vectors(
     ids: Any,
     axes: Any,
     perceived: Any | None = None,
-) -> tuple[Any, Any]:
-    """``(nbr_vector (B, N, K, 3), nbr_distance (B, N, K))`` as the receivers perceive them.
+) -> tuple[Any, Any, Any]:
+    """``(nbr_vector (B, N, K, 3), nbr_distance (B, N, K), at)`` as the receivers perceive
+    them. Zero at slot 0 (self) and at invalid slots; ``sigma`` None means no noise.
+    ``perceived`` ``(B, N, 3)``: the paper's model, vectors between perceived positions
+    (``sigma`` unused).
 
-    Zero at slot 0 (self) and at invalid slots; ``sigma`` None means no noise. ``perceived``
-    ``(B, N, 3)``: the paper's model, vectors between perceived positions (``sigma`` unused).
+    ``at(slot (B, N)) -> (B, N, 3)``: the vectors at one slot per device, computed there alone
+    (a program that reads the chosen neighbour's vector need not compute all K), where that is
+    bit for bit the whole field's value: without per-pair noise, a vector is a difference of
+    positions. None with per-pair noise (XLA may contract the noise's multiply-add differently
+    in another fusion: the slot is then read from the whole field, computed once).
     """
     if perceived is not None:
         pos, sigma = perceived, None
+    b, n, _ = idx.shape
+    rows = pos.reshape(b * n, 3)
+    base = xp.arange(b, dtype=idx.dtype) * n
 
     def vectors(tick: Any, pos: Any, idx: Any, valid: Any, sigma: Any, seeds: Any, ids: Any) -> Any:
-        b, n, k = idx.shape
-        flat = idx + (xp.arange(b, dtype=idx.dtype) * n)[:, None, None]
-        vec = take_rows(xp, pos.reshape(b * n, 3), flat) - pos[:, :, None, :]
+        vec = take_rows(xp, rows, idx + base[:, None, None]) - pos[:, :, None, :]
         if sigma is not None:
             h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_NBR), ids[:, :, None], idx)
             vec = vec + (sigma[:, None, None, None] * axes) * _normal3(xp, h)
         keep = valid.at[:, :, 0].set(False) if xp is not np else _no_self(valid)
         vec = xp.where(keep[..., None], vec, 0.0)
-        dist = xp.sqrt(vec[..., 0] ** 2 + vec[..., 1] ** 2 + vec[..., 2] ** 2)
-        return vec, dist
+        return vec, xp.sqrt(vec[..., 0] ** 2 + vec[..., 1] ** 2 + vec[..., 2] ** 2)
 
     # computed once (JAX): the programs read the vectors and ranges in many places, and XLA
-    # would otherwise repeat the per-pair noise hashes in each reader (measured 4 times)
-    return computed_once(xp, vectors, tick, pos, idx, valid, sigma, seeds, ids)
+    # would otherwise repeat the gathers (and the per-pair noise hashes) in each reader
+    # (measured 4x; a flock read them in enough places to run 1.8x slower)
+    nv, nd = computed_once(xp, vectors, tick, pos, idx, valid, sigma, seeds, ids)
+    if sigma is not None:
+        return nv, nd, None
+
+    def at(k: Any) -> Any:
+        j = take_along(xp, idx, k[..., None], axis=2)[..., 0]
+        keep = take_along(xp, valid, k[..., None], axis=2)[..., 0] & (k != 0)
+        return xp.where(keep[..., None], take_rows(xp, rows, j + base[:, None]) - pos, 0.0)
+
+    return nv, nd, at
 
 
 def _no_self(valid: np.ndarray) -> np.ndarray:

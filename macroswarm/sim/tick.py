@@ -101,7 +101,7 @@ def make_env(
     )
     sensors["velocity"] = s.vel
     shared = sensors["position"] if spec.noise and spec.noise_model == "position" else None
-    nv, nd = perception.neighbour_vectors(
+    nv, nd, nat = perception.neighbour_vectors(
         xp, pos, idx, valid, w.noise if spec.noise else None, w.seeds, i, w.ids, w.axes, shared
     )
     env = round_env(
@@ -118,6 +118,7 @@ def make_env(
         inbox=box,
         active=alive,
         nbr_distance=nd,
+        nbr_at=nat,
     )
     return env, sensors
 

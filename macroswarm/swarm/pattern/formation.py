@@ -32,7 +32,7 @@ from ...core import (
     rep,
     timestamp,
 )
-from ...lib import C, Descent, IdMap, broadcast_along, descent, gradient
+from ...lib import C, Descent, IdMap, broadcast_along, gradient, gradient_with_descent
 from ...lib.distances import DistanceMetric, hops
 from ...lib.idmap import count_ids, pack_ids, rank_in, unpack_ids
 from ..leader import NORTH, last_heading, vector_to_leader
@@ -101,6 +101,7 @@ def collect_members(
     members: Field,
     relative: Field | None = None,
     hold: float = 5.0,
+    descent: Descent | None = None,
 ) -> tuple[Field, Field | None]:
     """Who the followers are — and, given ``relative``, where — collected at the leader.
 
@@ -115,6 +116,8 @@ def collect_members(
         members: ``(B, N, M)`` bool, each device's one-hot id (all false at the leader).
         relative: ``(B, N, 3)`` metres, ``leader − me``; None collects only the ids.
         hold: seconds an id is kept after it was last collected.
+        descent: collect along this descent of ``potential`` (``C``'s ``descent=``: the tree
+            the leader's broadcast reads); None: ``C``'s own parents.
     Returns:
         ``(present, positions)``: ``(B, N, M)`` bool and ``(B, N, M, 3)`` metres (each
         follower's position relative to the leader), or None without ``relative``. Meaningful
@@ -125,12 +128,12 @@ def collect_members(
     """
     if relative is None:
         # the union of id sets, packed in bits (64 ids per word; the same sets as C "or")
-        words = C(potential, "bits", pack_ids(members))
+        words = C(potential, "bits", pack_ids(members), descent=descent)
         return _held(unpack_ids(words, members.value_shape[-1]), None, hold)
     xp = members.xp
     m = members.value_shape[-1]
     pos = (-relative).map(lambda a: xp.broadcast_to(a[:, :, None], a.shape[:2] + (m, 3)))
-    collected = C(potential, "union", IdMap(members, pos))
+    collected = C(potential, "union", IdMap(members, pos), descent=descent)
     return _held(collected.present, collected.values, hold)
 
 
@@ -416,10 +419,10 @@ def formation(
     lead = as_field(leader)
     lv = as_field(leader_velocity)
 
-    potential = formation_potential(lead, metric)
-    # every cast along the potential reads the same neighbour: chosen (and the potential
-    # sent) once for the hop vectors, the leader's broadcast and the tree's
-    along = descent(potential, metric)
+    # every cast along the potential reads the same neighbour: chosen once, by the gradient
+    # itself (formation_potential's field), for the hop vectors, the collection, the
+    # leader's broadcast and the tree's
+    potential, along = gradient_with_descent(lead, metric)
     relative = vector_to_leader(
         lead, metric, potential=potential, velocity=sensed_velocity, descent=along
     )
@@ -432,14 +435,14 @@ def formation(
         message: Any = Field(xp.zeros(me.data.shape, dtype=bool))
     elif allocation.needs_positions:
         members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])
-        present, positions = collect_members(potential, members, relative, hold)
+        present, positions = collect_members(potential, members, relative, hold, along)
         ranks = allocate_slots(allocation, present, positions, shape, own_heading)
         message = ranks.astype(np.int32)  # ranks < M: exact, half the bytes
     else:
         members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])
         # only who the followers are: send the membership in place of the ranks and let every
         # device rank it, packed in bits (64 ids per word: 512x less than the leader's ranks)
-        held, _ = collect_members(potential, members, None, hold)
+        held, _ = collect_members(potential, members, None, hold, along)
         message = pack_ids(held)
     news = broadcast_slots(potential, lead, own_heading, lv, message, metric, descent=along)
     by_id = isinstance(allocation, IdBased) and not scalable

@@ -14,13 +14,13 @@ message (O(N) per device, O(K·N) work per round). :data:`tree_ranked` does not 
 2. **Freezing** (:func:`stable_ranks`): live ranks change whenever a subtree moves to another
    parent, which happens all the time in a moving swarm. The leader *freezes* an allocation
    once the live ranks it collects are a permutation of ``0 .. n−1`` (it checks ``C(sum)`` of
-   ``1, r, r², r³`` against the closed forms), broadcasting an epoch; every follower latches
-   its live rank when it first hears the epoch frozen, and keeps it; followers hold still until
-   the leader has seen every latched rank (a "go"), so that nobody changes the tree under those
-   still latching. The leader broadcasts the last epoch that had its go, through the epochs
-   after it, so that a follower cut off while the go spread takes its slot when it hears of
-   it, whatever epoch the leader is in by then. The leader keeps checking
-   the latched ranks the same way; when they stop being a permutation of ``0 .. n−1`` (a
+   the ranks' 64-bit fingerprints against that of ``0 .. n−1``), broadcasting an epoch;
+   every follower latches its live rank when it first hears the epoch frozen, and keeps it;
+   followers hold still until the leader has seen every latched rank (a "go"), so that nobody
+   changes the tree under those still latching. The leader broadcasts the last epoch that had
+   its go, through the epochs after it, so that a follower cut off while the go spread takes
+   its slot when it hears of it, whatever epoch the leader is in by then. The leader keeps
+   checking the latched ranks the same way; when they stop being a permutation of ``0 .. n−1`` (a
    membership change, a collision from latching while the tree changed, a corrupted state)
    for ``settle`` seconds, it opens a new epoch and the followers track the live ranks again
    until the next freeze. Hysteresis by time: a subtree missing for a few rounds does not
@@ -31,9 +31,10 @@ N is. Self-stabilising: from any state the gradient settles in D rounds (D = hop
 sizes and live ranks in about 2·D more, and a bad frozen allocation is dropped ``settle``
 seconds after the checks see it.
 
-The power-sum check is a fingerprint: a single collision can never pass it (``2a = b + c`` and
-``2a² = b² + c²`` force ``a = b = c``); several collisions that exactly compensate four power
-sums can, in principle.
+The check is a fingerprint: the wrapping sum of a 64-bit hash of each rank. A wrong multiset of
+ranks passes it with a chance of about 2⁻⁶⁴, whatever n (sums of ``1, r, r², r³``, the check
+before, were exact only up to n ≈ 70 000 in float64, took four numbers per device, and pass
+e.g. ``{1, 2, 9, 10}`` in place of ``{0, 4, 7, 11}``, whose sums agree up to the cube).
 """
 
 from __future__ import annotations
@@ -43,10 +44,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...core import Field, delta_time, mid, mux, nbr, rep, share, timestamp
+from ...core import Field, NbrField, delta_time, mid, mux, nbr, rep, share, timestamp
 from ...core.backend import computed_once, prefix_sum, take_along
+from ...core.random import hash_counters, stable_hash
 from ...lib import Descent, broadcast_along
-from ...lib.accumulation import find_parent
+from ...lib import descent as lib_descent
 from ...lib.distances import DistanceMetric, hops
 from ...lib.idmap import first_true
 
@@ -61,31 +63,56 @@ __all__ = [
 ]
 
 
-def sticky_parent(potential: Field) -> Field:
+def sticky_parent(potential: Field, descent: Descent | None = None) -> Field:
     """My parent in the tree, ``(B, N)`` int (−1 at the root and where none): the neighbour
     with the smallest potential, but kept while it is still a neighbour with a smaller
     potential than mine (hysteresis: a moving swarm changes parents only when a link breaks,
     and every parent change re-numbers a subtree). Self-stabilising: a kept parent has a
-    strictly smaller potential, so the parent relation stays acyclic.
+    strictly smaller potential, so the parent relation stays acyclic. The fresh parent is
+    ``descent``'s choice (:func:`~macroswarm.lib.find_parent`); None: the descent of
+    ``potential`` by hops (the neighbour of smallest potential).
     """
-    fresh = find_parent(potential)
-    pot, ids = nbr(potential), nbr(mid())
+    return _sticky(potential, descent)[0]
+
+
+def _sticky(potential: Field, descent: Descent | None) -> tuple[Field, Field]:
+    """:func:`sticky_parent` and the parent's slot, ``(B, N)`` int (0 where no parent)."""
+    along = lib_descent(potential, hops) if descent is None else descent
+    chosen, empty = along.choice()
+    pot = along.potential
+    ids = nbr(mid())
+    below = ~empty & (pot.at(chosen) < potential)
+    fresh = mux(below, ids.at(chosen), -1)
+    fresh_slot = mux(below, chosen, 0)
+    slot: list[Field] = []
 
     def step(prev: Field) -> Field:
-        here = ((ids == prev) & (pot < potential)).any(include_self=False)
-        return mux((prev >= 0) & here & (potential > 0.0), prev, fresh)
+        # the previous parent's slot, if it is still a neighbour below me (ids are distinct)
+        miss = mux((ids == prev) & (pot < potential), 0, 1)
+        k, none = miss.min_slot(include_self=False)
+        keep = (prev >= 0) & ~none & (miss.at(k) == 0) & (potential > 0.0)
+        slot.append(mux(keep, k, fresh_slot))
+        return mux(keep, prev, fresh)
 
-    return rep(-1, step)
+    return rep(-1, step), slot[-1]
 
 
-def collect_sum(parent: Field, local: Field) -> Field:
+def collect_sum(parent: Field, local: Field, children: NbrField | None = None) -> Field:
     """``C(sum)`` along an explicit parent relation: ``local`` plus the children's last
-    aggregates, ``(B, N, ...)`` like ``local``."""
-    me = mid()
-    return share(local, lambda v: local + mux(nbr(parent) == me, v, 0.0).sum(include_self=False))
+    aggregates, ``(B, N, ...)`` like ``local``. ``children``: ``nbr(parent) == mid()`` if
+    already at hand (several sums along one tree share it)."""
+    mine = nbr(parent) == mid() if children is None else children
+    return share(local, lambda v: local + mux(mine, v, 0).sum(include_self=False))
 
 
-def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Field, Field, Field]:
+def tree_children(parent: Field) -> NbrField:
+    """``nbr(parent) == mid()``: which neighbours are my children, ``(B, N, K)`` bool."""
+    return nbr(parent) == mid()
+
+
+def tree_ranks(
+    potential: Field, follower: Field, width: int = 32, descent: Descent | None = None
+) -> tuple[Field, Field, Field]:
     """Live pre-order ranks along the tree of ``potential`` (no freezing).
 
     Args:
@@ -93,17 +120,27 @@ def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Fiel
         follower: ``(B, N)`` bool, the devices that take a slot.
         width: W, the most children a device numbers (its message holds W ids and W range
             starts, int32); children beyond the W lowest ids get no rank while they are.
+        descent: the descent of ``potential`` (:func:`~macroswarm.lib.descent`), whose
+            choice the fresh parents are (:func:`sticky_parent`); None: chosen here.
     Returns:
         ``(rank, size, parent)``: ``(B, N)`` int, my rank (−1 where unknown or not a
         follower); ``(B, N)`` float, the number of followers in my subtree (at the leader: all
         it reaches); ``(B, N)`` int, my parent (:func:`sticky_parent`).
     """
+    return _tree(potential, follower, width, descent)[:3]
+
+
+def _tree(
+    potential: Field, follower: Field, width: int, descent: Descent | None
+) -> tuple[Field, Field, Field, NbrField]:
+    """:func:`tree_ranks` and the tree's :func:`tree_children`."""
     xp = follower.xp
     me = mid()
-    parent = sticky_parent(potential)
-    size = collect_sum(parent, mux(follower, 1.0, 0.0))
-    nb_parent, nb_size, nb_id = nbr((parent, size, me))
-    child = (nb_parent == me).data[:, :, 1:] & nb_parent.mask[:, :, 1:]  # (B, N, K-1)
+    parent, p_slot = _sticky(potential, descent)
+    children = tree_children(parent)
+    size = collect_sum(parent, mux(follower, 1.0, 0.0), children)
+    nb_size, nb_id = nbr((size, me))
+    child = children.data[:, :, 1:] & children.mask[:, :, 1:]  # (B, N, K-1)
     child_size = xp.where(child, nb_size.data[:, :, 1:], 0.0).astype(np.int32)
     # computed once into memory: XLA fused the prefix sums and the bit search into each of
     # their consumers (the offers, every round of the share below), a third of the tick
@@ -115,15 +152,12 @@ def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Fiel
 
     def step(state: tuple) -> tuple:
         offers, ids, _ = state  # neighbour fields: (B, N, K, W) each
-        # my parent's message, read at its slot alone (ids are distinct: one slot at most);
+        # my parent's message, read at its slot alone (the slot sticky_parent found it at);
         # reading all K neighbours' two W-vectors cost most of the tick (2 × 17 MB at B = 80,
         # N = 49, K = 33)
-        at_p = (nb_id.data[:, :, 1:] == parent.data[..., None]) & nb_id.mask[:, :, 1:]
-        hit = at_p.any(axis=2)[..., None]
-        # the parent's slot (1 where none: unused; 0 without neighbour slots at all)
-        k = Field(xp.argmax(at_p, axis=2) + 1 if at_p.shape[2] else xp.zeros(hit.shape[:2], int))
-        p_offers = xp.where(hit, offers.at(k).data, -1)
-        p_ids = xp.where(hit, ids.at(k).data, -1)
+        hit = (parent.data >= 0)[..., None]
+        p_offers = xp.where(hit, offers.at(p_slot).data, -1)
+        p_ids = xp.where(hit, ids.at(p_slot).data, -1)
         match = (p_ids == me.data[..., None]) & (p_offers >= 0)
         found = match.any(axis=-1) & (parent.data >= 0)
         start = xp.where(match, p_offers, 0).sum(axis=-1)
@@ -135,7 +169,7 @@ def tree_ranks(potential: Field, follower: Field, width: int = 32) -> tuple[Fiel
 
     minus = Field(xp.full(follower.data.shape + (width,), -1, dtype=np.int32))
     _, _, rank = share((minus, minus, -1), step)
-    return rank, size, parent
+    return rank, size, parent, children
 
 
 def _places(xp: Any, child: Any, child_size: Any, ids: Any, width: int) -> tuple:
@@ -160,27 +194,41 @@ def _places(xp: Any, child: Any, child_size: Any, ids: Any, width: int) -> tuple
     return has, w_before, w_ids
 
 
-def _power_sums(n: Any, xp: Any) -> tuple[Any, Any, Any]:
-    s1 = n * (n - 1) / 2.0
-    return s1, (n - 1) * n * (2 * n - 1) / 6.0, s1 * s1
+_FINGERPRINT = stable_hash("ranking.permutation_check")
 
 
-def permutation_check(parent: Field, valid: Field, rank: Field, n: Field) -> tuple[Field, Field]:
-    """At the root: whether the valid ranks it collects are exactly ``0 .. n−1``, ``(B, N)``,
-    and whether at least their number is ``n`` (``(B, N)``; the check means something only
-    then: while subtrees change parents the sums count some twice and miss others).
+def _fingerprint(xp: Any, rank: Any) -> Any:
+    """A rank's 64-bit fingerprint (uint64), the same on both backends."""
+    return hash_counters(xp, rank, np.int64(_FINGERPRINT))
 
-    ``C(sum)`` along ``parent`` of ``(1, r, r², r³)`` over the devices with ``valid``, against their
-    closed forms for ``n`` (exact in float64 up to n ≈ 70 000).
+
+def _expected(n_max: int) -> np.ndarray:
+    """``(n_max + 1,)`` uint64: the wrapping sum of the fingerprints of ``0 .. n−1`` for every
+    ``n`` from 0 to ``n_max``."""
+    sums = np.cumsum(_fingerprint(np, np.arange(n_max, dtype=np.int64)), dtype=np.uint64)
+    return np.concatenate([np.zeros(1, np.uint64), sums])
+
+
+def permutation_check(
+    parent: Field, valid: Field, rank: Field, n: Field, children: NbrField | None = None
+) -> Field:
+    """At the root: whether the valid ranks it collects are exactly ``0 .. n−1``, ``(B, N)``
+    bool (elsewhere: whether its subtree's are; the root's is what matters).
+
+    ``C(sum)`` along ``parent`` of each valid rank's 64-bit fingerprint (a hash; sums wrap
+    modulo 2⁶⁴, so they are exact for any n), against the sum of the fingerprints of
+    ``0 .. n−1``. Any other multiset of ranks (a rank missing, twice, out of range, a subtree
+    counted twice while it changes parents) passes with a chance of about 2⁻⁶⁴. One uint64
+    per device is sent and summed. ``n`` outside ``0 .. N`` (N devices per replica) never
+    passes. ``children``: the tree's :func:`tree_children`, if at hand.
     """
     xp = rank.xp
-    r = xp.where(valid.data, rank.data * 1.0, 0.0)
-    one = xp.where(valid.data, 1.0, 0.0)
-    got = collect_sum(parent, Field(xp.stack([one, r, r * r, r * r * r], axis=-1))).data
-    nf = n.data * 1.0
-    e1, e2, e3 = _power_sums(nf, xp)
-    ok = (got[..., 0] == nf) & (got[..., 1] == e1) & (got[..., 2] == e2) & (got[..., 3] == e3)
-    return Field(ok), Field(got[..., 0] == nf)
+    h = xp.where(valid.data, _fingerprint(xp, rank.data), np.uint64(0))
+    got = collect_sum(parent, Field(h), children).data
+    size = int(rank.data.shape[1])
+    count = n.data
+    want = xp.asarray(_expected(size))[xp.clip(count, 0, size)]
+    return Field((count >= 0) & (count <= size) & (got == want))
 
 
 def stable_ranks(
@@ -212,18 +260,17 @@ def stable_ranks(
         ``(rank, n)``: ``(B, N)`` int, my rank (−1 if none), and ``(B, N)`` int, the number
         of followers the ranks are for.
     """
-    live, size, parent = tree_ranks(potential, follower, width)
+    live, size, parent, children = _tree(potential, follower, width, descent)
     root = leader & (potential == 0.0)
     n_now = Field(size.data.astype(np.int64))
-    live_ok, _ = permutation_check(parent, live >= 0, live, n_now)
+    live_ok = permutation_check(parent, live >= 0, live, n_now, children)
     dt = delta_time()
     # the tree's height (at the root): latching and checking take a few trips along it
-    me = mid()
     height = share(
         potential,
         lambda v: mux(
-            (nbr(parent) == me).any(include_self=False),
-            mux(nbr(parent) == me, v, -np.inf).max(include_self=False),
+            children.any(include_self=False),
+            mux(children, v, -np.inf).max(include_self=False),
             potential,
         ),
     )
@@ -238,7 +285,7 @@ def stable_ranks(
             potential, (epoch, frozen, keep, n_fz, went, n_went), metric, descent=descent
         )
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
-        frozen_ok, _ = permutation_check(parent, latched, lat_r, h_n)
+        frozen_ok = permutation_check(parent, latched, lat_r, h_n, children)
         # the leader's step: the counts it collects jump while subtrees change parents, so
         # the membership has changed only if no count in `settle` s reached (or stayed
         # within) the frozen one; a frozen allocation that fails the permutation check for
@@ -257,7 +304,7 @@ def stable_ranks(
         )
         # a new epoch keeps the slots followers fly to when they still are a permutation for
         # the count (a spurious epoch, e.g. a subtree cut off a while): no reshuffle
-        kept_ok, _ = permutation_check(parent, follower & (o_r >= 0), o_r, n_now)
+        kept_ok = permutation_check(parent, follower & (o_r >= 0), o_r, n_now, children)
         freeze = ~frozen & (kept_ok | live_ok) & (n_now > 0)
         l_keep = mux(freeze, kept_ok, keep)
         l_epoch = mux(expire, epoch + 1, epoch)
