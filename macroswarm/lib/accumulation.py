@@ -82,6 +82,11 @@ def find_parent(potential: FieldLike, descent: Descent | None = None) -> Field:
         pot = nbr(potential)
         best, pid = pot.min_select((pot, nbr(mid())), include_self=False)
         return mux(best < potential, pid, -1)
+    if not isinstance(descent, Descent):
+        raise TypeError(
+            "find_parent / C: descent must be a Descent (lib.descent(potential, metric) or "
+            f"lib.gradient_with_descent(source, metric)), got {type(descent).__name__}"
+        )
     slot, empty = descent.choice()
     below = ~empty & (descent.potential.at(slot) < potential)
     return mux(below, nbr(mid()).at(slot), -1)

@@ -98,3 +98,13 @@ def test_find_parent_along_a_descent_refuses_nothing_silently() -> None:
     assert has.sum() > 10 and (parent[has] != np.arange(20)[has]).all()
     assert (pot[parent[has]] < pot[has]).all()
     assert (parent[pot == 0] == -1).all()
+
+
+def test_a_descent_that_is_not_one_is_refused_with_what_to_pass() -> None:
+    def program():
+        pot = gradient(mid() == 0, hops)
+        return {"c": C(pot, "sum", 1.0, descent=pot)}
+
+    sim = Simulation(program, _positions(10, 1)[:1], radius=45.0, seed=0)
+    with pytest.raises(TypeError, match="gradient_with_descent"):
+        sim.run(2.0, record=("c",))
