@@ -11,7 +11,7 @@ from ..core import Field, as_field
 from ..core.types import FieldLike, Value
 from .accumulation import C, Reducer
 from .distances import DistanceMetric, hops
-from .spreading import broadcast_along, gradient
+from .spreading import broadcast_along, gradient_with_descent
 
 
 def summarize(
@@ -35,16 +35,17 @@ def summarize(
         The aggregate at every device (+ the structure of ``local``); a region without a sink
         keeps the partial aggregates of ``C``.
     """
-    potential = gradient(sink, metric)
-    return broadcast_along(potential, C(potential, acc, local, null), metric)
+    potential, along = gradient_with_descent(sink, metric)
+    return broadcast_along(potential, C(potential, acc, local, null), metric, descent=along)
 
 
 def average(sink: FieldLike, value: FieldLike, metric: DistanceMetric | None = hops) -> Field:
     """The mean of ``value`` over a sink's region, known at every device (ScaFi ``average``):
     ``summarize(sum of value) / summarize(sum of 1)``; ``(B, N)`` (or ``value``'s shape)."""
-    potential = gradient(sink, metric)
-    total = broadcast_along(potential, C(potential, "sum", as_field(value) * 1.0), metric)
-    count = broadcast_along(potential, C(potential, "sum", 1.0), metric)
+    potential, along = gradient_with_descent(sink, metric)  # one choice for both broadcasts
+    total = C(potential, "sum", as_field(value) * 1.0)
+    total = broadcast_along(potential, total, metric, descent=along)
+    count = broadcast_along(potential, C(potential, "sum", 1.0), metric, descent=along)
     return total / count
 
 

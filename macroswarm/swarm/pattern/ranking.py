@@ -40,6 +40,7 @@ e.g. ``{1, 2, 9, 10}`` in place of ``{0, 4, 7, 11}``, whose sums agree up to the
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
@@ -101,7 +102,7 @@ def collect_sum(parent: Field, local: Field, children: NbrField | None = None) -
     """``C(sum)`` along an explicit parent relation: ``local`` plus the children's last
     aggregates, ``(B, N, ...)`` like ``local``. ``children``: ``nbr(parent) == mid()`` if
     already at hand (several sums along one tree share it)."""
-    mine = nbr(parent) == mid() if children is None else children
+    mine = tree_children(parent) if children is None else children
     return share(local, lambda v: local + mux(mine, v, 0).sum(include_self=False))
 
 
@@ -202,11 +203,15 @@ def _fingerprint(xp: Any, rank: Any) -> Any:
     return hash_counters(xp, rank, np.int64(_FINGERPRINT))
 
 
+@lru_cache(maxsize=8)
 def _expected(n_max: int) -> np.ndarray:
     """``(n_max + 1,)`` uint64: the wrapping sum of the fingerprints of ``0 .. n−1`` for every
-    ``n`` from 0 to ``n_max``."""
+    ``n`` from 0 to ``n_max`` (read-only; computed once per swarm size, not in every round's
+    three checks)."""
     sums = np.cumsum(_fingerprint(np, np.arange(n_max, dtype=np.int64)), dtype=np.uint64)
-    return np.concatenate([np.zeros(1, np.uint64), sums])
+    table = np.concatenate([np.zeros(1, np.uint64), sums])
+    table.flags.writeable = False
+    return table
 
 
 def permutation_check(
