@@ -1,16 +1,22 @@
-"""``circle-large``: ``n`` drones (``--set n=10000``) form a circle around the leader.
+"""``circle-large``: ``n`` drones (``--set n=10000``) form a ring through the leader.
 
-The large counterpart of ``circle`` (see :mod:`._formation_large`): follower ``i`` of ``m``
-sits at angle ``2π·i/m``; the circle's radius is ``m × spacing / 2π``, so that neighbours on it
-are ``spacing`` metres apart whatever the size (a fixed radius would pack 10 000 drones
+The large counterpart of ``circle`` (see :mod:`._formation_large`). Arcs between neighbours on
+the circle are ``spacing`` metres whatever the size (a fixed radius would pack 10 000 drones
 centimetres apart). Scalable ``tree`` allocation by default.
 
-The leader sits at the centre. Once the radius is more than the range (from about 42
-followers at the defaults: 42 × 30 m / 2π = 200 m), the formed circle is out of the leader's
-reach: the followers hold their slots by dead reckoning and all count as ``lost``, and a
-membership change (``failure_fraction``) is not heard, so the survivors keep the slots of
-the first allocation (``in_slot`` measures against each follower's own slot, so it stays 1
-over a circle with gaps).
+Where the leader is (``anchor``):
+
+* ``"rim"`` (default): the leader is on the ring, at its north point, and the ring lies south
+  of it (:class:`~macroswarm.swarm.pattern.Circle` with ``anchor="rim"``): the ``n`` drones
+  share the circle evenly, radius ``n × spacing / 2π``. The formed ring is a chain of
+  neighbours through the leader, so every follower stays in its reach: nobody is ``lost``, and
+  after failures the survivors close the ring with the slots of the shape for their number.
+* ``"centre"``: the paper's ``centeredCircle``, the leader at the centre and follower ``i`` of
+  ``m`` at angle ``2π·i/m``, radius ``m × spacing / 2π``. Once the radius is more than the
+  range (from about 42 followers at the defaults: 42 × 30 m / 2π = 200 m), the formed circle
+  is out of the leader's reach: the followers hold their slots by dead reckoning and all count
+  as ``lost``, and a membership change (``failure_fraction``) is not heard, so the survivors
+  keep the slots of the first allocation and the circle keeps its gaps.
 """
 
 from __future__ import annotations
@@ -26,17 +32,29 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     from ..swarm.pattern import Circle
 
-    return build_large(p, Circle((p["n"] - 1) * p["spacing"] / (2 * math.pi)))
+    if p["anchor"] == "rim":
+        shape = Circle(p["n"] * p["spacing"] / (2 * math.pi), anchor="rim")
+    else:
+        shape = Circle((p["n"] - 1) * p["spacing"] / (2 * math.pi))
+    return build_large(p, shape)
 
 
 params = large_params(
-    spacing=Param(30.0, "arc distance between neighbours on the circle, m", float)
+    spacing=Param(30.0, "arc distance between neighbours on the circle, m", float, min=0.0),
+    anchor=Param(
+        "rim",
+        "where the leader is: 'rim' (on the ring, in reach of it however wide) or 'centre' "
+        "(the paper's centeredCircle; out of reach once wider than the range)",
+        str,
+        choices=("rim", "centre"),
+    ),
 )
 
 SCENARIO = register(
     Scenario(
         name="circle-large",
-        summary="n drones (default 1000) form a circle, O(K) slot allocation (pattern formation)",
+        summary="n drones (default 1000) form a ring through the leader, O(K) slot allocation "
+        "(pattern formation)",
         params=params,
         build=build,
         metrics=LARGE_METRICS,

@@ -449,6 +449,44 @@ def test_vshape_angle_arguments_are_checked():
         net.run(lambda: v_shape(mid() == LEADER, SPACING, OPENING, CONF, sweep=0.5), rounds=1)
 
 
+@pytest.mark.parametrize("n", [1, 2, 7, 48])
+@pytest.mark.parametrize("heading", [(0.0, 1.0), (0.6, -0.8)])
+def test_rim_circle_puts_leader_and_followers_evenly_on_one_circle(n, heading):
+    """``anchor="rim"``: the leader (the origin) and the ``n`` slots are the ``n + 1`` corners
+    of a regular polygon inscribed in a circle of the given radius, the ring trailing an
+    oriented leader; checked against the corners computed independently."""
+    r = 70.0
+    h = np.array([heading[0], heading[1], 0.0])
+    for oriented in (False, True):
+        off = Circle(r, oriented=oriented, anchor="rim")(np.arange(n), n, h, np)
+        back = -h if oriented else np.array([0.0, -1.0, 0.0])
+        centre = r * back
+        pts = np.concatenate([np.zeros((1, 3)), off])  # leader first
+        np.testing.assert_allclose(np.linalg.norm(pts - centre, axis=-1), r, atol=1e-9)
+        # walking the ranks, each step turns by the same angle around the centre: the corners
+        # of the regular (n+1)-gon, rank 0 and rank n-1 either side of the leader
+        rel = pts - centre
+        ang = np.arctan2(rel[:, 1], rel[:, 0])
+        step = np.mod(np.diff(np.concatenate([ang, ang[:1]])), 2 * math.pi)
+        np.testing.assert_allclose(step, step[0], atol=1e-9)
+        chord = 2 * r * math.sin(math.pi / (n + 1))
+        np.testing.assert_allclose(
+            np.linalg.norm(np.diff(np.concatenate([pts, pts[:1]]), axis=0), axis=-1),
+            chord,
+            atol=1e-9,
+        )
+        assert np.all(pts[:, 2] == 0.0)
+
+
+def test_circle_arguments_are_checked():
+    with pytest.raises(ValueError, match="anchor must be one of"):
+        Circle(50.0, anchor="edge")
+    with pytest.raises(ValueError, match="finite distance"):
+        Circle(float("inf"))
+    with pytest.raises(ValueError, match="finite distance"):
+        Circle(-1.0)
+
+
 def test_allocation_is_an_object_with_needs_positions():
     from macroswarm.swarm.pattern import Allocation
 

@@ -168,6 +168,43 @@ def test_v_reforms_after_30_percent_failures() -> None:
     np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
 
 
+def _large_run(scenario: str, duration: float, **over):
+    sc = get(scenario)
+    p = sc.resolve({"n": 49, "record_every": 10.0, **over})
+    p.update(seed=0, replicas=1, backend="numpy")
+    sim, run = sc.build(p)
+    return p, sim.run(duration, **run)
+
+
+def test_ring_wider_than_the_range_stays_in_reach_and_reforms_after_failures() -> None:
+    """``circle-large`` at 49 drones: a radius of 234 m, wider than the 200 m range. With the
+    leader on the ring (the default) nobody is cut off, and after 30 % of the drones fail the
+    survivors take exactly the ring's slots for their number; with the leader at the centre the
+    formed circle is out of its reach and every follower ends ``lost``."""
+    from macroswarm.swarm.pattern import Circle
+
+    p, res = _large_run("circle-large", 1400.0, failure_fraction=0.3, failure_at=700.0)
+    assert p["n"] * p["spacing"] / (2 * math.pi) > 200.0
+    times = np.asarray(res.times)
+    in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
+    lost = np.asarray(res.metrics["lost"])[:, 0]
+    assert in_slot[times == 690.0][0] >= 0.95 and lost[times == 690.0][0] == 0
+    assert in_slot[-1] >= 0.95 and lost[-1] == 0
+    alive = np.asarray(res.alive)[-1, 0]
+    lead = np.asarray(res.outputs["leader"])[-1, 0]
+    off = np.asarray(res.outputs["offset"])[-1, 0][alive & ~lead]
+    m = off.shape[0]
+    assert abs(m - 0.7 * 48) <= 1
+    ring = Circle(p["n"] * p["spacing"] / (2 * math.pi), anchor="rim")
+    want = ring(np.arange(m), m, np.array([0.0, 1.0, 0.0]), np)
+    key = lambda a: np.lexsort((np.round(a[:, 1], 3), np.round(a[:, 0], 3)))  # noqa: E731
+    np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
+
+    _, centred = _large_run("circle-large", 700.0, anchor="centre")
+    alive = np.asarray(centred.alive)[-1, 0]
+    assert np.asarray(centred.metrics["lost"])[-1, 0] == alive.sum() - 1  # every follower
+
+
 def _slot_changes(rank: np.ndarray) -> np.ndarray:
     """``(N,)`` how often each device's rank changed once it had one (``rank``: ``(T, N)``;
     99 for a device that never had one)."""

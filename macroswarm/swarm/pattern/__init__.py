@@ -68,10 +68,11 @@ from .formation import (
     slot_of,
 )
 from .ranking import TreeRanked, permutation_check, stable_ranks, tree_ranked, tree_ranks
-from .shapes import ARMS, DEFAULT_ARMS, Circle, Line, Shape, VShape
+from .shapes import ANCHORS, ARMS, DEFAULT_ARMS, Circle, Line, Shape, VShape
 
 __all__ = [
     "APPROACHES",
+    "ANCHORS",
     "ARMS",
     "DEFAULT_ARMS",
     "Allocation",

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..leader import NORTH
 
-__all__ = ["ARMS", "DEFAULT_ARMS", "NORTH", "Circle", "Line", "Shape", "VShape"]
+__all__ = ["ANCHORS", "ARMS", "DEFAULT_ARMS", "NORTH", "Circle", "Line", "Shape", "VShape"]
 
 ARMS = ("alternating", "halves")
 """How :class:`VShape` puts the followers on its two arms (see there)."""
@@ -83,30 +83,55 @@ class Line:
         return _rotate_to(off, heading, xp) if self.oriented else off
 
 
+ANCHORS = ("centre", "rim")
+"""Where :class:`Circle` puts its leader (see there)."""
+
+
 @dataclass(frozen=True)
 class Circle:
-    """Slots on a circle centred on the leader (ScaFi ``centeredCircle``).
+    """Slots on a circle around (ScaFi ``centeredCircle``) or through the leader.
 
-    Follower of rank ``i`` of ``n`` sits at angle ``2π·i/n`` (clockwise from north):
-    ``(sin·radius, cos·radius)``.
+    ``anchor`` says where the leader is:
+
+    * ``"centre"`` (default, the reference): follower of rank ``i`` of ``n`` sits at angle
+      ``2π·i/n`` clockwise from north, ``(sin·radius, cos·radius)``.
+    * ``"rim"``: the leader is on the circle, at its north point, and the circle lies south of
+      it (behind it, when ``oriented``); leader and followers share the circle evenly, follower
+      ``i`` at angle ``2π·(i+1)/(n+1)`` around the centre ``(0, −radius)``. A formed ring is
+      then a chain of neighbours through the leader, so it stays in the leader's reach however
+      wide it is; a centred circle wider than the communication range is cut off from its
+      leader once formed (its followers can only dead-reckon, and do not hear of failures).
 
     Args:
-        radius: circle radius, metres.
-        oriented: turn the circle with the leader's heading (rank 0 ahead of the leader).
+        radius: circle radius, metres (finite, ``>= 0``).
+        oriented: turn the circle with the leader's heading (rank 0 ahead of the leader for
+            ``"centre"``; the ring trailing the leader for ``"rim"``).
+        anchor: ``"centre"`` or ``"rim"``.
 
     Example:
         >>> offsets = Circle(50.0)(np.arange(4), 4, NORTH, np)  # N, E, S, W of the leader
+        >>> ring = Circle(50.0, anchor="rim")(np.arange(3), 3, NORTH, np)  # E, S, W of (0, -50)
         >>> v = form_shape(mid() == 0, ZERO, Circle(50.0), confidence=1.0)
     """
 
     radius: float
     oriented: bool = False
+    anchor: str = "centre"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.radius) and self.radius >= 0.0):
+            raise ValueError(f"Circle: radius must be a finite distance >= 0 m, got {self.radius}")
+        if self.anchor not in ANCHORS:
+            raise ValueError(f"Circle: anchor must be one of {ANCHORS}, got {self.anchor!r}")
 
     def __call__(self, rank: Any, n: Any, heading: Any, xp: Any) -> Any:
-        a = 2.0 * np.pi * rank / xp.maximum(n, 1)
-        off = xp.stack(
-            [xp.sin(a) * self.radius, xp.cos(a) * self.radius, xp.zeros_like(a)], axis=-1
-        )
+        if self.anchor == "rim":
+            a = 2.0 * np.pi * (rank + 1.0) / (xp.maximum(n, 0) + 1.0)
+            y = xp.cos(a) * self.radius - self.radius
+        else:
+            a = 2.0 * np.pi * rank / xp.maximum(n, 1)
+            y = xp.cos(a) * self.radius
+        off = xp.stack([xp.sin(a) * self.radius, y, xp.zeros_like(a)], axis=-1)
         return _rotate_to(off, heading, xp) if self.oriented else off
 
 
