@@ -7,6 +7,7 @@ Cases (each in its own subprocess, so that peak RSS is the case's own):
   followers within ε = 2 × confidence), wall time per simulated second (steady: a second,
   identical run after the compiling one on JAX), device-rounds per second, bytes per export
   (the exported leaves' bytes per device, from one evaluated round), peak RSS;
+* ``circle-large`` (the ring through its leader) and ``line-large`` at N = 1 000 (JAX), to form;
 * the paper's 49-drone V at B = 80 (JAX), ``tree`` vs ``id``: µs per device-round, steady.
 
 Usage: ``nice python bench/bench_formations.py [--quick]`` → ``bench/results/formations.md``
@@ -105,8 +106,8 @@ def cases(quick: bool) -> list[dict]:
     q = 0.1 if quick else 1.0
     v = "v-shape-large"
 
-    def case(name, backend, duration, replicas=1, steady=True, chunk=None, **over):
-        return {"name": name, "scenario": v, "backend": backend, "set": over,
+    def case(name, backend, duration, replicas=1, steady=True, chunk=None, scenario=v, **over):
+        return {"name": name, "scenario": scenario, "backend": backend, "set": over,
                 "duration": duration * q, "record_every": 20.0, "replicas": replicas,
                 "steady": steady, "chunk": chunk}  # fmt: skip
 
@@ -116,6 +117,8 @@ def cases(quick: bool) -> list[dict]:
         case("V N=10000 tree", "jax", 100, steady=False, n=10000),
         case("V N=1000 id", "jax", 200, steady=False, n=1000, allocation="id"),
         case("V N=1000 id", "numpy", 60, n=1000, allocation="id"),
+        case("ring N=1000 tree", "jax", 3000, steady=False, scenario="circle-large", n=1000),
+        case("line N=1000 tree", "jax", 3500, steady=False, scenario="line-large", n=1000),
         case("V 49 B=80 tree", "jax", 600, replicas=80, n=49),
         case("V 49 B=80 id", "jax", 600, replicas=80, n=49, allocation="id"),
         # the 10 000-drone V until it forms (paper geometry: arms ~150 km; long, run it alone
