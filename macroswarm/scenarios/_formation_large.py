@@ -104,13 +104,13 @@ def large_params(**extra: Param) -> dict[str, Param]:
     return params
 
 
-def allocation_of(p: dict[str, Any]) -> Any:
-    """The allocation object named by ``p["allocation"]``."""
+def allocation_of(p: dict[str, Any], keep_order: bool = False) -> Any:
+    """The allocation object named by ``p["allocation"]`` (``keep_order``: the tree's, see
+    :class:`~macroswarm.swarm.pattern.TreeRanked`)."""
     from ..swarm.pattern import TreeRanked, distance_based, id_based
 
-    return {"tree": TreeRanked(p["settle"]), "id": id_based, "distance": distance_based}[
-        p["allocation"]
-    ]
+    tree = TreeRanked(p["settle"], keep_order=keep_order)
+    return {"tree": tree, "id": id_based, "distance": distance_based}[p["allocation"]]
 
 
 def _metrics(eps: float) -> dict[str, Callable]:
@@ -146,15 +146,18 @@ def _metrics(eps: float) -> dict[str, Callable]:
     return {"in_slot": in_slot, "slot_error": slot_error, "lost": lost, "placed": placed}
 
 
-def build_large(p: dict[str, Any], shape: Any) -> tuple[Any, dict[str, Any]]:
-    """The ``Simulation`` and run options of a large formation scenario."""
+def build_large(
+    p: dict[str, Any], shape: Any, keep_order: bool = False
+) -> tuple[Any, dict[str, Any]]:
+    """The ``Simulation`` and run options of a large formation scenario (``keep_order``: for
+    the tree allocation, see :func:`allocation_of`)."""
     from ..sim import Failures, Simulation
     from ..swarm.pattern import formation
 
     positions, leader_id = lattice(p["n"], p["step"], p["jitter"], p["seed"])
     radius = p["radius"] if p["radius"] is not None else 4.0 / 3.0 * p["step"]
     lv = leader_velocity(p)
-    allocation = allocation_of(p)
+    allocation = allocation_of(p, keep_order)
 
     def program() -> dict[str, Any]:
         leader = mid() == leader_id

@@ -33,10 +33,11 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     from ..swarm.pattern import Circle
 
     if p["anchor"] == "rim":
-        shape = Circle(p["n"] * p["spacing"] / (2 * math.pi), anchor="rim")
-    else:
-        shape = Circle((p["n"] - 1) * p["spacing"] / (2 * math.pi))
-    return build_large(p, shape)
+        # consecutive ranks are neighbours on the formed ring: after failures the survivors
+        # keep their order (TreeRanked(keep_order=True))
+        ring = Circle(p["n"] * p["spacing"] / (2 * math.pi), anchor="rim")
+        return build_large(p, ring, keep_order=True)
+    return build_large(p, Circle((p["n"] - 1) * p["spacing"] / (2 * math.pi)))
 
 
 params = large_params(

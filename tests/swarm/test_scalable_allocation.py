@@ -27,13 +27,13 @@ from macroswarm.swarm.pattern import (
 SETTLE, RECHECK = 5.0, 5.0
 
 
-def ranking_program(leader_id: int = 0):
+def ranking_program(leader_id: int = 0, keep_order: bool = False):
     def program():
         lead = mid() == leader_id
         pot = formation_potential(lead)
         follower = ~lead & (pot < np.inf)
         live, _, _ = tree_ranks(pot, follower)
-        rank, n = stable_ranks(pot, lead, follower, SETTLE, recheck=RECHECK)
+        rank, n = stable_ranks(pot, lead, follower, SETTLE, recheck=RECHECK, keep_order=keep_order)
         return {"rank": rank, "n": n, "live": live, "hops": pot}
 
     return program
@@ -90,9 +90,10 @@ def test_distinct_slots_on_random_connected_graphs(n: int, seed: int) -> None:
     assert sorted(out["live"][0][followers].tolist()) == list(range(n - 1))
 
 
-def test_numpy_equals_jax() -> None:
+@pytest.mark.parametrize("keep_order", [False, True])
+def test_numpy_equals_jax(keep_order: bool) -> None:
     net = connected_network(30, 3, replicas=2)
-    prog = ranking_program(5)
+    prog = ranking_program(5, keep_order)
     a = net.run(prog, 60, backend="numpy").outputs
     b = net.run(prog, 60, backend="jax").outputs
     for k in ("rank", "n", "live"):
@@ -118,12 +119,12 @@ def _corrupt(state, rng: np.random.Generator, n: int):
     return dataclasses.replace(state, state=stored, export=export)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_converges_from_corrupted_state_within_a_diameter_bound(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "keep_order"), [(0, False), (1, False), (2, False), (0, True)])
+def test_converges_from_corrupted_state_within_a_diameter_bound(seed: int, keep_order) -> None:
     net = connected_network(25, seed + 20)
     d = hop_diameter(net)
     assert np.isfinite(d)
-    prog = ranking_program(0)
+    prog = ranking_program(0, keep_order)
     first = net.run(prog, int(10 * d + 10))
     rng = np.random.default_rng(seed)
     state = _corrupt(first.state, rng, 25)
@@ -131,6 +132,8 @@ def test_converges_from_corrupted_state_within_a_diameter_bound(seed: int) -> No
     # (2D), latching and the go (2D), plus the hysteresis a corrupted freeze may hold
     # (settle + recheck, at most twice: a corrupted epoch, then its redo)
     bound = int(10 * d + 2 * (SETTLE + RECHECK) + 10)
+    if keep_order:  # plus the wait for compacted ranks (none come on a random graph)
+        bound += int(SETTLE + 4 * d)
     out = net.run(prog, bound, state=state).outputs
     assert_permutation(out["rank"][0], out["n"][0], np.arange(25) != 0)
 
@@ -199,10 +202,103 @@ def test_ring_wider_than_the_range_stays_in_reach_and_reforms_after_failures() -
     want = ring(np.arange(m), m, np.array([0.0, 1.0, 0.0]), np)
     key = lambda a: np.lexsort((np.round(a[:, 1], 3), np.round(a[:, 0], 3)))  # noqa: E731
     np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
+    # the survivors kept their order around the ring (TreeRanked(keep_order=True)): each
+    # moved at most a few slots, not across the 468-m-wide ring (fresh tree ranks: up to 434 m)
+    before = np.asarray(res.outputs["offset"])[times == 690.0][0, 0][alive & ~lead]
+    moved = np.linalg.norm(off - before, axis=-1)
+    assert moved.max() < 100.0, moved.max()
 
     _, centred = _large_run("circle-large", 700.0, anchor="centre")
     alive = np.asarray(centred.alive)[-1, 0]
     assert np.asarray(centred.metrics["lost"])[-1, 0] == alive.sum() - 1  # every follower
+
+
+def _ring(n: int, spacing: float = 30.0, start: int = 0):
+    """``n`` devices ``spacing`` m apart on a circle, device ``(start + i) % n`` at step ``i``."""
+    a = 2 * np.pi * ((np.arange(n) - start) % n) / n
+    r = n * spacing / (2 * np.pi)
+    return np.stack([r * np.sin(a), r * np.cos(a), 0 * a], axis=1)
+
+
+def _held(n: int, seed: int, start: int = 0) -> np.ndarray:
+    """Increasing ranks with gaps along the ring from device ``start``; about a fifth hold
+    none, never three in a row (every holder's predecessor within 90 m)."""
+    rng = np.random.default_rng(seed)
+    along = np.cumsum(rng.integers(1, 3, n)) - 1
+    drop = rng.random(n) < 0.2
+    for i in range(2, n):
+        drop[i] &= not (drop[i - 1] and drop[i - 2])
+    held = np.where(drop, -1, along)
+    out = np.empty(n, np.int64)
+    out[(np.arange(n) + start) % n] = held
+    return out
+
+
+def _order_statistic(held: np.ndarray) -> np.ndarray:
+    """The exact answer: each holder's place among the holders (−1 elsewhere)."""
+    out = np.full(held.shape, -1)
+    h = np.flatnonzero(held >= 0)
+    out[h[np.argsort(held[h], kind="stable")]] = np.arange(h.size)
+    return out
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+@pytest.mark.parametrize(("seed", "start"), [(1, 0), (2, 17), (3, 41)])
+def test_compact_ranks_are_the_holders_order_on_a_ring(backend, seed, start) -> None:
+    """Across the ring's closure too (the highest ranks are in range of the lowest): within
+    one round per hop of a range's length along the ring (range 100 m: ~3 devices a hop)."""
+    from macroswarm.core import sense
+    from macroswarm.swarm.pattern import compact_ranks
+
+    n = 60
+    held = _held(n, seed, start)
+    net = Network(_ring(n, start=start)[None], 100.0)
+    prog = lambda: {"c": compact_ranks(sense("held"), mid() >= 0)}  # noqa: E731
+    out = net.run(prog, rounds=n // 3 + 4, sensors={"held": held[None]}, backend=backend)
+    np.testing.assert_array_equal(np.asarray(out.outputs["c"])[0], _order_statistic(held))
+
+
+def test_compact_ranks_start_afresh_for_a_new_tag() -> None:
+    """Counts left from other ranks (or garbage) under the old tag are not read under a new
+    one: the same bound as from scratch. Under the old tag, stale counts above the truth linger
+    (the largest candidate wins), which is what the tag is for."""
+    from macroswarm.core import sense
+    from macroswarm.swarm.pattern import compact_ranks
+
+    n = 60
+    held = _held(n, 5)
+    net = Network(_ring(n)[None], 100.0)
+    prog = lambda: {"c": compact_ranks(sense("held"), mid() >= 0, sense("tag"))}  # noqa: E731
+    full = np.arange(n)[None]  # everyone held a rank before: counts up to n-1
+    zero, one = np.zeros((1, n), np.int64), np.ones((1, n), np.int64)
+    first = net.run(prog, rounds=40, sensors={"held": full, "tag": zero})
+    want = _order_statistic(held)
+    stale = net.run(
+        prog, rounds=n // 3 + 4, state=first.state, sensors={"held": held[None], "tag": zero}
+    )
+    assert not np.array_equal(np.asarray(stale.outputs["c"])[0], want)
+    fresh = net.run(
+        prog, rounds=n // 3 + 4, state=first.state, sensors={"held": held[None], "tag": one}
+    )
+    np.testing.assert_array_equal(np.asarray(fresh.outputs["c"])[0], want)
+
+
+def test_compact_ranks_are_not_a_permutation_where_the_order_leaves_the_range() -> None:
+    """A line whose rank ``k`` sits at place ``7k mod 20``: consecutive ranks are 90 m or more
+    apart, beyond the 80 m range, the counts miss holders, and the result is not ``0 .. m-1``
+    (the allocation's permutation check then falls back to fresh tree ranks)."""
+    from macroswarm.core import sense
+    from macroswarm.swarm.pattern import compact_ranks
+
+    n = 20
+    pos = np.stack([np.arange(n) * 30.0, np.zeros(n), np.zeros(n)], axis=1)
+    held = np.empty(n, np.int64)
+    held[(7 * np.arange(n)) % n] = np.arange(n)
+    net = Network(pos[None], 80.0)
+    prog = lambda: {"c": compact_ranks(sense("held"), mid() >= 0)}  # noqa: E731
+    c = np.asarray(net.run(prog, rounds=40, sensors={"held": held[None]}).outputs["c"])[0]
+    assert sorted(c.tolist()) != list(range(n))
+    assert (c <= _order_statistic(held)).all()  # never above the truth
 
 
 def _slot_changes(rank: np.ndarray) -> np.ndarray:

@@ -67,7 +67,14 @@ from .formation import (
     formation_potential,
     slot_of,
 )
-from .ranking import TreeRanked, permutation_check, stable_ranks, tree_ranked, tree_ranks
+from .ranking import (
+    TreeRanked,
+    compact_ranks,
+    permutation_check,
+    stable_ranks,
+    tree_ranked,
+    tree_ranks,
+)
 from .shapes import ANCHORS, ARMS, DEFAULT_ARMS, Circle, Line, Shape, VShape
 
 __all__ = [
@@ -105,4 +112,5 @@ __all__ = [
     "tree_ranked",
     "tree_ranks",
     "v_shape",
+    "compact_ranks",
 ]

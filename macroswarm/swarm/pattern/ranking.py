@@ -58,6 +58,7 @@ __all__ = [
     "permutation_check",
     "stable_ranks",
     "collect_sum",
+    "compact_ranks",
     "sticky_parent",
     "tree_ranked",
     "tree_ranks",
@@ -236,6 +237,51 @@ def permutation_check(
     return Field((count >= 0) & (count <= size) & (got == want))
 
 
+def compact_ranks(held: Field, follower: Field, tag: Any = 0) -> Field:
+    """My place among the followers that hold a rank, in the order of those ranks: ``(B, N)``
+    int, the number of holders whose rank is below mine (−1 where I hold none, or do not know
+    it yet).
+
+    After a membership change this is the survivors' old ranks compacted to ``0 .. m−1``, so
+    that everyone keeps their order and moves as little as the shape allows. Computed along the
+    order, not the tree: through each lower-ranked neighbour ``p``, ``p``'s count plus the
+    holders in my range ranked from ``p`` to just below me, and the largest of those. A holder
+    out of range can only be missed, so no candidate is too large, and the one through a
+    neighbour whose holders up to me are all in range is exact: where every holder's
+    predecessor in the order is in its range (consecutive ranks are neighbours, as on a formed
+    ring), the counts are exact. The first holder (no holder ranked below it in range) counts 0.
+
+    Only neighbours computing for the same ``tag`` (``(B, N)`` int, e.g. the allocation's
+    epoch) are read, so that a new tag starts from scratch: the counts then only grow toward
+    the true ones, each hop of a range's length along the order in one round. (Counts left from
+    an earlier tag, or corrupted ones, would otherwise be kept by the largest-candidate rule
+    and fade one rank a round.) Where the counts cannot be exact (a gap in the order wider than
+    the range; shapes whose consecutive ranks lie apart) the result is not a permutation, and
+    :func:`permutation_check` says so. Three integers sent; O(K²) work per device (K neighbour
+    slots), independent of N.
+    """
+    xp = follower.xp
+    has = follower & (held >= 0)
+    key = mux(has, held, -1)
+    tag = mux(True, tag, 0)
+
+    def step(nb: tuple) -> tuple:
+        kn, gn, tn = nb  # the neighbours' ranks, counts and tags (last round)
+        lower = (kn >= 0) & (kn < key)
+        ready = lower & (tn == tag) & (gn >= 0)
+        lo = lower.data[:, :, 1:] & lower.mask[:, :, 1:]  # (B, N, K-1), self excluded
+        ok = ready.data[:, :, 1:] & ready.mask[:, :, 1:]
+        r, g = kn.data[:, :, 1:], gn.data[:, :, 1:]
+        # through neighbour j: its count plus the holders in range ranked from it to below me
+        between = (lo[:, :, None, :] & (r[:, :, None, :] >= r[:, :, :, None])).sum(axis=-1)
+        through = xp.where(ok, g + between, -1).max(axis=-1, initial=-1)
+        first = ~lo.any(axis=-1)  # no holder ranked below me in range
+        count = mux(has, Field(xp.where(first, 0, through)), -1)
+        return key, count, tag
+
+    return share((-1, -1, -1), step)[1]
+
+
 def stable_ranks(
     potential: Field,
     leader: Field,
@@ -245,6 +291,7 @@ def stable_ranks(
     width: int = 32,
     recheck: float = 20.0,
     descent: Descent | None = None,
+    keep_order: bool = False,
 ) -> tuple[Field, Field]:
     """Ranks that are frozen once formed and re-allocated only when they stop being valid.
 
@@ -261,6 +308,13 @@ def stable_ranks(
             state).
         descent: the neighbour each device reads along ``potential`` (for the leader's
             broadcast), already chosen (:func:`~macroswarm.lib.descent`); None: chosen here.
+        keep_order: after a membership change, freeze the survivors' ranks compacted in
+            their order (:func:`compact_ranks`) when they pass the check, in place of fresh
+            live ranks (whose pre-order follows the new tree, not the shape: on a formed ring
+            they send the survivors across it). The live ranks are then taken only if the
+            compacted ones have not passed within ``settle`` s plus four trips along the
+            tree's height of the new epoch. For shapes whose consecutive ranks are neighbours
+            once formed (a ring).
     Returns:
         ``(rank, n)``: ``(B, N)`` int, my rank (−1 if none), and ``(B, N)`` int, the number
         of followers the ranks are for.
@@ -283,9 +337,10 @@ def stable_ranks(
     now = timestamp()
 
     def step(state: tuple) -> tuple:
-        epoch, frozen, keep, n_fz, went, n_went, bad_for, full_at, small_at = state[:9]
-        lat_e, lat_r, (o_r, o_n) = state[9:]
-        # what the leader says (its state of the previous round), along the potential
+        epoch, frozen, keep, n_fz, went, n_went, bad_for, full_at, small_at, opened = state[:10]
+        lat_e, lat_r, (o_r, o_n) = state[10:]
+        # what the leader says (its state of the previous round), along the potential;
+        # keep: where the frozen ranks come from (0 live, 1 the slots kept, 2 compacted)
         h_epoch, h_frozen, h_keep, h_n, h_went, h_n_went = broadcast_along(
             potential, (epoch, frozen, keep, n_fz, went, n_went), metric, descent=descent
         )
@@ -310,8 +365,21 @@ def stable_ranks(
         # a new epoch keeps the slots followers fly to when they still are a permutation for
         # the count (a spurious epoch, e.g. a subtree cut off a while): no reshuffle
         kept_ok = permutation_check(parent, follower & (o_r >= 0), o_r, n_now, children)
-        freeze = ~frozen & (kept_ok | live_ok) & (n_now > 0)
-        l_keep = mux(freeze, kept_ok, keep)
+        compact = None
+        if keep_order:
+            compact = compact_ranks(o_r, follower, h_epoch)
+            compact_ok = permutation_check(parent, compact >= 0, compact, n_now, children)
+            # fresh live ranks only once the compacted ones had their time (after a first go:
+            # before it nobody holds a rank to compact)
+            # (an opening time in the future is corrupted state: counted from now)
+            waited = now - mux(opened > now, now, opened) > settle + 4.0 * height * dt
+            ready = kept_ok | compact_ok | (live_ok & ((went < 0) | waited))
+            source_of = mux(kept_ok, 1, mux(compact_ok, 2, 0))
+        else:
+            ready = kept_ok | live_ok
+            source_of = mux(kept_ok, 1, 0)
+        freeze = ~frozen & ready & (n_now > 0)
+        l_keep = mux(freeze, source_of, keep)
         l_epoch = mux(expire, epoch + 1, epoch)
         l_frozen = mux(expire, False, frozen | freeze)
         # followers hold still until every one has latched (else the first to move change
@@ -329,7 +397,7 @@ def stable_ranks(
         # round (no neighbour: it hears its own export, never frozen) or a new epoch do not
         # unlatch it (re-latching a live rank of the tree as it is by then takes someone
         # else's slot), and its latch of an epoch that had its go is its slot
-        source = mux(h_keep, o_r, live)
+        source = mux(h_keep == 1, o_r, live if compact is None else mux(h_keep == 2, compact, live))
         take = follower & h_frozen & (lat_e != h_epoch) & (source >= 0)
         f_e = mux(take, h_epoch, lat_e)
         f_r = mux(take, source, lat_r)
@@ -341,21 +409,22 @@ def stable_ranks(
         return (
             mux(root, l_epoch, h_epoch),
             mux(root, l_frozen, False),
-            mux(root, l_keep, False),
+            mux(root, l_keep, 0),
             mux(root, l_n, 0),
             mux(root, l_went, h_went),
             mux(root, l_n_went, h_n_went),
             mux(root, bad_for2, 0.0),
             mux(root, full_at2, now),
             mux(root, small_at2, now),
+            mux(root, mux(expire | (opened > now), now, opened), now),
             f_e,
             f_r,
             (out_r, out_n),
         )
 
-    init = (0, False, False, 0, -1, 0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
+    init = (0, False, 0, 0, -1, 0, 0.0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
     st = rep(init, step)
-    rank, n = st[11]
+    rank, n = st[12]
     return rank, n
 
 
@@ -371,6 +440,8 @@ class TreeRanked:
         settle: seconds the counts must say the membership changed before re-ranking.
         width: the most children a device numbers (message: 2 × width int32).
         recheck: seconds the frozen ranks may fail the permutation check before re-ranking.
+        keep_order: after a membership change, compact the survivors' ranks in their order
+            rather than rank the new tree afresh (see :func:`stable_ranks`; for a ring).
 
     Example:
         >>> v = v_shape(mid() == 0, 30.0, np.pi / 2, 1.0, allocation=tree_ranked)
@@ -380,6 +451,7 @@ class TreeRanked:
     settle: float = 30.0
     width: int = 32
     recheck: float = 20.0
+    keep_order: bool = False
     needs_positions: ClassVar[bool] = False
     scalable: ClassVar[bool] = True
 
@@ -403,7 +475,15 @@ class TreeRanked:
     ) -> tuple[Field, Field]:
         """``(rank, n)`` per device, ``(B, N)`` int each (see :func:`stable_ranks`)."""
         return stable_ranks(
-            potential, leader, follower, self.settle, metric, self.width, self.recheck, descent
+            potential,
+            leader,
+            follower,
+            self.settle,
+            metric,
+            self.width,
+            self.recheck,
+            descent,
+            self.keep_order,
         )
 
     def __call__(self, present: Any, positions: Any, slots: Any, xp: Any) -> Any:
