@@ -196,6 +196,9 @@ def _places(xp: Any, child: Any, child_size: Any, ids: Any, width: int) -> tuple
     return has, w_before, w_ids
 
 
+# where a frozen allocation's ranks come from (one byte in the leader's broadcast)
+_LIVE, _KEPT, _COMPACT = np.int8(0), np.int8(1), np.int8(2)
+
 _FINGERPRINT = stable_hash("ranking.permutation_check")
 
 
@@ -374,10 +377,10 @@ def stable_ranks(
             # (an opening time in the future is corrupted state: counted from now)
             waited = now - mux(opened > now, now, opened) > settle + 4.0 * height * dt
             ready = kept_ok | compact_ok | (live_ok & ((went < 0) | waited))
-            source_of = mux(kept_ok, 1, mux(compact_ok, 2, 0))
+            source_of = mux(kept_ok, _KEPT, mux(compact_ok, _COMPACT, _LIVE))
         else:
             ready = kept_ok | live_ok
-            source_of = mux(kept_ok, 1, 0)
+            source_of = mux(kept_ok, _KEPT, _LIVE)
         freeze = ~frozen & ready & (n_now > 0)
         l_keep = mux(freeze, source_of, keep)
         l_epoch = mux(expire, epoch + 1, epoch)
@@ -397,7 +400,11 @@ def stable_ranks(
         # round (no neighbour: it hears its own export, never frozen) or a new epoch do not
         # unlatch it (re-latching a live rank of the tree as it is by then takes someone
         # else's slot), and its latch of an epoch that had its go is its slot
-        source = mux(h_keep == 1, o_r, live if compact is None else mux(h_keep == 2, compact, live))
+        source = mux(
+            h_keep == _KEPT,
+            o_r,
+            live if compact is None else mux(h_keep == _COMPACT, compact, live),
+        )
         take = follower & h_frozen & (lat_e != h_epoch) & (source >= 0)
         f_e = mux(take, h_epoch, lat_e)
         f_r = mux(take, source, lat_r)
@@ -409,7 +416,7 @@ def stable_ranks(
         return (
             mux(root, l_epoch, h_epoch),
             mux(root, l_frozen, False),
-            mux(root, l_keep, 0),
+            mux(root, l_keep, _LIVE),
             mux(root, l_n, 0),
             mux(root, l_went, h_went),
             mux(root, l_n_went, h_n_went),
@@ -422,7 +429,7 @@ def stable_ranks(
             (out_r, out_n),
         )
 
-    init = (0, False, 0, 0, -1, 0, 0.0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
+    init = (0, False, _LIVE, 0, -1, 0, 0.0, 0.0, 0.0, 0.0, -1, -1, (-1, 0))
     st = rep(init, step)
     rank, n = st[12]
     return rank, n
