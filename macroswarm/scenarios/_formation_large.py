@@ -19,11 +19,13 @@ shared by every device one crowd made every device's tick pay for it. A crowded 
 its range toward 20 neighbours; elsewhere (the lattice, the formed V: at most ~14 within
 200 m) it is the unit disk. ``--set adaptive_range=0`` keeps the unit disk throughout.
 
-``leader − me`` is corrected for the followers' motion (``compensate``, default true; see
-:func:`~macroswarm.swarm.leader.vector_to_leader`): summed as they are, the hop vectors along an
-arm whose followers all fly outward are off by 5.5 m a hop, and a group cut off meanwhile
-dead-reckons from that estimate to a point hundreds of metres beside its slots, out of range
-of the arm for good (23.5 % of a 10 000-drone V).
+``leader − me`` is corrected for the motion of the followers and of the leader since their
+last round (``compensate``, default true; see :func:`~macroswarm.swarm.leader.vector_to_leader`):
+summed as they are, the hop vectors along an arm whose followers all fly outward are off by
+5.5 m a hop, and a group cut off meanwhile dead-reckons from that estimate to a point hundreds
+of metres beside its slots, out of range of the arm for good (23.5 % of a 10 000-drone V); and
+behind a moving leader each hop adds a round's flight of the leader (2 m/s, 120 drones: the
+followers 11 m behind their slots on average, in_slot 0).
 
 Metrics: ``in_slot``, ``slot_error``, ``lost`` as in :mod:`._formation`, with the leader's id
 taken from the recorded ``leader`` column, and ``placed`` (the fraction of the followers that
@@ -88,8 +90,8 @@ def large_params(**extra: Param) -> dict[str, Param]:
         ),
         "compensate": Param(
             True,
-            "correct leader − me for the followers' motion since their last round (false: the "
-            "reference's plain sum of hop vectors)",
+            "correct leader − me for the followers' and the leader's motion since their last "
+            "round (false: the reference's plain sum of hop vectors)",
             bool,
         ),
         "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),

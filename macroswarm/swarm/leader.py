@@ -78,9 +78,12 @@ def vector_to_leader(
     the devices along the chain move, the sum is off by what each of them moved since its last
     round, and along a chain of h hops all flying the same way that adds up (at the paper's
     20 km/h: 5.5 m a hop a round, hundreds of metres along a long arm). With ``velocity``, each
-    neighbour's value is advanced by its velocity over its age (``v − velocity_nbr · (now −
-    time_nbr)``), which is exact while the devices keep their velocity; what is left is what
-    they changed it by in a round.
+    neighbour's value is advanced over its age by the neighbour's velocity and by the leader's
+    (``v + (velocity_leader − velocity_nbr) · (now − time_nbr)``; the leader's velocity travels
+    with the sum, from the leader's own ``velocity``), which is exact while they keep their
+    velocities; what is left is what they changed them by in a round. Without the leader's
+    term, a moving leader's followers lag behind their slots by its speed times the summed
+    ages, about one round a hop (2 m/s, 1 800 m from the leader: 19 m behind).
 
     Args:
         source: boolean field ``(B, N)``, true at leaders.
@@ -111,20 +114,26 @@ def vector_to_leader(
             return v + hop
     else:
         now = timestamp()
-        nb_vel, nb_time = nbr((as_field(velocity), now))
+        vel = as_field(velocity)
+        nb_vel, nb_time = nbr((vel, now))
         slotwise = (nb_vel, now - nb_time, nbr_vector())
 
         def acc(v: Any, vel: Any, age: Any, hop: Any) -> Any:
-            return v - vel * age + hop
+            # (leader − me, the leader's velocity): both advanced to now
+            rel, lead_vel = v
+            return rel + (lead_vel - vel) * age + hop, lead_vel
 
+    if potential is None and descent is not None:
+        raise ValueError(
+            "vector_to_leader: a descent is the choice along a given potential; pass "
+            "potential= with it (or neither)"
+        )
+    start = ZERO if velocity is None else (ZERO, vel)
     if potential is None:
-        if descent is not None:
-            raise ValueError(
-                "vector_to_leader: a descent is the choice along a given potential; pass "
-                "potential= with it (or neither)"
-            )
-        return G(source, ZERO, acc, metric, slotwise=slotwise)
-    return G_along(potential, ZERO, acc, metric, slotwise=slotwise, descent=descent)
+        out = G(source, start, acc, metric, slotwise=slotwise)
+    else:
+        out = G_along(potential, start, acc, metric, slotwise=slotwise, descent=descent)
+    return out if velocity is None else out[0]
 
 
 def sink_at(source: Any) -> Field:

@@ -82,6 +82,46 @@ def test_vector_to_leader_corrected_for_motion_along_a_moving_chain(backend: str
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_vector_to_leader_corrected_for_a_moving_leader(backend: str) -> None:
+    """The leader flies too, another way than the chain: advanced by the neighbours'
+    velocities only, the sum is ``leader − me`` for where the leader was h rounds ago (off by
+    its velocity times h at hop h); advanced by the leader's velocity as well, it is exact."""
+    from macroswarm.core import nbr, nbr_vector, timestamp
+    from macroswarm.lib import G_along
+    from macroswarm.sim import Simulation
+
+    n = 10
+    pos = np.stack([20.0 * np.arange(n), np.zeros(n), np.zeros(n)], -1)
+    v_lead = np.array([-0.5, 1.5, 0.0])
+
+    def program():
+        lead = mid() == 0
+        pot = gradient(lead, hops)
+        vel = sense("velocity")
+        nb_vel, nb_time = nbr((vel, timestamp()))
+        own_only = G_along(  # the correction for the chain's motion alone
+            pot,
+            ZERO,
+            lambda v, w, age, hop: v - w * age + hop,
+            hops,
+            slotwise=(nb_vel, timestamp() - nb_time, nbr_vector()),
+        )
+        return {
+            "velocity": mux(lead, v_lead, vec(0.0, 1.0, 0.0)),
+            "own_only": own_only,
+            "moving": vector_to_leader(lead, hops, potential=pot, velocity=vel),
+        }
+
+    sim = Simulation(program, pos, radius=30.0, dt=1.0, max_speed=2.0, backend=backend)
+    res = sim.run(15.0, record=("own_only", "moving", "position"))
+    p = np.asarray(res.outputs["position"])[-1, 0]
+    want = p[0] - p
+    own = np.asarray(res.outputs["own_only"])[-1, 0] - want
+    np.testing.assert_allclose(own, -np.arange(n)[:, None] * v_lead, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(res.outputs["moving"])[-1, 0], want, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
 def test_align_with_leader_and_heading_on_a_fixed_network(backend: str) -> None:
     net = Network(START, 40.0)
     rng = np.random.default_rng(0)

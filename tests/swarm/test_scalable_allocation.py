@@ -301,6 +301,16 @@ def test_compact_ranks_are_not_a_permutation_where_the_order_leaves_the_range() 
     assert (c <= _order_statistic(held)).all()  # never above the truth
 
 
+def test_large_v_keeps_up_with_a_moving_leader() -> None:
+    """``v-shape-large`` with its leader flying at 2 m/s: every follower within ε of its slot
+    over the last 200 s (``leader − me`` advanced by the leader's velocity too; without it the
+    followers lagged a round's flight a hop behind: in_slot 0.04, slot error 5.2 m)."""
+    p, res = _large_run("v-shape-large", 900.0, leader_speed=2.0)
+    in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
+    assert in_slot[-20:].min() >= 0.95
+    assert np.asarray(res.metrics["slot_error"])[-1, 0] < 1.0
+
+
 def _slot_changes(rank: np.ndarray) -> np.ndarray:
     """``(N,)`` how often each device's rank changed once it had one (``rank``: ``(T, N)``;
     99 for a device that never had one)."""

@@ -392,7 +392,7 @@ def formation(
         n_ids: number of possible device ids M (ids are ``0..M-1``; default: N).
         sensed_velocity: ``(B, N, 3)`` m/s, each device's velocity (e.g. ``sense("velocity")``
             in the simulator): ``leader − me`` is then corrected for how far the devices along
-            the chain moved since their last round (see
+            the chain, and the leader, moved since their last round (see
             :func:`~macroswarm.swarm.leader.vector_to_leader`). Worth it when many followers
             fly the same way along long chains (the large formations); None (default, the
             reference) sums the hop vectors as they are.
