@@ -82,6 +82,12 @@ def find_parent(potential: FieldLike, descent: Descent | None = None) -> Field:
         pot = nbr(potential)
         best, pid = pot.min_select((pot, nbr(mid())), include_self=False)
         return mux(best < potential, pid, -1)
+    return parent_along(potential, descent)[0]
+
+
+def parent_along(potential: FieldLike, descent: Descent) -> tuple[Field, Field]:
+    """:func:`find_parent` with a ``descent``, and the parent's slot: ``(parent, slot)``,
+    ``(B, N)`` int each (−1 and 0 where the descent's neighbour is not below me)."""
     if not isinstance(descent, Descent):
         raise TypeError(
             "find_parent / C: descent must be a Descent (lib.descent(potential, metric) or "
@@ -89,7 +95,7 @@ def find_parent(potential: FieldLike, descent: Descent | None = None) -> Field:
         )
     slot, empty = descent.choice()
     below = ~empty & (descent.potential.at(slot) < potential)
-    return mux(below, nbr(mid()).at(slot), -1)
+    return mux(below, nbr(mid()).at(slot), -1), mux(below, slot, 0)
 
 
 def C(

@@ -114,8 +114,8 @@ def vector_to_leader(
             return v + hop
     else:
         now = timestamp()
-        vel = as_field(velocity)
-        nb_vel, nb_time = nbr((vel, now))
+        own_vel = as_field(velocity)
+        nb_vel, nb_time = nbr((own_vel, now))
         slotwise = (nb_vel, now - nb_time, nbr_vector())
 
         def acc(v: Any, vel: Any, age: Any, hop: Any) -> Any:
@@ -128,7 +128,7 @@ def vector_to_leader(
             "vector_to_leader: a descent is the choice along a given potential; pass "
             "potential= with it (or neither)"
         )
-    start = ZERO if velocity is None else (ZERO, vel)
+    start = ZERO if velocity is None else (ZERO, own_vel)
     if potential is None:
         out = G(source, start, acc, metric, slotwise=slotwise)
     else:

@@ -45,11 +45,23 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ...core import Field, NbrField, delta_time, mid, mux, nbr, rep, share, timestamp
+from ...core import (
+    Field,
+    NbrField,
+    as_field,
+    delta_time,
+    mid,
+    mux,
+    nbr,
+    rep,
+    share,
+    timestamp,
+)
 from ...core.backend import computed_once, prefix_sum, take_along
 from ...core.random import hash_counters, stable_hash
 from ...lib import Descent, broadcast_along
 from ...lib import descent as lib_descent
+from ...lib.accumulation import parent_along
 from ...lib.distances import DistanceMetric, hops
 from ...lib.idmap import first_true
 
@@ -80,12 +92,9 @@ def sticky_parent(potential: Field, descent: Descent | None = None) -> Field:
 def _sticky(potential: Field, descent: Descent | None) -> tuple[Field, Field]:
     """:func:`sticky_parent` and the parent's slot, ``(B, N)`` int (0 where no parent)."""
     along = lib_descent(potential, hops) if descent is None else descent
-    chosen, empty = along.choice()
+    fresh, fresh_slot = parent_along(potential, along)
     pot = along.potential
     ids = nbr(mid())
-    below = ~empty & (pot.at(chosen) < potential)
-    fresh = mux(below, ids.at(chosen), -1)
-    fresh_slot = mux(below, chosen, 0)
     slot: list[Field] = []
 
     def step(prev: Field) -> Field:
@@ -266,7 +275,7 @@ def compact_ranks(held: Field, follower: Field, tag: Any = 0) -> Field:
     xp = follower.xp
     has = follower & (held >= 0)
     key = mux(has, held, -1)
-    tag = mux(True, tag, 0)
+    tag = as_field(tag)
 
     def step(nb: tuple) -> tuple:
         kn, gn, tn = nb  # the neighbours' ranks, counts and tags (last round)
