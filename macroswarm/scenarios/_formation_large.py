@@ -80,6 +80,12 @@ def large_params(**extra: Param) -> dict[str, Param]:
             choices=ALLOCATIONS,
         ),
         "settle": Param(10.0, "tree allocation: seconds before a bad freeze is redone", float),
+        "keep_order": Param(
+            True,
+            "tree allocation: after a membership change, the survivors keep their order along "
+            "the shape (false: the new tree is ranked afresh; a V with alternating arms always is)",
+            bool,
+        ),
         "capacity": Param(32, "neighbour slots per device, self included", int, min=2),
         "adaptive_range": Param(
             20,
@@ -106,12 +112,13 @@ def large_params(**extra: Param) -> dict[str, Param]:
     return params
 
 
-def allocation_of(p: dict[str, Any], keep_order: bool = False) -> Any:
-    """The allocation object named by ``p["allocation"]`` (``keep_order``: the tree's, see
+def allocation_of(p: dict[str, Any], keep_order: bool = True) -> Any:
+    """The allocation object named by ``p["allocation"]`` (the tree's keeps the survivors'
+    order if ``p["keep_order"]`` and ``keep_order``, the shape allowing it; see
     :class:`~macroswarm.swarm.pattern.TreeRanked`)."""
     from ..swarm.pattern import TreeRanked, distance_based, id_based
 
-    tree = TreeRanked(p["settle"], keep_order=keep_order)
+    tree = TreeRanked(p["settle"], keep_order=bool(p["keep_order"] and keep_order))
     return {"tree": tree, "id": id_based, "distance": distance_based}[p["allocation"]]
 
 
@@ -149,10 +156,10 @@ def _metrics(eps: float) -> dict[str, Callable]:
 
 
 def build_large(
-    p: dict[str, Any], shape: Any, keep_order: bool = False
+    p: dict[str, Any], shape: Any, keep_order: bool = True
 ) -> tuple[Any, dict[str, Any]]:
-    """The ``Simulation`` and run options of a large formation scenario (``keep_order``: for
-    the tree allocation, see :func:`allocation_of`)."""
+    """The ``Simulation`` and run options of a large formation scenario (``keep_order``: whether
+    the shape lets the tree allocation keep the survivors' order, see :func:`allocation_of`)."""
     from ..sim import Failures, Simulation
     from ..swarm.pattern import formation
 

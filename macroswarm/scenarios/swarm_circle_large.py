@@ -36,9 +36,9 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 
     if p["anchor"] == "rim":
         # consecutive ranks are neighbours on the formed ring: after failures the survivors
-        # keep their order (TreeRanked(keep_order=True))
+        # keep their order (keep_order, TreeRanked(keep_order=True))
         ring = Circle(p["n"] * p["spacing"] / (2 * math.pi), anchor="rim")
-        return build_large(p, ring, keep_order=True)
+        return build_large(p, ring)
     return build_large(p, Circle((p["n"] - 1) * p["spacing"] / (2 * math.pi)))
 
 

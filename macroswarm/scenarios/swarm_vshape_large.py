@@ -18,7 +18,9 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     from ..swarm.pattern import VShape
 
-    return build_large(p, VShape(p["spacing"], math.radians(p["opening"]), p["arms"]))
+    v = VShape(p["spacing"], math.radians(p["opening"]), p["arms"])
+    # the survivors keep their order along each arm (keep_order) only with arms by halves
+    return build_large(p, v, keep_order=v.rank_order == "halves")
 
 
 params = large_params(

@@ -27,13 +27,15 @@ from macroswarm.swarm.pattern import (
 SETTLE, RECHECK = 5.0, 5.0
 
 
-def ranking_program(leader_id: int = 0, keep_order: bool = False):
+def ranking_program(leader_id: int = 0, keep_order: bool = False, order: str = "chain"):
     def program():
         lead = mid() == leader_id
         pot = formation_potential(lead)
         follower = ~lead & (pot < np.inf)
         live, _, _ = tree_ranks(pot, follower)
-        rank, n = stable_ranks(pot, lead, follower, SETTLE, recheck=RECHECK, keep_order=keep_order)
+        rank, n = stable_ranks(
+            pot, lead, follower, SETTLE, recheck=RECHECK, keep_order=keep_order, order=order
+        )
         return {"rank": rank, "n": n, "live": live, "hops": pot}
 
     return program
@@ -90,10 +92,12 @@ def test_distinct_slots_on_random_connected_graphs(n: int, seed: int) -> None:
     assert sorted(out["live"][0][followers].tolist()) == list(range(n - 1))
 
 
-@pytest.mark.parametrize("keep_order", [False, True])
-def test_numpy_equals_jax(keep_order: bool) -> None:
+@pytest.mark.parametrize(
+    ("keep_order", "order"), [(False, "chain"), (True, "chain"), (True, "halves")]
+)
+def test_numpy_equals_jax(keep_order: bool, order: str) -> None:
     net = connected_network(30, 3, replicas=2)
-    prog = ranking_program(5, keep_order)
+    prog = ranking_program(5, keep_order, order)
     a = net.run(prog, 60, backend="numpy").outputs
     b = net.run(prog, 60, backend="jax").outputs
     for k in ("rank", "n", "live"):
@@ -119,12 +123,16 @@ def _corrupt(state, rng: np.random.Generator, n: int):
     return dataclasses.replace(state, state=stored, export=export)
 
 
-@pytest.mark.parametrize(("seed", "keep_order"), [(0, False), (1, False), (2, False), (0, True)])
-def test_converges_from_corrupted_state_within_a_diameter_bound(seed: int, keep_order) -> None:
+@pytest.mark.parametrize(
+    ("seed", "keep_order", "order"),
+    [(0, False, "chain"), (1, False, "chain"), (2, False, "chain"), (0, True, "chain"),
+     (1, True, "halves")],
+)  # fmt: skip
+def test_converges_from_corrupted_state_within_a_diameter_bound(seed, keep_order, order) -> None:
     net = connected_network(25, seed + 20)
     d = hop_diameter(net)
     assert np.isfinite(d)
-    prog = ranking_program(0, keep_order)
+    prog = ranking_program(0, keep_order, order)
     first = net.run(prog, int(10 * d + 10))
     rng = np.random.default_rng(seed)
     state = _corrupt(first.state, rng, 25)
@@ -138,18 +146,31 @@ def test_converges_from_corrupted_state_within_a_diameter_bound(seed: int, keep_
     assert_permutation(out["rank"][0], out["n"][0], np.arange(25) != 0)
 
 
-def _v_run(n_alive_fraction: float, duration: float, **over):
-    sc = get("v-shape-large")
-    p = sc.resolve({"n": 49, "record_every": 10.0, "settle": 20.0, **over})
-    p.update(seed=0, replicas=1, backend="numpy")
-    if n_alive_fraction < 1:
-        p.update(failure_fraction=1 - n_alive_fraction)
-    sim, run = sc.build(p)
-    return p, sim.run(duration, **run)
+def _ranks_of(offsets: np.ndarray, shape, n: int) -> np.ndarray:
+    """The rank of each slot offset ``(m, 3)`` in ``shape`` for ``n`` followers (a static
+    leader heads north); asserts every offset is one of the shape's slots."""
+    want = shape(np.arange(n), n, np.array([0.0, 1.0, 0.0]), np)
+    d = np.linalg.norm(offsets[:, None, :] - want[None], axis=-1)
+    assert (d.min(axis=1) < 1e-6).all()
+    return d.argmin(axis=1)
 
 
-def test_v_reforms_after_30_percent_failures() -> None:
-    p, res = _v_run(0.7, 1200.0, failure_at=500.0)
+@pytest.mark.parametrize("scenario", ["v-shape-large", "line-large"])
+def test_reforms_after_30_percent_failures_keeping_the_order(scenario: str) -> None:
+    """49 drones, 30 % removed once formed: the survivors take exactly the shape's slots for
+    their number, each arm's in its old order (``keep_order``: each arm compacted on its own,
+    the longer arm's surplus at the other's tip), and move less than when the new tree is
+    ranked afresh."""
+    from macroswarm.swarm.pattern import Line
+
+    def run(keep_order: bool):
+        sc = get(scenario)
+        p = sc.resolve({"n": 49, "record_every": 10.0, "settle": 20.0, "keep_order": keep_order})
+        p.update(seed=0, replicas=1, backend="numpy", failure_fraction=0.3, failure_at=500.0)
+        sim, run = sc.build(p)
+        return p, sim.run(1200.0, **run)
+
+    p, res = run(True)
     in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
     times = np.asarray(res.times)
     assert in_slot[times == 490.0][0] >= 0.95  # formed before the failures
@@ -159,16 +180,31 @@ def test_v_reforms_after_30_percent_failures() -> None:
     placed = np.asarray(res.metrics["placed"])[:, 0]
     assert placed[0] == 0.0 and placed[times == 490.0][0] == 1.0 and placed[-1] == 1.0
     assert (in_slot <= placed).all()
-    # the slots are those of the V for the number of alive followers
+    # the slots are those of the shape for the number of alive followers
     alive = np.asarray(res.alive)[-1, 0]
     lead = np.asarray(res.outputs["leader"])[-1, 0]
-    off = np.asarray(res.outputs["offset"])[-1, 0][alive & ~lead]
+    survivors = alive & ~lead
+    offsets = np.asarray(res.outputs["offset"])[:, 0]
+    off, before = offsets[-1][survivors], offsets[times == 490.0][0][survivors]
     m = off.shape[0]
     assert abs(m - 0.7 * 48) <= 1
-    v = VShape(p["spacing"], math.radians(p["opening"]), p["arms"])
-    want = v(np.arange(m), m, np.array([0.0, 1.0, 0.0]), np)
-    key = lambda a: np.lexsort((np.round(a[:, 1], 3), np.round(a[:, 0], 3)))  # noqa: E731
-    np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
+    if scenario == "v-shape-large":
+        shape = VShape(p["spacing"], math.radians(p["opening"]), p["arms"])
+    else:
+        shape = Line(p["spacing"])
+    new, old = _ranks_of(off, shape, m), _ranks_of(before, shape, 48)
+    assert sorted(new.tolist()) == list(range(m))
+    # in their old order along the chain from one tip through the leader to the other,
+    # cut in halves again for their number: only beside the leader does anyone change arms
+    from macroswarm.swarm.pattern import along_halves, halves_of
+
+    place = along_halves(old, 48)
+    np.testing.assert_array_equal(new, halves_of(np.argsort(np.argsort(place)), m))
+    moved = np.linalg.norm(off - before, axis=-1)
+    _, fresh = run(False)
+    f_off = np.asarray(fresh.outputs["offset"])[:, 0]
+    f_moved = np.linalg.norm(f_off[-1][survivors] - f_off[times == 490.0][0][survivors], axis=-1)
+    assert np.median(moved) < 0.7 * np.median(f_moved), (np.median(moved), np.median(f_moved))
 
 
 def _large_run(scenario: str, duration: float, **over):
@@ -256,6 +292,50 @@ def test_compact_ranks_are_the_holders_order_on_a_ring(backend, seed, start) -> 
     prog = lambda: {"c": compact_ranks(sense("held"), mid() >= 0)}  # noqa: E731
     out = net.run(prog, rounds=n // 3 + 4, sensors={"held": held[None]}, backend=backend)
     np.testing.assert_array_equal(np.asarray(out.outputs["c"])[0], _order_statistic(held))
+
+
+@pytest.mark.parametrize("opening", [0.0, math.pi / 3, math.pi / 2, math.pi])
+@pytest.mark.parametrize("n", [1, 2, 7, 12])
+def test_halves_lie_along_one_chain_through_the_leader(opening: float, n: int) -> None:
+    """``along_halves`` numbers a two-armed shape's slots along one chain (first arm's tip,
+    ..., its front, the second's front, ..., its tip): consecutive places are one spacing
+    apart, or the two fronts flanking the leader; ``halves_of`` is its inverse."""
+    from macroswarm.swarm.pattern import Line, along_halves, halves_of
+
+    rank = np.arange(n)
+    place = along_halves(rank, n)
+    assert sorted(place.tolist()) == list(range(n))
+    np.testing.assert_array_equal(halves_of(place, n), rank)
+    assert (along_halves(np.array([-1]), n) == -1).all()
+    for shape in (VShape(30.0, opening), Line(30.0)):
+        slots = shape(rank, n, np.array([0.0, 1.0, 0.0]), np)[np.argsort(place)]
+        gaps = np.linalg.norm(np.diff(slots, axis=0), axis=-1)
+        fronts = 60.0 * math.sin(opening / 2) if isinstance(shape, VShape) else 60.0
+        assert (gaps <= max(30.0, fronts) + 1e-9).all(), gaps
+        # it starts at the first arm's tip: the farthest of that arm from the leader
+        d = np.linalg.norm(slots, axis=-1)
+        assert d[0] == d[: (n + 1) // 2].max()
+
+
+def test_keep_order_refuses_a_v_with_alternating_arms() -> None:
+    """Its consecutive ranks lie on opposite arms: no order to keep, said at once."""
+    v = VShape(30.0, math.pi / 2, arms="alternating")
+    assert v.rank_order == "alternating"
+    assert VShape(30.0, math.pi / 2).rank_order == "halves"
+
+    def prog():
+        return formation(mid() == 0, v, 1.0, allocation=TreeRanked(keep_order=True)).velocity
+
+    with pytest.raises(ValueError, match="arms='halves'"):
+        Network(np.zeros((1, 3, 3)), 1.0).run(prog, 1)
+    with pytest.raises(ValueError, match="order must be one of"):
+        Network(np.zeros((1, 3, 3)), 1.0).run(
+            lambda: stable_ranks(mid() * 0.0, mid() == 0, mid() > 0, order="spiral")[0], 1
+        )
+    # without keep_order the alternating V is ranked afresh, as before
+    Network(np.zeros((1, 3, 3)), 1.0).run(
+        lambda: formation(mid() == 0, v, 1.0, allocation=tree_ranked).velocity, 1
+    )
 
 
 def test_compact_ranks_start_afresh_for_a_new_tag() -> None:

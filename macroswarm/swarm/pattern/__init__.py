@@ -68,8 +68,11 @@ from .formation import (
     slot_of,
 )
 from .ranking import (
+    ORDERS,
     TreeRanked,
+    along_halves,
     compact_ranks,
+    halves_of,
     permutation_check,
     stable_ranks,
     tree_ranked,
@@ -89,6 +92,7 @@ __all__ = [
     "IdBased",
     "LeaderNews",
     "Line",
+    "ORDERS",
     "Shape",
     "TreeRanked",
     "VShape",
@@ -113,4 +117,6 @@ __all__ = [
     "tree_ranks",
     "v_shape",
     "compact_ranks",
+    "along_halves",
+    "halves_of",
 ]

@@ -431,7 +431,10 @@ def formation(
     scalable = getattr(allocation, "scalable", False)
     if scalable:  # O(K) ranks along the tree (ranking.TreeRanked): no id map at all
         follower = ~lead & (potential < np.inf)
-        tree_rank, tree_n = allocation.ranks(potential, lead, follower, metric, descent=along)
+        order = getattr(shape, "rank_order", "chain")  # for keep_order (ranking.ORDERS)
+        tree_rank, tree_n = allocation.ranks(
+            potential, lead, follower, metric, descent=along, order=order
+        )
         message: Any = Field(xp.zeros(me.data.shape, dtype=bool))
     elif allocation.needs_positions:
         members = me.map(lambda a: a[..., None] == xp.arange(m)) & ~lead.map(lambda a: a[..., None])

@@ -66,6 +66,7 @@ from ...lib.distances import DistanceMetric, hops
 from ...lib.idmap import first_true
 
 __all__ = [
+    "ORDERS",
     "TreeRanked",
     "permutation_check",
     "stable_ranks",
@@ -74,6 +75,8 @@ __all__ = [
     "sticky_parent",
     "tree_ranked",
     "tree_ranks",
+    "along_halves",
+    "halves_of",
 ]
 
 
@@ -205,6 +208,10 @@ def _places(xp: Any, child: Any, child_size: Any, ids: Any, width: int) -> tuple
     return has, w_before, w_ids
 
 
+ORDERS = ("chain", "halves")
+"""How a shape lays its ranks out, for :func:`stable_ranks`'s ``keep_order`` (a shape's
+``rank_order``): one chain of consecutive neighbours, or two from the leader (halves)."""
+
 # where a frozen allocation's ranks come from (one byte in the leader's broadcast)
 _LIVE, _KEPT, _COMPACT = np.int8(0), np.int8(1), np.int8(2)
 
@@ -294,6 +301,24 @@ def compact_ranks(held: Field, follower: Field, tag: Any = 0) -> Field:
     return share((-1, -1, -1), step)[1]
 
 
+def along_halves(rank: Any, n: Any) -> Any:
+    """A two-armed shape's ranks by halves (:class:`~.shapes.VShape`, :class:`~.shapes.Line`:
+    the first ``h = ceil(n/2)`` ranks on the first arm from the leader outward, the rest on the
+    second) as places along one chain through the leader: the first arm's tip is 0, its front
+    ``h − 1``, the second arm's front ``h``, its tip ``n − 1``. Consecutive places are
+    neighbouring slots (the two fronts too: they flank the leader). Fields or arrays; −1 where
+    ``rank`` is negative."""
+    h = (n + 1) // 2
+    where = mux if isinstance(rank, Field) else np.where
+    return where(rank >= 0, where(rank >= h, rank, h - 1 - rank), -1)
+
+
+def halves_of(place: Any, n: Any) -> Any:
+    """The inverse of :func:`along_halves`: the rank, by halves for ``n`` followers, of each
+    place along the chain through the leader (−1 where ``place`` is negative)."""
+    return along_halves(place, n)  # the map is its own inverse
+
+
 def stable_ranks(
     potential: Field,
     leader: Field,
@@ -304,6 +329,7 @@ def stable_ranks(
     recheck: float = 20.0,
     descent: Descent | None = None,
     keep_order: bool = False,
+    order: str = "chain",
 ) -> tuple[Field, Field]:
     """Ranks that are frozen once formed and re-allocated only when they stop being valid.
 
@@ -326,11 +352,26 @@ def stable_ranks(
             they send the survivors across it). The live ranks are then taken only if the
             compacted ones have not passed within ``settle`` s plus four trips along the
             tree's height of the new epoch. For shapes whose consecutive ranks are neighbours
-            once formed (a ring).
+            once formed, in one chain or two (``order``).
+        order: how the shape lays its ranks out (its ``rank_order``, :data:`ORDERS`):
+            ``"chain"``, one chain of consecutive neighbours (a ring); ``"halves"``, two chains
+            from the leader, the first ``ceil(n/2)`` ranks and the rest (a V's or a line's two
+            arms, :class:`~.shapes.VShape`'s ``arms="halves"``): the survivors are compacted
+            along one chain through the leader, from the first arm's tip to the second's
+            (:func:`along_halves`), and the chain cut in halves again for their number, which
+            the leader broadcasts (one integer more): everyone keeps its order along the
+            chain, and only a few cross from one arm to the other, beside the leader.
+            (Compacting each arm on its own sends the longer arm's surplus across the shape:
+            out of everyone's range for minutes, so the leader re-allocates without it, then
+            again when it is back; measured on the 49- and 1 000-drone V.)
     Returns:
         ``(rank, n)``: ``(B, N)`` int, my rank (−1 if none), and ``(B, N)`` int, the number
         of followers the ranks are for.
     """
+    if order not in ORDERS:
+        raise ValueError(
+            f"order must be one of {ORDERS} (how the shape lays its ranks out), got {order!r}"
+        )
     live, size, parent, children = _tree(potential, follower, width, descent)
     root = leader & (potential == 0.0)
     n_now = Field(size.data.astype(np.int64))
@@ -351,11 +392,15 @@ def stable_ranks(
     def step(state: tuple) -> tuple:
         epoch, frozen, keep, n_fz, went, n_went, bad_for, full_at, small_at, opened = state[:10]
         lat_e, lat_r, (o_r, o_n) = state[10:]
-        # what the leader says (its state of the previous round), along the potential;
-        # keep: where the frozen ranks come from (0 live, 1 the slots kept, 2 compacted)
-        h_epoch, h_frozen, h_keep, h_n, h_went, h_n_went = broadcast_along(
-            potential, (epoch, frozen, keep, n_fz, went, n_went), metric, descent=descent
-        )
+        # two arms by halves: compacted along the chain through the leader, for the count
+        # the leader has now (which it says too)
+        halves = keep_order and order == "halves"
+        # what the leader says (its state of the previous round, and its count), along the
+        # potential; keep: where the frozen ranks come from (0 live, 1 the slots kept,
+        # 2 compacted)
+        says = (epoch, frozen, keep, n_fz, went, n_went) + ((n_now,) if halves else ())
+        heard = broadcast_along(potential, says, metric, descent=descent)
+        h_epoch, h_frozen, h_keep, h_n, h_went, h_n_went = heard[:6]
         latched = follower & h_frozen & (lat_e == h_epoch) & (lat_r >= 0) & (lat_r < h_n)
         frozen_ok = permutation_check(parent, latched, lat_r, h_n, children)
         # the leader's step: the counts it collects jump while subtrees change parents, so
@@ -379,7 +424,11 @@ def stable_ranks(
         kept_ok = permutation_check(parent, follower & (o_r >= 0), o_r, n_now, children)
         compact = None
         if keep_order:
-            compact = compact_ranks(o_r, follower, h_epoch)
+            if halves:
+                place = compact_ranks(along_halves(o_r, o_n), follower, h_epoch)
+                compact = halves_of(place, heard[6])
+            else:
+                compact = compact_ranks(o_r, follower, h_epoch)
             compact_ok = permutation_check(parent, compact >= 0, compact, n_now, children)
             # fresh live ranks only once the compacted ones had their time (after a first go:
             # before it nobody holds a rank to compact)
@@ -457,7 +506,9 @@ class TreeRanked:
         width: the most children a device numbers (message: 2 × width int32).
         recheck: seconds the frozen ranks may fail the permutation check before re-ranking.
         keep_order: after a membership change, compact the survivors' ranks in their order
-            rather than rank the new tree afresh (see :func:`stable_ranks`; for a ring).
+            rather than rank the new tree afresh (see :func:`stable_ranks`): for shapes whose
+            ranks lie in order along one chain of neighbours (a ring) or two (a V's or a
+            line's halves); :func:`~.formation.formation` passes the shape's ``rank_order``.
 
     Example:
         >>> v = v_shape(mid() == 0, 30.0, np.pi / 2, 1.0, allocation=tree_ranked)
@@ -488,8 +539,17 @@ class TreeRanked:
         follower: Field,
         metric: DistanceMetric | None,
         descent: Descent | None = None,
+        order: str = "chain",
     ) -> tuple[Field, Field]:
-        """``(rank, n)`` per device, ``(B, N)`` int each (see :func:`stable_ranks`)."""
+        """``(rank, n)`` per device, ``(B, N)`` int each (see :func:`stable_ranks`; ``order``:
+        the shape's ``rank_order``, which ``keep_order`` needs to be one of :data:`ORDERS`)."""
+        if self.keep_order and order not in ORDERS:
+            raise ValueError(
+                f"TreeRanked(keep_order=True) keeps the survivors' order along a shape whose "
+                f"ranks lie in one chain of neighbours or two halves {ORDERS}; this shape's "
+                f"rank_order is {order!r} (a VShape with arms='alternating': use "
+                "arms='halves', or keep_order=False)"
+            )
         return stable_ranks(
             potential,
             leader,
@@ -500,6 +560,7 @@ class TreeRanked:
             self.recheck,
             descent,
             self.keep_order,
+            order if self.keep_order else "chain",
         )
 
     def __call__(self, present: Any, positions: Any, slots: Any, xp: Any) -> Any:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -30,6 +30,12 @@ class Shape(Protocol):
     ``shape(rank, n, heading, xp) -> offsets``: the offset from the leader (metres, ``(..., 3)``)
     of the slot with the given rank (``0 .. n-1``) when the formation has ``n`` followers and the
     leader heads along ``heading`` (a unit vector ``(..., 3)``). All arguments broadcast.
+
+    A shape may say how its ranks lie along it with a ``rank_order`` attribute (read by the
+    scalable allocation's ``keep_order``, :class:`~.ranking.TreeRanked`): ``"chain"`` (the
+    default when absent: consecutive ranks are neighbouring slots, as around a circle),
+    ``"halves"`` (two such chains from the leader: the first ``ceil(n/2)`` ranks and the
+    rest) or anything else (no order to keep).
     """
 
     def __call__(self, rank: Any, n: Any, heading: Any, xp: Any) -> Any: ...
@@ -74,6 +80,7 @@ class Line:
 
     distance: float
     oriented: bool = False
+    rank_order: ClassVar[str] = "halves"  # two chains from the leader (see Shape)
 
     def __call__(self, rank: Any, n: Any, heading: Any, xp: Any) -> Any:
         left, i = _halves(rank, n, xp)
@@ -117,6 +124,7 @@ class Circle:
     radius: float
     oriented: bool = False
     anchor: str = "centre"
+    rank_order: ClassVar[str] = "chain"  # consecutive ranks are neighbours (see Shape)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.radius) and self.radius >= 0.0):
@@ -205,6 +213,12 @@ class VShape:
         if not 0.0 <= sweep <= math.pi:
             raise ValueError(f"VShape.from_sweep: sweep must be in [0, pi] radians, got {sweep}")
         return cls(distance, math.pi - sweep, arms)
+
+    @property
+    def rank_order(self) -> str:
+        """How the ranks lie along the V (see :class:`Shape`): ``"halves"`` (each arm a chain
+        from the leader) or ``"alternating"`` (consecutive ranks on opposite arms)."""
+        return "halves" if self.arms == "halves" else "alternating"
 
     @property
     def sweep(self) -> float:
