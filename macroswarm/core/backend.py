@@ -96,6 +96,22 @@ def computed_once(xp: Any, fn: Any, *args: Any) -> Any:
     return jax.lax.cond(args[0] >= 0, fn, fn, *args)
 
 
+def computed_if(xp: Any, pred: Any, fn: Any, otherwise: Any, *args: Any) -> Any:
+    """``fn(*args)`` if the scalar ``pred`` holds, else ``otherwise(*args)`` (the same shapes and
+    dtypes), without computing the branch not taken: a real branch on JAX (``lax.cond``, whose
+    predicate is one boolean for the whole batch, not per device), a Python ``if`` on numpy.
+
+    For work that a round needs only now and then (an allocation's re-ranking): the skipped
+    branch must give what the taken one would have where it is read, so that a replica's
+    results do not depend on the others in its batch.
+    """
+    if xp is np:
+        return fn(*args) if bool(pred) else otherwise(*args)
+    import jax
+
+    return jax.lax.cond(pred, fn, otherwise, *args)
+
+
 def prefix_sum(xp: Any, a: Any, axis: int = -1) -> Any:
     """Inclusive prefix sums of ``a`` along ``axis`` (``cumsum``).
 

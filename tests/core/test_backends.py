@@ -258,6 +258,34 @@ def test_computed_once_is_the_function_on_both_backends() -> None:
     np.testing.assert_allclose(np.asarray(z["a"]), 1.0 - 2.0 * x, rtol=1e-15, atol=1e-15)
 
 
+def test_computed_if_takes_one_branch_on_both_backends() -> None:
+    """``computed_if`` is ``fn`` where the predicate holds and ``otherwise`` where not, on
+    numpy (where the other branch is not even called), eagerly on JAX and under ``jit`` with
+    a traced predicate."""
+    from macroswarm.core.backend import computed_if, get
+
+    jnp = get("jax")
+    import jax
+
+    def fn(x, k):
+        return x * k + 1
+
+    def otherwise(x, k):
+        return x * 0 - 1
+
+    def refuse(x, k):
+        raise AssertionError("the branch not taken was computed")
+
+    x = np.arange(6).reshape(2, 3)
+    np.testing.assert_array_equal(computed_if(np, np.bool_(True), fn, refuse, x, 2), 2 * x + 1)
+    np.testing.assert_array_equal(computed_if(np, np.any(x > 9), refuse, otherwise, x, 2), -1)
+    run = jax.jit(lambda p, x: computed_if(jnp, p, fn, otherwise, x, 3))
+    np.testing.assert_array_equal(np.asarray(run(jnp.bool_(True), jnp.asarray(x))), 3 * x + 1)
+    np.testing.assert_array_equal(np.asarray(run(jnp.bool_(False), jnp.asarray(x))), -1)
+    eager = computed_if(jnp, jnp.any(jnp.asarray(x) > 4), fn, otherwise, jnp.asarray(x), 1)
+    np.testing.assert_array_equal(np.asarray(eager), x + 1)
+
+
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
 def test_smallest_equals_the_first_k_of_a_sort(backend) -> None:
     from macroswarm.core.backend import get, smallest

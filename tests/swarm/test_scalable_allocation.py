@@ -513,3 +513,50 @@ def test_tree_allocation_runs_on_a_lone_leader_without_neighbour_slots(backend: 
     rank, vel = net.run(program, rounds=3, backend=backend).outputs
     np.testing.assert_array_equal(np.asarray(rank), [[-1]])
     np.testing.assert_array_equal(np.asarray(vel), np.zeros((1, 1, 3)))
+
+
+def _keep_order_sim(replicas: int, seed: int, fractions: list[float]) -> Simulation:
+    from macroswarm.scenarios._formation_large import lattice
+    from macroswarm.sim import Failures
+
+    sc = get("v-shape-large")
+    p = sc.resolve({"n": 49})
+    pos, leader = lattice(49, p["step"], p["jitter"], 0)
+    v = VShape(30.0, math.pi / 2)
+    alloc = TreeRanked(10.0, keep_order=True)
+
+    def program():
+        st = formation(mid() == leader, v, 1.0, allocation=alloc, max_speed=5.5)
+        return {"velocity": st.velocity, "rank": st.rank, "size": st.size}
+
+    return Simulation(
+        program,
+        pos,
+        replicas=replicas,
+        seed=seed,
+        radius=200.0,
+        dt=1.0,
+        max_speed=5.5,
+        failures=Failures(fraction=fractions, at=400.0, protected=[leader]),
+    )
+
+
+def test_a_replica_re_ranking_alone_or_beside_others_is_bit_identical() -> None:
+    """The compaction's O(K²) work is skipped in rounds where no device of the batch reads it
+    (a batch-wide branch): a replica whose V stays formed (no failures) computes it only
+    while a replica beside it re-ranks, and a replica re-ranking while the others rest; each
+    must give what it gives alone."""
+    fractions = [0.3, 0.0, 0.3]
+    batch = _keep_order_sim(3, 100, fractions).run(700.0, record=("rank", "size"))
+    # the failing replicas re-ranked for their survivors, the other kept its 48
+    placed = batch.alive[-1] & (batch.outputs["rank"][-1] >= 0)
+    size = batch.outputs["size"][-1]
+    assert set(size[0][placed[0]]) == {placed[0].sum()} and placed[0].sum() < 40
+    assert set(size[1][placed[1]]) == {48}
+    for b in (0, 1):
+        alone = _keep_order_sim(1, 100 + b, fractions[b : b + 1]).run(
+            700.0, record=("rank", "size")
+        )
+        assert np.array_equal(batch.positions[:, b], alone.positions[:, 0])
+        for k in ("rank", "size"):
+            assert np.array_equal(batch.outputs[k][:, b], alone.outputs[k][:, 0]), k

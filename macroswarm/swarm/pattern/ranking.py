@@ -57,7 +57,7 @@ from ...core import (
     share,
     timestamp,
 )
-from ...core.backend import computed_once, prefix_sum, take_along
+from ...core.backend import computed_if, computed_once, prefix_sum, take_along
 from ...core.random import hash_counters, stable_hash
 from ...lib import Descent, broadcast_along
 from ...lib import descent as lib_descent
@@ -256,7 +256,7 @@ def permutation_check(
     return Field((count >= 0) & (count <= size) & (got == want))
 
 
-def compact_ranks(held: Field, follower: Field, tag: Any = 0) -> Field:
+def compact_ranks(held: Field, follower: Field, tag: Any = 0, wanted: Field | None = None) -> Field:
     """My place among the followers that hold a rank, in the order of those ranks: ``(B, N)``
     int, the number of holders whose rank is below mine (−1 where I hold none, or do not know
     it yet).
@@ -278,27 +278,47 @@ def compact_ranks(held: Field, follower: Field, tag: Any = 0) -> Field:
     the range; shapes whose consecutive ranks lie apart) the result is not a permutation, and
     :func:`permutation_check` says so. Three integers sent; O(K²) work per device (K neighbour
     slots), independent of N.
+
+    ``wanted`` (``(B, N)`` bool): where the counts are read this round; in a round where no
+    device of the batch wants them, the O(K²) work is skipped and every count is −1. Give it
+    only if every device with a tag whose counts will be read wants them, from the round its
+    tag begins (then what a skipped round leaves is never read: a count is read only through
+    neighbours of the same tag, and by devices that want it).
     """
     xp = follower.xp
     has = follower & (held >= 0)
-    key = mux(has, held, -1)
-    tag = as_field(tag)
+    # int32 in the message (ranks and epochs stay far below 2³¹): half the bytes to read
+    i32 = np.int32
+    key = Field(xp.where(has.data, held.data, -1).astype(i32))
+    tag = Field(as_field(tag).data.astype(i32))
+    minus = Field(xp.full(has.data.shape, -1, dtype=i32))
+
+    def counts(kn: Any, valid: Any, gn: Any, tn: Any, k: Any, t: Any) -> Any:
+        # self excluded: (B, N, K-1)
+        r, g, v = kn[:, :, 1:], gn[:, :, 1:], valid[:, :, 1:]
+        lo = v & (r >= 0) & (r < k[..., None])  # the holders in range ranked below me
+        ok = lo & (tn[:, :, 1:] == t[..., None]) & (g >= 0)  # ... with a count of my tag
+        # through neighbour j: its count plus the holders in range ranked from it to below me
+        between = (lo[:, :, None, :] & (r[:, :, None, :] >= r[:, :, :, None])).sum(
+            axis=-1, dtype=i32
+        )
+        through = xp.where(ok, g + between, -1).max(axis=-1, initial=-1)
+        first = ~lo.any(axis=-1)  # no holder ranked below me in range
+        return xp.where(first, 0, through).astype(i32)
+
+    def none(kn: Any, *_: Any) -> Any:
+        return xp.full(kn.shape[:2], -1, dtype=i32)
 
     def step(nb: tuple) -> tuple:
         kn, gn, tn = nb  # the neighbours' ranks, counts and tags (last round)
-        lower = (kn >= 0) & (kn < key)
-        ready = lower & (tn == tag) & (gn >= 0)
-        lo = lower.data[:, :, 1:] & lower.mask[:, :, 1:]  # (B, N, K-1), self excluded
-        ok = ready.data[:, :, 1:] & ready.mask[:, :, 1:]
-        r, g = kn.data[:, :, 1:], gn.data[:, :, 1:]
-        # through neighbour j: its count plus the holders in range ranked from it to below me
-        between = (lo[:, :, None, :] & (r[:, :, None, :] >= r[:, :, :, None])).sum(axis=-1)
-        through = xp.where(ok, g + between, -1).max(axis=-1, initial=-1)
-        first = ~lo.any(axis=-1)  # no holder ranked below me in range
-        count = mux(has, Field(xp.where(first, 0, through)), -1)
-        return key, count, tag
+        args = (kn.data, kn.mask, gn.data, tn.data, key.data, tag.data)
+        if wanted is None:
+            c = counts(*args)
+        else:
+            c = computed_if(xp, xp.any(wanted.data), counts, none, *args)
+        return key, Field(xp.where(has.data, c, -1).astype(i32)), tag
 
-    return share((-1, -1, -1), step)[1]
+    return share((minus, minus, minus), step)[1]
 
 
 def along_halves(rank: Any, n: Any) -> Any:
@@ -424,16 +444,28 @@ def stable_ranks(
         kept_ok = permutation_check(parent, follower & (o_r >= 0), o_r, n_now, children)
         compact = None
         if keep_order:
+            # the counts are read while the leader's epoch is open and by followers latching
+            # them: from the epoch's first round at each device (its tag) until it has
+            # latched; skipped (a batch-wide branch) once every device of the batch has
+            wanted = ~h_frozen | ((h_keep == _COMPACT) & (lat_e != h_epoch))
             if halves:
-                place = compact_ranks(along_halves(o_r, o_n), follower, h_epoch)
+                place = compact_ranks(along_halves(o_r, o_n), follower, h_epoch, wanted)
                 compact = halves_of(place, heard[6])
             else:
-                compact = compact_ranks(o_r, follower, h_epoch)
-            compact_ok = permutation_check(parent, compact >= 0, compact, n_now, children)
+                compact = compact_ranks(o_r, follower, h_epoch, wanted)
+            # (an opening time in the future is corrupted state: counted from now)
+            since = now - mux(opened > now, now, opened)
+            # the check sums what the subtrees computed up to a height's rounds ago: it is
+            # about this epoch's counts only once the epoch went down and the sums came back up
+            # (counts of the epoch before, exact for the new members by then, passed it at
+            # once while the followers' counts of the new epoch were still growing: they
+            # latched those, and every epoch was redone)
+            compact_ok = permutation_check(parent, compact >= 0, compact, n_now, children) & (
+                since > 2.0 * height * dt + dt
+            )
             # fresh live ranks only once the compacted ones had their time (after a first go:
             # before it nobody holds a rank to compact)
-            # (an opening time in the future is corrupted state: counted from now)
-            waited = now - mux(opened > now, now, opened) > settle + 4.0 * height * dt
+            waited = since > settle + 4.0 * height * dt
             ready = kept_ok | compact_ok | (live_ok & ((went < 0) | waited))
             source_of = mux(kept_ok, _KEPT, mux(compact_ok, _COMPACT, _LIVE))
         else:
