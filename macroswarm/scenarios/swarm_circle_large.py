@@ -11,8 +11,8 @@ Where the leader is (``anchor``):
   share the circle evenly, radius ``n × spacing / 2π``. The formed ring is a chain of
   neighbours through the leader, so every follower stays in its reach: nobody is ``lost``, and
   after failures the survivors close the ring with the slots of the shape for their number,
-  keeping their order around it (``TreeRanked(keep_order=True)``: consecutive ranks are
-  neighbours on the formed ring), so each moves a few slots rather than across the ring.
+  keeping their order around it (``keep_order``: consecutive ranks are neighbours on the
+  formed ring), so each moves a few slots rather than across the ring.
 * ``"centre"``: the paper's ``centeredCircle``, the leader at the centre and follower ``i`` of
   ``m`` at angle ``2π·i/m``, radius ``m × spacing / 2π``. Once the radius is more than the
   range (from about 42 followers at the defaults: 42 × 30 m / 2π = 200 m), the formed circle

@@ -2,6 +2,7 @@
 
 The large counterpart of ``line`` (see :mod:`._formation_large`): followers fill the two halves
 of a line along x, ``spacing`` metres apart, with the scalable ``tree`` allocation by default.
+After failures the survivors keep their order along the line (``keep_order``).
 """
 
 from __future__ import annotations

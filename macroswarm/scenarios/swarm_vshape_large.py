@@ -3,6 +3,9 @@
 The large counterpart of ``v-shape`` (see :mod:`._formation_large` for the lattice, its
 density and the defaults): a V of ``spacing`` metres per slot, ``opening`` degrees between the
 arms, oriented by the leader's heading, with the scalable ``tree`` allocation by default.
+After failures the survivors keep their order along the V (``keep_order``: compacted along the
+chain from one arm's tip through the leader to the other's; with ``arms=alternating``, whose
+consecutive ranks lie on opposite arms, the tree is ranked afresh).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     from ..swarm.pattern import VShape
 
     v = VShape(p["spacing"], math.radians(p["opening"]), p["arms"])
-    # the survivors keep their order along each arm (keep_order) only with arms by halves
+    # the survivors keep their order along the V (keep_order) only with arms by halves
     return build_large(p, v, keep_order=v.rank_order == "halves")
 
 
