@@ -376,6 +376,20 @@ def test_jax_per_replica_radius_alive_and_ties(method: str) -> None:
     assert_slot_convention(idx, valid)
 
 
+@pytest.mark.parametrize("n", [1, 2, 63, 64, 65, 127, 128, 129])
+def test_dense_words_at_word_boundaries(n: int) -> None:
+    """The dense search packs each device's senders into 64-bit words: every size around a
+    word's end, with dead devices (masked out as senders and as receivers), is exact."""
+    pos = random_positions(n, box=(6.0, 6.0), replicas=2, seed=n)
+    alive = np.random.default_rng(n).random((2, n)) < 0.8
+    want = brute_force_neighbours(pos, np.array([1.5, 2.5]), active=alive)
+    k = want[0].shape[-1]
+    idx, valid, overflow, degree = run_jax(pos, [1.5, 2.5], SearchPlan(k), alive)
+    assert not overflow.any() and int(degree) == k - 1
+    assert_same((idx, valid), want)
+    assert_slot_convention(idx, valid)
+
+
 @pytest.mark.parametrize("method", ["dense", "cells"])
 def test_jax_overflow_flags(method: str) -> None:
     pos = np.stack([grid_positions(10, 10, 1.0), grid_positions(10, 10, 3.0)])

@@ -24,24 +24,42 @@ def neighbour_words(pos: Any, radius: Any, alive: Any, ranges: Any = None) -> tu
     """Every device's unit-disk neighbours as id bitmasks: ``(words (B, N, W) uint64, degree
     (B, N))``, bit ``j % 64`` of word ``j // 64`` set for neighbour ``j``, ``W = ceil(N / 64)``;
     with ``ranges`` ``(B, N)`` (squared, m²) only the pairs within both ranges (:mod:`.ranges`)."""
+    import jax
     import jax.numpy as jnp
 
-    n = pos.shape[1]
-    # p_j - p_i at [i, j], one coordinate at a time: (B, N, N) arrays whose rows are
-    # contiguous, not (B, N, N, 3) read with a stride of 3 (the same arithmetic, in order)
+    b, n = pos.shape[:2]
+    # p_j - p_i at [j, i], one coordinate at a time: (B, N, N) arrays whose rows are
+    # contiguous (not (B, N, N, 3) read with a stride of 3), the receiver i along the minor
+    # axis, so that packing the senders j into words reduces over a major axis, vectorised
+    # over the receivers (the same arithmetic: the pairs' distances are symmetric, bit for bit)
     x, y, z = pos[..., 0], pos[..., 1], pos[..., 2]
-    dx, dy, dz = (c[:, None, :] - c[:, :, None] for c in (x, y, z))
+    dx, dy, dz = (c[:, :, None] - c[:, None, :] for c in (x, y, z))
     d2 = (dx * dx + dy * dy) + dz * dz
-    ids = jnp.arange(n, dtype=jnp.int64)
-    ok = (
-        (d2 <= (radius * radius)[:, None, None])
-        & (ids[None, :] != ids[:, None])[None]
-        & alive[:, :, None]
-        & alive[:, None, :]
-    )
+    ok = d2 <= (radius * radius)[:, None, None]  # [b, j, i]
     if ranges is not None:
         ok = ok & (d2 <= jnp.minimum(ranges[:, :, None], ranges[:, None, :]))
-    return pack_bits(jnp, ok)
+    # who is alive and the device itself are masks on the words, not on the N × N pairs
+    words = -(-n // 64)
+    pad = words * 64 - n
+    bit = jnp.uint64(1) << jnp.arange(64, dtype=jnp.uint64)
+    zero = jnp.uint64(0)
+    if words == 1:
+        w = jnp.where(ok, bit[:n, None], zero).sum(axis=1, dtype=jnp.uint64)[:, None, :]
+        senders = jnp.where(alive, bit[:n], zero).sum(axis=1, dtype=jnp.uint64)[:, None]
+    else:
+        okp = jnp.pad(ok, ((0, 0), (0, pad), (0, 0))).reshape(b, words, 64, n)
+        w = jnp.where(okp, bit[:, None], zero).sum(axis=2, dtype=jnp.uint64)  # (B, W, N)
+        alp = jnp.pad(alive, ((0, 0), (0, pad))).reshape(b, words, 64)
+        senders = jnp.where(alp, bit, zero).sum(axis=2, dtype=jnp.uint64)  # (B, W)
+    ids = jnp.arange(n)
+    own = jnp.where(
+        (ids // 64)[None, :] == jnp.arange(words)[:, None],
+        jnp.uint64(1) << (ids % 64).astype(jnp.uint64),
+        zero,
+    )  # (W, N): each device's own bit
+    w = jnp.where(alive[:, None, :], w & senders[:, :, None] & ~own[None], zero)
+    w = jnp.swapaxes(w, 1, 2)  # (B, N, W)
+    return w, jax.lax.population_count(w).astype(jnp.int64).sum(axis=2)
 
 
 def slots_of(w: Any, degree: Any, capacity: int) -> tuple[Any, Any, Any, Any]:
