@@ -35,7 +35,8 @@ class Shape(Protocol):
     scalable allocation's ``keep_order``, :class:`~.ranking.TreeRanked`): ``"chain"`` (the
     default when absent: consecutive ranks are neighbouring slots, as around a circle),
     ``"halves"`` (two such chains from the leader: the first ``ceil(n/2)`` ranks and the
-    rest) or anything else (no order to keep).
+    rest) or anything else (no order to keep: ``TreeRanked(keep_order=True)`` refuses such a
+    shape, naming the fix, e.g. ``arms='halves'`` for a V).
     """
 
     def __call__(self, rank: Any, n: Any, heading: Any, xp: Any) -> Any: ...
