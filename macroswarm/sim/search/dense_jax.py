@@ -27,7 +27,7 @@ def neighbour_words(pos: Any, radius: Any, alive: Any, ranges: Any = None) -> tu
     import jax
     import jax.numpy as jnp
 
-    b, n = pos.shape[:2]
+    n = pos.shape[1]
     # p_j - p_i at [j, i], one coordinate at a time: (B, N, N) arrays whose rows are
     # contiguous (not (B, N, N, 3) read with a stride of 3), the receiver i along the minor
     # axis, so that packing the senders j into words reduces over a major axis, vectorised
@@ -39,25 +39,15 @@ def neighbour_words(pos: Any, radius: Any, alive: Any, ranges: Any = None) -> tu
     if ranges is not None:
         ok = ok & (d2 <= jnp.minimum(ranges[:, :, None], ranges[:, None, :]))
     # who is alive and the device itself are masks on the words, not on the N × N pairs
-    words = -(-n // 64)
-    pad = words * 64 - n
-    bit = jnp.uint64(1) << jnp.arange(64, dtype=jnp.uint64)
-    zero = jnp.uint64(0)
-    if words == 1:
-        w = jnp.where(ok, bit[:n, None], zero).sum(axis=1, dtype=jnp.uint64)[:, None, :]
-        senders = jnp.where(alive, bit[:n], zero).sum(axis=1, dtype=jnp.uint64)[:, None]
-    else:
-        okp = jnp.pad(ok, ((0, 0), (0, pad), (0, 0))).reshape(b, words, 64, n)
-        w = jnp.where(okp, bit[:, None], zero).sum(axis=2, dtype=jnp.uint64)  # (B, W, N)
-        alp = jnp.pad(alive, ((0, 0), (0, pad))).reshape(b, words, 64)
-        senders = jnp.where(alp, bit, zero).sum(axis=2, dtype=jnp.uint64)  # (B, W)
+    w = pack_words(jnp, ok, 1)  # (B, W, N)
+    senders = pack_words(jnp, alive, 1)  # (B, W)
     ids = jnp.arange(n)
-    own = jnp.where(
-        (ids // 64)[None, :] == jnp.arange(words)[:, None],
+    own = jnp.where(  # (W, N): each device's own bit (not packed from an N × N identity)
+        (ids // 64)[None, :] == jnp.arange(w.shape[1])[:, None],
         jnp.uint64(1) << (ids % 64).astype(jnp.uint64),
-        zero,
-    )  # (W, N): each device's own bit
-    w = jnp.where(alive[:, None, :], w & senders[:, :, None] & ~own[None], zero)
+        jnp.uint64(0),
+    )
+    w = jnp.where(alive[:, None, :], w & senders[:, :, None] & ~own[None], jnp.uint64(0))
     w = jnp.swapaxes(w, 1, 2)  # (B, N, W)
     return w, jax.lax.population_count(w).astype(jnp.int64).sum(axis=2)
 
@@ -98,19 +88,29 @@ def pack_bits(jnp: Any, ok: Any) -> tuple[Any, Any]:
     """``ok`` ``(B, N, C)`` bool as 64-bit words ``(B, N, ceil(C / 64))`` and the row counts."""
     import jax
 
-    b, n, c = ok.shape
-    words = -(-c // 64)
-    bit = jnp.uint64(1) << jnp.arange(64, dtype=jnp.uint64)
-    zero = jnp.uint64(0)
     # the words as sums of disjoint bits (no carry): one reduction that XLA fuses with the
     # computation of ``ok``; the row counts then come from the words (a popcount per word),
     # not from a second pass over ``ok`` (which would compute it once more)
-    if words == 1:
-        w = jnp.where(ok, bit[:c], zero).sum(axis=2, dtype=jnp.uint64)[..., None]
-    else:
-        okp = jnp.pad(ok, ((0, 0), (0, 0), (0, words * 64 - c))).reshape(b, n, words, 64)
-        w = jnp.where(okp, bit, zero).sum(axis=3, dtype=jnp.uint64)  # (B, N, W)
+    w = pack_words(jnp, ok, 2)
     return w, jax.lax.population_count(w).astype(jnp.int64).sum(axis=2)
+
+
+def pack_words(jnp: Any, ok: Any, axis: int) -> Any:
+    """``ok`` bool packed along ``axis`` (length C) into ``ceil(C / 64)`` 64-bit words, in its
+    place: bit ``c % 64`` of word ``c // 64`` is ``ok[..., c, ...]``. The sum of disjoint bits
+    reduces over ``axis`` where it lies (a major axis: vectorised over the minor ones)."""
+    c = ok.shape[axis]
+    words = -(-c // 64)
+    bit = jnp.uint64(1) << jnp.arange(64, dtype=jnp.uint64)
+    zero = jnp.uint64(0)
+    tail = (1,) * (ok.ndim - axis - 1)  # the bits along ``axis``
+    if words == 1:
+        w = jnp.where(ok, bit[:c].reshape((c, *tail)), zero).sum(axis=axis, dtype=jnp.uint64)
+        return jnp.expand_dims(w, axis)
+    pad = [(0, 0)] * ok.ndim
+    pad[axis] = (0, words * 64 - c)
+    okp = jnp.pad(ok, pad).reshape((*ok.shape[:axis], words, 64, *ok.shape[axis + 1 :]))
+    return jnp.where(okp, bit.reshape((64, *tail)), zero).sum(axis=axis + 1, dtype=jnp.uint64)
 
 
 def lowest_in_words(jnp: Any, w: Any, degree: Any, c: int, slots: int) -> Any:
