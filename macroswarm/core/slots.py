@@ -73,19 +73,7 @@ def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
     if key.shape[2] == 0:  # no slot at all: empty everywhere
         return xp.zeros(key.shape[:2], dtype=np.int64), xp.ones(key.shape[:2], dtype=bool)
     if xp is not np:
-        # unrolled over the slots: XLA fuses it into one pass (3x faster on CPU than an axis
-        # reduction followed by an argmin-style search)
-        best = key[:, :, 0]
-        found = mask[:, :, 0]
-        idx = xp.zeros(found.shape, dtype=np.int64)
-        for j in range(1, key.shape[2]):
-            kj = key[:, :, j]
-            better = (kj > best) if largest else (kj < best)
-            take = mask[:, :, j] & (~found | better)
-            best = xp.where(take, kj, best)
-            idx = xp.where(take, j, idx)
-            found = found | mask[:, :, j]
-        return idx, ~found
+        return _select_runs(xp, key, mask, largest)
     best = key[:, :, 0].astype(float, copy=True)
     found = mask[:, :, 0].copy()
     idx = np.zeros(found.shape, dtype=np.int64)
@@ -96,4 +84,40 @@ def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
         np.copyto(best, kj, where=take)
         np.copyto(idx, j, where=take)
         found |= mask[:, :, j]
+    return idx, ~found
+
+
+# Slots per run of the JAX selection: each run is a chain of selects that depend on the one
+# before (latency-bound on CPU, one element at a time); runs are independent, so the CPU
+# overlaps them. At B = 80, N = 49, K = 31: one chain 216 µs, runs of 16 164, of 8 162, of 4 143.
+_RUN = 8
+
+
+def _select_runs(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
+    """JAX :func:`select`: the slots cut into runs of ``_RUN``, each chained, then merged.
+
+    Each run unrolls its slots into one chain (XLA fuses it into one pass: 3x faster on CPU
+    than an axis reduction followed by an argmin-style search). The runs are merged in slot
+    order, a later run winning only where strictly better, so ties still go to the lowest slot.
+    """
+    k = key.shape[2]
+    runs = []
+    for lo in range(0, k, _RUN):
+        best, found = key[:, :, lo], mask[:, :, lo]
+        idx = xp.full(found.shape, lo, dtype=np.int64)
+        for j in range(lo + 1, min(lo + _RUN, k)):
+            kj = key[:, :, j]
+            better = (kj > best) if largest else (kj < best)
+            take = mask[:, :, j] & (~found | better)
+            best = xp.where(take, kj, best)
+            idx = xp.where(take, j, idx)
+            found = found | mask[:, :, j]
+        runs.append((best, idx, found))
+    best, idx, found = runs[0]
+    for b2, i2, f2 in runs[1:]:
+        better = (b2 > best) if largest else (b2 < best)
+        take = f2 & (~found | better)
+        best = xp.where(take, b2, best)
+        idx = xp.where(take, i2, idx)
+        found = found | f2
     return idx, ~found
