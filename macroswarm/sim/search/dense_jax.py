@@ -102,15 +102,40 @@ def pack_words(jnp: Any, ok: Any, axis: int) -> Any:
     c = ok.shape[axis]
     words = -(-c // 64)
     bit = jnp.uint64(1) << jnp.arange(64, dtype=jnp.uint64)
-    zero = jnp.uint64(0)
-    tail = (1,) * (ok.ndim - axis - 1)  # the bits along ``axis``
     if words == 1:
-        w = jnp.where(ok, bit[:c].reshape((c, *tail)), zero).sum(axis=axis, dtype=jnp.uint64)
-        return jnp.expand_dims(w, axis)
+        return jnp.expand_dims(_bit_sum(jnp, ok, axis, bit[:c]), axis)
     pad = [(0, 0)] * ok.ndim
     pad[axis] = (0, words * 64 - c)
     okp = jnp.pad(ok, pad).reshape((*ok.shape[:axis], words, 64, *ok.shape[axis + 1 :]))
-    return jnp.where(okp, bit.reshape((64, *tail)), zero).sum(axis=axis + 1, dtype=jnp.uint64)
+    return _bit_sum(jnp, okp, axis + 1, bit)
+
+
+_RUN = 32  # XLA's CPU compiler splits a longer reduction into windows, written out whole
+
+
+def _bit_sum(jnp: Any, ok: Any, axis: int, bit: Any) -> Any:
+    """The sum (= the or) of the disjoint ``bit`` ``(C,)`` where ``ok`` holds along ``axis``.
+
+    Along a major axis in runs of at most 32, or-ed: XLA on CPU rewrites a reduction over more
+    than 32 elements into a reduce-window that writes the bits out whole first (the 49-drone
+    pairs, (80, 49, 49) along the senders: 78 µs, in runs 46 µs). Along the minor axis the runs
+    were slower (88 against 115 µs), so it is one sum there.
+    """
+    import jax
+
+    c = ok.shape[axis]
+    tail = (1,) * (ok.ndim - axis - 1)
+    zero = jnp.uint64(0)
+    runs = (
+        [(0, c)] if axis == ok.ndim - 1 else [(lo, min(c, lo + _RUN)) for lo in range(0, c, _RUN)]
+    )
+    out = None
+    for lo, hi in runs:
+        part = jax.lax.slice_in_dim(ok, lo, hi, axis=axis)
+        w = jnp.where(part, bit[lo:hi].reshape((hi - lo, *tail)), zero)
+        s = w.sum(axis=axis, dtype=jnp.uint64)
+        out = s if out is None else out | s
+    return out
 
 
 def lowest_in_words(jnp: Any, w: Any, degree: Any, c: int, slots: int) -> Any:
