@@ -131,8 +131,11 @@ def _chunk(spec: tick.Spec, size: int) -> Callable[[World, SimState], Any]:
                 (c2, rec), _ = jax.lax.scan(tick_body, (c, rec0), None, length=spec.every)
             return c2, tick.sample(spec, jnp, w, c2, rec)
 
+        if spec.plan.method == "dense" and s.idx.shape[2] == spec.plan.capacity:
+            # the bitmasks the slots came from, carried from tick to tick (tick._dense_links)
+            s = replace(s, words=inbox.slot_words(jnp, s.idx, s.valid))
         new, part = jax.lax.scan(sample_body, s, None, length=size)
-        return strong(new), part
+        return strong(replace(new, words=None)), part
 
     return chunk
 

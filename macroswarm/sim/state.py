@@ -87,6 +87,9 @@ class SimState:
         maxdeg: the largest degree seen (scalar; trustworthy up to the first overflow).
         ranges: ``(B, N)`` every device's squared range for this tick's network, m²
             (``adaptive_range``; else the radio's, unused).
+        words: ``(B, N, W)`` uint64, the neighbour bitmasks ``idx`` / ``valid`` were picked
+            from (JAX dense search, inside a compiled chunk only; None elsewhere): the next
+            tick compares its bitmasks with these rather than rebuilding them from the slots.
     """
 
     tick: Any
@@ -115,3 +118,4 @@ class SimState:
     overflow: Any
     maxdeg: Any
     ranges: Any
+    words: Any = None

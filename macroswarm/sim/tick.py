@@ -143,9 +143,11 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
         idx, valid, _, _ = search(pos, w.radius, alive, plan, ranges)
     else:
         if spec.plan.method == "dense" and s.idx.shape[2] == spec.plan.capacity:
-            idx, valid, overflow, degree, edge = _dense_links(
+            idx, valid, overflow, degree, edge, words = _dense_links(
                 spec, xp, s, pos, w.radius, alive, ranges
             )
+            if s.words is not None:
+                out["words"] = words
         else:
             idx, valid, overflow, degree = search(pos, w.radius, alive, spec.plan, ranges)
         out["overflow"] = s.overflow | overflow
@@ -166,15 +168,21 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
 def _dense_links(
     spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive: Any, ranges: Any = None
 ) -> tuple:
-    """JAX, dense search: ``(idx, valid, overflow, degree, edge)``, the previous tick's slots and
-    arrival ticks kept as they are when no replica's topology changed (then the neighbour
-    bitmasks equal the old slots'), else the slots picked from the bitmasks and the edges
-    carried over. The same results either way; the selection and the matching (most of a
-    tick's network cost) are skipped while a formation holds together."""
+    """JAX, dense search: ``(idx, valid, overflow, degree, edge, words)``, the previous tick's
+    slots and arrival ticks kept as they are when no replica's topology changed (then the
+    neighbour bitmasks equal the old ones), else the slots picked from the bitmasks and the
+    edges carried over. The same results either way; the selection and the matching (most of a
+    tick's network cost) are skipped while a formation holds together.
+
+    The old bitmasks are ``s.words`` where the chunk carries them, else rebuilt from the old
+    slots. The slots are a function of the bitmasks (truncated alike on an overflow), so equal
+    bitmasks mean equal slots either way; carried, they save a pass over the slots a tick.
+    """
     import jax
 
     words, degree = dense_jax.neighbour_words(pos, radius, alive, ranges)
-    same = xp.array_equal(words, inbox.slot_words(xp, s.idx, s.valid))
+    old = inbox.slot_words(xp, s.idx, s.valid) if s.words is None else s.words
+    same = xp.array_equal(words, old)
 
     def kept(_: Any) -> tuple:
         return s.idx, s.valid, s.edge
@@ -185,7 +193,7 @@ def _dense_links(
 
     idx, valid, edge = jax.lax.cond(same, kept, changed, None)
     overflow = xp.any(degree > spec.plan.capacity - 1, axis=1)
-    return idx, valid, overflow, xp.max(degree), edge
+    return idx, valid, overflow, xp.max(degree), edge, words
 
 
 def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str, Any]]:
