@@ -1,9 +1,9 @@
 """The dense search keeps its slots only while the topology is the one they were picked for.
 
 A device flies out of its neighbours' range and back within one compiled chunk (``chunk=30``:
-the whole run is one scan): the topology
-changes and then returns to the chunk's first one. Comparing the bitmasks with anything other
-than the previous tick's would keep the wrong slots on the way back.
+the whole run is one scan): the topology changes and then returns to the chunk's first one.
+Comparing the bitmasks with anything other than the previous tick's would keep the wrong slots
+on the way back.
 """
 
 from __future__ import annotations
