@@ -331,12 +331,21 @@ def deliver(
     if fire is not None:  # None: every device fired (no gather of the senders' flags)
         flat = snd + (xp.arange(b, dtype=snd.dtype) * n)[:, None, None]
         sent = sent & take_rows(xp, fire.reshape(-1), flat)
-    n_sent = sent.sum(axis=(1, 2))
+    n_sent = _count(sent)
     if loss is None:
         return xp.where(sent, tick, edge_tick), n_sent, n_sent
     h = hash_counters(xp, seeds[:, None, None], tick, np.int64(_LOSS), ids[:, :, None], snd)
     ok = sent & (to_uniform(xp, h) >= loss[:, None, None])
-    return xp.where(ok, tick, edge_tick), n_sent, ok.sum(axis=(1, 2))
+    return xp.where(ok, tick, edge_tick), n_sent, _count(ok)
+
+
+def _count(edges: Any) -> Any:
+    """``(B,)`` int64: the true entries of ``edges`` ``(B, N, K-1)`` per replica.
+
+    Per device first, in int32: summed over both axes at once, XLA on CPU wrote the edges out
+    as int64 and reduced them in windows (87 µs at (80, 49, 31), against 32).
+    """
+    return edges.sum(axis=2, dtype=np.int32).sum(axis=1, dtype=np.int64)
 
 
 def reading(
