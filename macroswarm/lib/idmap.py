@@ -108,12 +108,38 @@ def pack_ids(present: Field) -> Field:
     a = present.data
     m = a.shape[-1]
     w = n_words(m)
+    if xp is not np:
+        return Field(_pack_runs(xp, a))
     if w * WORD_BITS != m:
         a = xp.concatenate([a, xp.zeros(a.shape[:-1] + (w * WORD_BITS - m,), bool)], axis=-1)
     bits = a.reshape(a.shape[:-1] + (w, WORD_BITS)).astype(np.uint64)
     weights = np.left_shift(np.uint64(1), np.arange(WORD_BITS, dtype=np.uint64))
     # the bits of a word are distinct powers of two: their sum is their bitwise or (exact)
     return Field((bits * xp.asarray(weights)).sum(axis=-1, dtype=np.uint64))
+
+
+def _pack_runs(xp: Any, a: Any) -> Any:
+    """JAX :func:`pack_ids`: each word summed from slices of at most 32 ids, or-ed.
+
+    XLA on CPU writes a longer reduction (a word's 64 bits) out whole before reducing it in
+    windows, and a pad with a reshape to ``(W, 64)`` made it worse: at (80, 49, 49) 1.5 ms
+    against 64 µs in slices, at (8, 100, 1000) 6.2 ms against 0.42 ms.
+    """
+    m = a.shape[-1]
+    if m == 0:
+        return xp.zeros(a.shape[:-1] + (0,), np.uint64)
+    weights = np.left_shift(np.uint64(1), np.arange(WORD_BITS, dtype=np.uint64))
+    zero = np.uint64(0)
+    words = []
+    for k in range(n_words(m)):
+        word = None
+        for lo in range(k * WORD_BITS, min(m, (k + 1) * WORD_BITS), 32):
+            hi = min(m, lo + 32)
+            bits = xp.asarray(weights[lo - k * WORD_BITS : hi - k * WORD_BITS])
+            part = xp.where(a[..., lo:hi], bits, zero).sum(axis=-1, dtype=np.uint64)
+            word = part if word is None else word | part
+        words.append(word)
+    return xp.stack(words, axis=-1)
 
 
 def single_id(n_ids: int, key: Field | None = None) -> Field:

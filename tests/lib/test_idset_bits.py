@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from libgraphs import RADIUS, SETTINGS, assert_backends_agree, graphs
@@ -87,3 +88,14 @@ def test_first_true_numpy_and_jax(c, count, seed):
     ).reshape(2, 3, count)
     np.testing.assert_array_equal(first_true(mask, count, np), want)
     np.testing.assert_array_equal(np.asarray(first_true(jnp.asarray(mask), count, jnp)), want)
+
+
+@pytest.mark.parametrize("m", [0, 1, 31, 32, 33, 63, 64, 65, 100, 129, 1000])
+def test_pack_ids_on_jax_equals_numpy(m):
+    """JAX packs in slices of 32 ids (not numpy's one sum per word): the same words."""
+    jnp = pytest.importorskip("jax.numpy")
+    present = np.random.default_rng(m).random((2, 3, m)) < 0.5
+    want = pack_ids(Field(present)).data
+    got = pack_ids(Field(jnp.asarray(present))).data
+    assert got.dtype == want.dtype and got.shape == want.shape
+    np.testing.assert_array_equal(np.asarray(got), want)
