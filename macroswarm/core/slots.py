@@ -65,54 +65,22 @@ def take(xp: Any, data: Any, index: Any) -> Any:
 def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
     """Slot index of the first valid slot with the smallest (largest) key, and emptiness.
 
+    The slots are taken in runs of ``_RUN``: each run a chain (a slot wins where it is valid
+    and its run has none yet, or where it is strictly better), the runs merged in slot order
+    the same way. Without NaN keys that is the first valid extreme slot; a NaN key wins only
+    as the first valid slot of its run and never loses to a later one. Both backends run
+    the same steps, so they agree on NaN keys too.
+
     Args:
         key: ``(B, N, K)`` numbers. mask: ``(B, N, K)`` valid slots.
     Returns:
         ``(index (B, N) int, empty (B, N) bool)``; index is 0 where no slot is valid.
     """
-    if key.shape[2] == 0:  # no slot at all: empty everywhere
-        return xp.zeros(key.shape[:2], dtype=np.int64), xp.ones(key.shape[:2], dtype=bool)
-    if xp is not np:
-        return _select_runs(xp, key, mask, largest)
-    best = key[:, :, 0].astype(float, copy=True)
-    found = mask[:, :, 0].copy()
-    idx = np.zeros(found.shape, dtype=np.int64)
-    for j in range(1, key.shape[2]):
-        kj = key[:, :, j]
-        better = (kj > best) if largest else (kj < best)
-        take = mask[:, :, j] & (~found | better)
-        np.copyto(best, kj, where=take)
-        np.copyto(idx, j, where=take)
-        found |= mask[:, :, j]
-    return idx, ~found
-
-
-# Slots per run of the JAX selection: each run is a chain of selects that depend on the one
-# before (latency-bound on CPU, one element at a time); runs are independent, so the CPU
-# overlaps them. At B = 80, N = 49, K = 31: one chain 216 µs, runs of 16 164, of 8 162, of 4 143.
-_RUN = 8
-
-
-def _select_runs(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
-    """JAX :func:`select`: the slots cut into runs of ``_RUN``, each chained, then merged.
-
-    Each run unrolls its slots into one chain (XLA fuses it into one pass: 3x faster on CPU
-    than an axis reduction followed by an argmin-style search). The runs are merged in slot
-    order, a later run winning only where strictly better, so ties still go to the lowest slot.
-    """
     k = key.shape[2]
-    runs = []
-    for lo in range(0, k, _RUN):
-        best, found = key[:, :, lo], mask[:, :, lo]
-        idx = xp.full(found.shape, lo, dtype=np.int64)
-        for j in range(lo + 1, min(lo + _RUN, k)):
-            kj = key[:, :, j]
-            better = (kj > best) if largest else (kj < best)
-            take = mask[:, :, j] & (~found | better)
-            best = xp.where(take, kj, best)
-            idx = xp.where(take, j, idx)
-            found = found | mask[:, :, j]
-        runs.append((best, idx, found))
+    if k == 0:  # no slot at all: empty everywhere
+        return xp.zeros(key.shape[:2], dtype=np.int64), xp.ones(key.shape[:2], dtype=bool)
+    chain = _chain_numpy if xp is np else _chain_jax
+    runs = [chain(xp, key, mask, lo, min(lo + _RUN, k), largest) for lo in range(0, k, _RUN)]
     best, idx, found = runs[0]
     for b2, i2, f2 in runs[1:]:
         better = (b2 > best) if largest else (b2 < best)
@@ -121,3 +89,39 @@ def _select_runs(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]
         idx = xp.where(take, i2, idx)
         found = found | f2
     return idx, ~found
+
+
+# Slots per run: each run is a chain of selects that depend on the one before (latency-bound
+# on CPU, one element at a time); runs are independent, so the CPU overlaps them. JAX at
+# B = 80, N = 49, K = 31: one chain 216 µs, runs of 16 164, of 8 162, of 4 143.
+_RUN = 8
+
+
+def _chain_jax(xp: Any, key: Any, mask: Any, lo: int, hi: int, largest: bool) -> tuple:
+    """``(best, idx, found)`` ``(B, N)`` of slots ``lo..hi-1``, unrolled: XLA fuses the chain
+    into one pass (3x faster on CPU than an axis reduction and an argmin-style search)."""
+    best, found = key[:, :, lo], mask[:, :, lo]
+    idx = xp.full(found.shape, lo, dtype=np.int64)
+    for j in range(lo + 1, hi):
+        kj = key[:, :, j]
+        better = (kj > best) if largest else (kj < best)
+        take = mask[:, :, j] & (~found | better)
+        best = xp.where(take, kj, best)
+        idx = xp.where(take, j, idx)
+        found = found | mask[:, :, j]
+    return best, idx, found
+
+
+def _chain_numpy(xp: Any, key: Any, mask: Any, lo: int, hi: int, largest: bool) -> tuple:
+    """:func:`_chain_jax` on numpy, in place (one whole-swarm ufunc call per slot and step)."""
+    best = key[:, :, lo].astype(float, copy=True)
+    found = mask[:, :, lo].copy()
+    idx = np.full(found.shape, lo, dtype=np.int64)
+    for j in range(lo + 1, hi):
+        kj = key[:, :, j]
+        better = (kj > best) if largest else (kj < best)
+        take = mask[:, :, j] & (~found | better)
+        np.copyto(best, kj, where=take)
+        np.copyto(idx, j, where=take)
+        found |= mask[:, :, j]
+    return best, idx, found

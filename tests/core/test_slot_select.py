@@ -40,3 +40,18 @@ def test_select_matches_brute_force_on_both_backends(k: int, largest: bool) -> N
     for got in (got_np, got_jax):
         np.testing.assert_array_equal(np.asarray(got[0]), want[0])
         np.testing.assert_array_equal(np.asarray(got[1]), want[1])
+
+
+@pytest.mark.parametrize("k", [3, 9, 17, 33])
+def test_select_with_nan_keys_agrees_between_backends(k: int) -> None:
+    """NaN keys (a bug upstream, but not one to make the backends disagree about)."""
+    jnp = pytest.importorskip("jax.numpy")
+    rng = np.random.default_rng(k)
+    key = rng.integers(0, 4, size=(2, 60, k)).astype(float)
+    key[rng.random(key.shape) < 0.2] = np.nan
+    mask = rng.random(key.shape) < 0.7
+    for largest in (False, True):
+        want = slots.select(np, key, mask, largest)
+        got = slots.select(jnp, jnp.asarray(key), jnp.asarray(mask), largest)
+        np.testing.assert_array_equal(np.asarray(got[0]), want[0])
+        np.testing.assert_array_equal(np.asarray(got[1]), want[1])
