@@ -360,9 +360,18 @@ def reading(
     b, n, _ = idx.shape
     age = tick - edge_tick
     fresh = valid[:, :, 1:] & (age <= max_age[:, None, None]) & (age >= 1)
-    rows = xp.arange(b, dtype=np.int64)[:, None, None]
+    dt = ring_index_dtype(xp, h * b * n)
+    rows = xp.arange(b, dtype=dt)[:, None, None]
+    snd = idx[:, :, 1:].astype(dt)
     if h == 1:  # one ring slot: no modulo (an integer division per edge)
-        return rows * n + idx[:, :, 1:], fresh
-    slot = xp.where(fresh, edge_tick, 0) % h
-    flat = (slot * b + rows) * n + idx[:, :, 1:]
+        return rows * n + snd, fresh
+    slot = (xp.where(fresh, edge_tick, 0) % h).astype(dt)
+    flat = (slot * b + rows) * n + snd
     return flat, fresh
+
+
+def ring_index_dtype(xp: Any, entries: int) -> Any:
+    """The dtype of :func:`reading`'s ``flat`` into a ring of ``entries`` rows: int32 on JAX
+    where they fit (its gathers take int32 indices: int64 ones were converted in every read,
+    and the carried table is half the bytes), else int64."""
+    return np.dtype(np.int32 if xp is not np and entries < 2**31 else np.int64)

@@ -131,13 +131,24 @@ def _chunk(spec: tick.Spec, size: int) -> Callable[[World, SimState], Any]:
                 (c2, rec), _ = jax.lax.scan(tick_body, (c, rec0), None, length=spec.every)
             return c2, tick.sample(spec, jnp, w, c2, rec)
 
+        given = s.flat.dtype  # given back as it came (one input signature for every chunk)
+        s = replace(s, flat=s.flat.astype(_flat_dtype(spec, s)))  # reading()'s, on JAX
         if spec.plan.method == "dense" and s.idx.shape[2] == spec.plan.capacity:
             # the bitmasks the slots came from, carried from tick to tick (tick._dense_links)
             s = replace(s, words=inbox.slot_words(jnp, s.idx, s.valid))
         new, part = jax.lax.scan(sample_body, s, None, length=size)
-        return strong(replace(new, words=None)), part
+        return strong(replace(new, words=None, flat=new.flat.astype(given))), part
 
     return chunk
+
+
+def _flat_dtype(spec: tick.Spec, s: SimState) -> Any:
+    """The dtype the ticks give ``flat`` (:func:`.inbox.reading`), for the state a scan starts
+    from (the first state's, from numpy, is int64)."""
+    import jax.numpy as jnp
+
+    b, n = s.idx.shape[:2]
+    return inbox.ring_index_dtype(jnp, spec.h * b * n)
 
 
 def strong(tree: Any) -> Any:
@@ -164,7 +175,8 @@ def step_jax(spec: tick.Spec, cache: JitCache) -> Callable[[World, SimState], Si
     import jax.numpy as jnp
 
     def one(w: World, s: SimState) -> SimState:
-        return strong(tick.step(spec, jnp, w, s)[0])
+        new = tick.step(spec, jnp, w, replace(s, flat=s.flat.astype(_flat_dtype(spec, s))))[0]
+        return strong(replace(new, flat=new.flat.astype(s.flat.dtype)))
 
     return cache.get(("step", *static_key(spec)), lambda: one)
 
