@@ -108,7 +108,7 @@ def pack_ids(present: Field) -> Field:
     a = present.data
     m = a.shape[-1]
     w = n_words(m)
-    if xp is not np:
+    if xp is not np and w <= _SLICED_WORDS:
         return Field(_pack_runs(xp, a))
     if w * WORD_BITS != m:
         a = xp.concatenate([a, xp.zeros(a.shape[:-1] + (w * WORD_BITS - m,), bool)], axis=-1)
@@ -118,12 +118,17 @@ def pack_ids(present: Field) -> Field:
     return Field((bits * xp.asarray(weights)).sum(axis=-1, dtype=np.uint64))
 
 
+# Words up to which JAX packs in slices (:func:`_pack_runs`); beyond, the slices only added
+# compilation time (the 1 000-drone V, id: 14.6 -> 19.9 s to compile, the same steady speed).
+_SLICED_WORDS = 2
+
+
 def _pack_runs(xp: Any, a: Any) -> Any:
-    """JAX :func:`pack_ids`: each word summed from slices of at most 32 ids, or-ed.
+    """JAX :func:`pack_ids` for a few words: each summed from slices of at most 32 ids, or-ed.
 
     XLA on CPU writes a longer reduction (a word's 64 bits) out whole before reducing it in
     windows, and a pad with a reshape to ``(W, 64)`` made it worse: at (80, 49, 49) 1.5 ms
-    against 64 µs in slices, at (8, 100, 1000) 6.2 ms against 0.42 ms.
+    against 64 µs in slices, in a loop of that alone.
     """
     m = a.shape[-1]
     if m == 0:

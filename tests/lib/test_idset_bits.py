@@ -92,7 +92,7 @@ def test_first_true_numpy_and_jax(c, count, seed):
 
 @pytest.mark.parametrize("m", [0, 1, 31, 32, 33, 63, 64, 65, 100, 129, 1000])
 def test_pack_ids_on_jax_equals_numpy(m):
-    """JAX packs in slices of 32 ids (not numpy's one sum per word): the same words."""
+    """JAX packs up to two words in slices of 32 ids (numpy: one sum per word): the same words."""
     jnp = pytest.importorskip("jax.numpy")
     present = np.random.default_rng(m).random((2, 3, m)) < 0.5
     want = pack_ids(Field(present)).data
