@@ -362,10 +362,10 @@ def reading(
     fresh = valid[:, :, 1:] & (age <= max_age[:, None, None]) & (age >= 1)
     dt = ring_index_dtype(xp, h * b * n)
     rows = xp.arange(b, dtype=dt)[:, None, None]
-    snd = idx[:, :, 1:].astype(dt)
+    snd = idx[:, :, 1:].astype(dt, copy=False)  # (numpy: int64 already, no copy)
     if h == 1:  # one ring slot: no modulo (an integer division per edge)
         return rows * n + snd, fresh
-    slot = (xp.where(fresh, edge_tick, 0) % h).astype(dt)
+    slot = (xp.where(fresh, edge_tick, 0) % h).astype(dt, copy=False)
     flat = (slot * b + rows) * n + snd
     return flat, fresh
 
