@@ -108,7 +108,7 @@ def pack_ids(present: Field) -> Field:
     a = present.data
     m = a.shape[-1]
     w = n_words(m)
-    if xp is not np and w <= _SLICED_WORDS:
+    if xp is not np and 0 < w <= _SLICED_WORDS:
         return Field(_pack_runs(xp, a))
     if w * WORD_BITS != m:
         a = xp.concatenate([a, xp.zeros(a.shape[:-1] + (w * WORD_BITS - m,), bool)], axis=-1)
@@ -131,8 +131,6 @@ def _pack_runs(xp: Any, a: Any) -> Any:
     against 64 µs in slices, in a loop of that alone.
     """
     m = a.shape[-1]
-    if m == 0:
-        return xp.zeros(a.shape[:-1] + (0,), np.uint64)
     weights = np.left_shift(np.uint64(1), np.arange(WORD_BITS, dtype=np.uint64))
     zero = np.uint64(0)
     words = []
