@@ -116,7 +116,7 @@ class Context:
         self.shape = (b, n)
         self.k = k
         domain = env.active if env.active is not None else xp.ones((b, n), dtype=bool)
-        self.scope = _Scope("", domain, env.nbr_valid[:, :, 1:], None)
+        self.scope = self.root = _Scope("", domain, env.nbr_valid[:, :, 1:], None)
 
     # -- paths and scopes ------------------------------------------------------------------
     def next_path(self, kind: str) -> str:
@@ -173,7 +173,10 @@ class Context:
     def neighbour_values(self, path: str, own: list[Field]) -> list[NbrField]:
         """Neighbour fields of the values exported at ``path``; slot 0 holds ``own``."""
         xp = self.xp
-        vals, mask = self.env.inbox.read(path, [f.data for f in own])
+        inbox = self.env.inbox
+        # outside every branch an inbox may know the domain mask without reading it
+        read = getattr(inbox, "read_root", inbox.read) if self.scope is self.root else inbox.read
+        vals, mask = read(path, [f.data for f in own])
         full = xp.concatenate(
             [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
         )

@@ -92,19 +92,38 @@ class RingInbox:
         ring: path → (value leaves ``(H, B, N, ...)``, domain mask ``(H, B, N)``).
         flat: ``(B, N, K-1)`` flat indices ``(h·B + b)·N + sender`` into the ring.
         fresh: ``(B, N, K-1)`` edges whose last arrival is within retention.
+        senders_active: true where an export is only ever read from a device that was active
+            (its program's root domain) when it wrote it: the simulator's, whose devices
+            send only in the rounds they compute, alive. Then a root path's domain mask is
+            true wherever ``fresh`` is, and :meth:`read_root` skips gathering it.
     """
 
-    def __init__(self, ring: dict[str, Any], flat: Any, fresh: Any) -> None:
+    def __init__(
+        self, ring: dict[str, Any], flat: Any, fresh: Any, senders_active: bool = False
+    ) -> None:
         self.ring, self.flat, self.fresh = ring, flat, fresh
+        self.senders_active = senders_active
         self.xp = namespace_of(flat)
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
+        out = self._values(path)
+        return out, take_rows(self.xp, self.ring[path][1].reshape(-1), self.flat) & self.fresh
+
+    def read_root(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        """:meth:`read` of a path outside every ``branch`` / ``align`` (exported by every
+        active device, its domain mask the sender's activity): the same values and mask."""
+        if not self.senders_active:
+            return self.read(path, leaves)
+        return self._values(path), self.fresh
+
+    def _values(self, path: str) -> list[Any]:
         if path not in self.ring:
             raise missing_export(path)
-        vals, mask = self.ring[path]
-        out = [take_rows(self.xp, v.reshape((-1,) + v.shape[3:]), self.flat) for v in vals]
-        return out, take_rows(self.xp, mask.reshape(-1), self.flat) & self.fresh
+        return [
+            take_rows(self.xp, v.reshape((-1,) + v.shape[3:]), self.flat)
+            for v in self.ring[path][0]
+        ]
 
     def pickers(self, path: str, leaves: list[Any]) -> list[Any]:
         """Per leaf, ``pick(slot)``: the value at one slot ``(B, N)`` (0: ``leaves``' own),
@@ -349,25 +368,42 @@ def _count(edges: Any) -> Any:
 
 
 def reading(
-    xp: Any, edge_tick: Any, idx: Any, valid: Any, tick: Any, h: int, max_age: Any
+    xp: Any,
+    edge_tick: Any,
+    idx: Any,
+    valid: Any,
+    tick: Any,
+    h: int,
+    max_age: Any,
+    flat: Any = None,
 ) -> tuple[Any, Any]:
     """``(flat, fresh)`` for a :class:`RingInbox` at tick ``tick``.
 
     Args:
         max_age: ``(B,)`` the retention in ticks (an export that arrived ``a <= max_age`` ticks
             ago is still valid).
+        flat: with one ring slot (``h == 1``), ``ring_rows(xp, idx, dtype)`` if the caller
+            has it (the slots did not change since it was computed), else None.
     """
     b, n, _ = idx.shape
     age = tick - edge_tick
     fresh = valid[:, :, 1:] & (age <= max_age[:, None, None]) & (age >= 1)
     dt = ring_index_dtype(xp, h * b * n)
+    if h == 1:  # one ring slot: no modulo (an integer division per edge)
+        return (ring_rows(xp, idx, dt) if flat is None else flat), fresh
     rows = xp.arange(b, dtype=dt)[:, None, None]
     snd = idx[:, :, 1:].astype(dt, copy=False)  # (numpy: int64 already, no copy)
-    if h == 1:  # one ring slot: no modulo (an integer division per edge)
-        return rows * n + snd, fresh
     slot = (xp.where(fresh, edge_tick, 0) % h).astype(dt, copy=False)
     flat = (slot * b + rows) * n + snd
     return flat, fresh
+
+
+def ring_rows(xp: Any, idx: Any, dtype: Any) -> Any:
+    """``(B, N, K-1)`` the rows ``b·N + sender`` of the senders in ``idx``'s slots ``1..K-1``:
+    :func:`reading`'s ``flat`` for a one-slot ring, and for any ring where nothing is fresh."""
+    b, n, _ = idx.shape
+    rows = xp.arange(b, dtype=dtype)[:, None, None] * n
+    return rows + idx[:, :, 1:].astype(dtype, copy=False)  # (numpy: int64 already, no copy)
 
 
 def ring_index_dtype(xp: Any, entries: int) -> Any:

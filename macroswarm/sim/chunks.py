@@ -199,7 +199,8 @@ def pad_state(s: SimState, k: int) -> SimState:
         idx=idx,
         valid=valid,
         edge=pad(s.edge, inbox.NEVER),
-        flat=pad(s.flat, 0),  # (index 0 is a valid ring entry; never fresh)
+        # what reading() gives a slot that is not fresh: the device's own row (never read)
+        flat=jnp.concatenate([s.flat, inbox.ring_rows(jnp, idx[:, :, kk - 1 :], s.flat.dtype)], 2),
         fresh=pad(s.fresh, False),
     )
 

@@ -136,14 +136,14 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
     t = i * spec.dt
     alive = faults.alive_at(xp, w.fail, t) if spec.failures else s.alive
     out: dict[str, Any] = {"alive": alive}
-    edge = None
+    edge = flat = None
     ranges = s.ranges if spec.plan.adapt else None
     if spec.plan.method == "exact":
         plan = _replace(spec.plan, capacity=s.idx.shape[2])
         idx, valid, _, _ = search(pos, w.radius, alive, plan, ranges)
     else:
         if spec.plan.method == "dense" and s.idx.shape[2] == spec.plan.capacity:
-            idx, valid, overflow, degree, edge, words = _dense_links(
+            idx, valid, overflow, degree, edge, words, flat = _dense_links(
                 spec, xp, s, pos, w.radius, alive, ranges
             )
             if s.words is not None:
@@ -156,7 +156,7 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
         out["maxdeg"] = xp.where(s.overflow.any(), s.maxdeg, xp.maximum(s.maxdeg, degree))
     if edge is None:
         edge = inbox.carry_edges(xp, s.idx, s.valid, s.edge, idx, valid)
-    flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age)
+    flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age, flat)
     out.update(idx=idx, valid=valid, edge=edge, flat=flat, fresh=fresh)
     if spec.plan.adapt:  # the ranges of the next tick, from this one's degrees
         deg = valid.sum(axis=2, dtype=xp.int32) - 1
@@ -168,11 +168,12 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
 def _dense_links(
     spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive: Any, ranges: Any = None
 ) -> tuple:
-    """JAX, dense search: ``(idx, valid, overflow, degree, edge, words)``, the previous tick's
-    slots and arrival ticks kept as they are when no replica's topology changed (then the
-    neighbour bitmasks equal the old ones), else the slots picked from the bitmasks and the
-    edges carried over. The same results either way; the selection and the matching (most of a
-    tick's network cost) are skipped while a formation holds together.
+    """JAX, dense search: ``(idx, valid, overflow, degree, edge, words, flat)``, the previous
+    tick's slots and arrival ticks (and with a one-slot ring its ring indices ``flat``, else
+    None) kept as they are when no replica's topology changed (then the neighbour bitmasks
+    equal the old ones), else the slots picked from the bitmasks and the edges carried over. The
+    same results either way; the selection and the matching (most of a tick's network cost) are
+    skipped while a formation holds together.
 
     The old bitmasks are ``s.words`` where the chunk carries them, else rebuilt from the old
     slots. The slots are a function of the bitmasks (truncated alike on an overflow), so equal
@@ -184,16 +185,23 @@ def _dense_links(
     old = inbox.slot_words(xp, s.idx, s.valid) if s.words is None else s.words
     same = xp.array_equal(words, old)
 
-    def kept(_: Any) -> tuple:
-        return s.idx, s.valid, s.edge
-
-    def changed(_: Any) -> tuple:
+    # a loop of zero or one pass rather than a conditional: a conditional's branch that hands
+    # its operands back is compiled to copies of them (the slots and arrival ticks, 85 µs a
+    # tick at B = 80, N = 49, K = 32, and 45 more after it), a loop's carry is updated in place
+    def changed(c: tuple) -> tuple:
+        _, idx0, valid0, edge0, flat = c
         idx, valid, _, _ = dense_jax.slots_of(words, degree, spec.plan.capacity)
-        return idx, valid, inbox.carry_edges(xp, s.idx, s.valid, s.edge, idx, valid)
+        edge = inbox.carry_edges(xp, idx0, valid0, edge0, idx, valid)
+        if flat is not None:  # one ring slot: the ring indices follow from the slots alone
+            flat = inbox.ring_rows(xp, idx, flat.dtype)
+        return xp.asarray(False), idx, valid, edge, flat
 
-    idx, valid, edge = jax.lax.cond(same, kept, changed, None)
+    flat = s.flat if spec.h == 1 else None
+    _, idx, valid, edge, flat = jax.lax.while_loop(
+        lambda c: c[0], changed, (~same, s.idx, s.valid, s.edge, flat)
+    )
     overflow = xp.any(degree > spec.plan.capacity - 1, axis=1)
-    return idx, valid, overflow, xp.max(degree), edge, words
+    return idx, valid, overflow, xp.max(degree), edge, words, flat
 
 
 def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str, Any]]:
@@ -209,7 +217,8 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
     state = s.state
     if spec.failures:
         state = {p: {**e, "alive": e["alive"] & alive} for p, e in state.items()}
-    box = inbox.RingInbox(s.ring, s.flat, s.fresh)
+    # a device sends only in the rounds it computes (alive): see RingInbox's senders_active
+    box = inbox.RingInbox(s.ring, s.flat, s.fresh, senders_active=True)
 
     # 2. rounds
     due, nxt = _schedule.advance(
