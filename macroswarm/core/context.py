@@ -117,6 +117,7 @@ class Context:
         self.k = k
         domain = env.active if env.active is not None else xp.ones((b, n), dtype=bool)
         self.scope = self.root = _Scope("", domain, env.nbr_valid[:, :, 1:], None)
+        self._root_read: tuple[Any, Any] | None = None  # (an inbox's root mask, its full mask)
 
     # -- paths and scopes ------------------------------------------------------------------
     def next_path(self, kind: str) -> str:
@@ -174,12 +175,20 @@ class Context:
         """Neighbour fields of the values exported at ``path``; slot 0 holds ``own``."""
         xp = self.xp
         inbox = self.env.inbox
-        # outside every branch an inbox may know the domain mask without reading it
-        read = getattr(inbox, "read_root", inbox.read) if self.scope is self.root else inbox.read
-        vals, mask = read(path, [f.data for f in own])
-        full = xp.concatenate(
-            [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
-        )
+        read_root = getattr(inbox, "read_root", None) if self.scope is self.root else None
+        if read_root is not None:
+            # outside every branch an inbox may know the domain mask without reading it; its
+            # mask lies within the in-range slots (the root's), and is often the same array
+            vals, mask = read_root(path, [f.data for f in own])
+            if self._root_read is None or self._root_read[0] is not mask:
+                ones = xp.ones(self.shape + (1,), dtype=bool)
+                self._root_read = (mask, xp.concatenate([ones, mask], axis=2))
+            full = self._root_read[1]
+        else:
+            vals, mask = inbox.read(path, [f.data for f in own])
+            full = xp.concatenate(
+                [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
+            )
         pickers = getattr(self.env.inbox, "pickers", None)
         picks = pickers(path, [f.data for f in own]) if pickers else [None] * len(own)
         return [

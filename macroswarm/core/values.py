@@ -93,12 +93,32 @@ def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
             d = d.reshape(d.shape[:n] + pad + tuple(vs))
         out.append(d)
         if isinstance(x, NbrField):
-            mask = x._mask if mask is None or mask is x._mask else mask & x._mask
+            mask = _and_masks(mask, scope, x)
             scope = x._scope if scope is _UNSET or scope is x._scope else None
     return out, lead, (mask, scope)
 
 
 _UNSET = object()
+
+
+def _and_masks(mask: Any, scope: Any, x: NbrField) -> Any:
+    """``mask & x``'s mask, for the mask of operands of alignment scope ``scope``.
+
+    Every neighbour field built in a scope has a mask within that scope's whole mask (the
+    in-range, aligned slots: :meth:`Context.full_mask`), so where one of two masks of one
+    scope is that whole mask the other is their conjunction, with no pass over the slots.
+    """
+    m = x._mask
+    if mask is None or mask is m:
+        return m
+    if scope is x._scope and scope is not None:
+        whole = getattr(scope, "_full", None)
+        if whole is not None:
+            if mask is whole:
+                return m
+            if m is whole:
+                return mask
+    return mask & m
 
 
 def _wrap(data: Any, lead: int, mask: Any) -> Field | NbrField:
@@ -131,7 +151,7 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
         elif t is not kind or x.data.shape != shape:
             return None
         if t is NbrField:
-            mask = x._mask if mask is None or mask is x._mask else mask & x._mask
+            mask = _and_masks(mask, scope, x)
             scope = x._scope if scope is _UNSET or scope is x._scope else None
         arrays.append(x.data)
     if kind is None:

@@ -112,7 +112,11 @@ class RingInbox:
 
     def read_root(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """:meth:`read` of a path outside every ``branch`` / ``align`` (exported by every
-        active device, its domain mask the sender's activity): the same values and mask."""
+        active device, its domain mask the sender's activity): the same values and mask.
+
+        The mask lies within the in-range slots (``fresh`` is built from them), so the
+        context does not restrict it again; with ``senders_active`` it is ``fresh`` itself,
+        one array for every root path."""
         if not self.senders_active:
             return self.read(path, leaves)
         return self._values(path), self.fresh

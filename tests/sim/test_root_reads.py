@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from macroswarm.core import branch, mid, mux, nbr, rep, share, timestamp, vec
+from macroswarm.core import Field, branch, mid, mux, nbr, rep, share, timestamp, vec
 from macroswarm.engine import RingInbox
 from macroswarm.lib import gradient
 from macroswarm.sim import Failures, Schedule, Simulation, deployments
@@ -88,3 +88,37 @@ def test_a_ring_whose_senders_may_be_inactive_gathers_the_mask() -> None:
     assert m.tolist() == [[[False, True, True]]]
     _, m = RingInbox(ring, flat, fresh, senders_active=True).read_root("p", [np.zeros((1, 1))])
     assert m.tolist() == [[[True, True, True]]]
+
+
+def _same_masks(a, b):
+    """Whether ``a + b`` and ``b + a`` carry exactly ``a``'s mask and ``b``'s, and-ed."""
+    want = a.raw_mask & b.raw_mask
+    ok = ((a + b).raw_mask == want).all(axis=2) & ((b + a).raw_mask == want).all(axis=2)
+    return Field(ok)
+
+
+def test_neighbour_masks_combine_exactly_in_and_across_scopes() -> None:
+    from macroswarm.core import nbr_range
+
+    def masks():
+        x = nbr(mid())  # read at the root: the arrival mask alone
+        r = nbr_range()  # the root's whole mask
+        inner = branch(
+            mid() % 2 == 0,
+            lambda: _same_masks(x, nbr_range()),  # root field, branch scope: a real and
+            lambda: _same_masks(nbr(1.0), r),
+        )
+        return {"velocity": vec(1.0, 0.0, 0.0) * (mid() % 2), "root": _same_masks(x, r),
+                "inner": inner, "three": _same_masks(x + r, nbr(2.0))}  # fmt: skip
+
+    sim = Simulation(
+        masks,
+        deployments.grid((0, 0), (40, 40), step=10, jitter=2.0),
+        replicas=2,
+        radius=15.0,
+        loss=0.3,
+        failures=Failures(fraction=0.3, at=3.0, back_at=6.0),
+    )
+    r = sim.run(10.0, record=("root", "inner", "three"))
+    for k in ("root", "inner", "three"):
+        assert np.asarray(r.outputs[k])[r.alive].all(), k
