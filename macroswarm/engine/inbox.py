@@ -91,7 +91,8 @@ class RingInbox:
     Args:
         ring: path → (value leaves ``(H, B, N, ...)``, domain mask ``(H, B, N)``).
         flat: ``(B, N, K-1)`` flat indices ``(h·B + b)·N + sender`` into the ring.
-        fresh: ``(B, N, K-1)`` edges whose last arrival is within retention.
+        fresh: ``(B, N, K-1)`` edges whose last arrival is within retention (in-range slots
+            only: :func:`reading`'s).
         senders_active: true where an export is only ever read from a device that was active
             (its program's root domain) when it wrote it: the simulator's, whose devices
             send only in the rounds they compute, alive. Then a root path's domain mask is

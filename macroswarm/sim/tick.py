@@ -136,14 +136,14 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
     t = i * spec.dt
     alive = faults.alive_at(xp, w.fail, t) if spec.failures else s.alive
     out: dict[str, Any] = {"alive": alive}
-    edge = flat = None
+    edge = flat = deg = None
     ranges = s.ranges if spec.plan.adapt else None
     if spec.plan.method == "exact":
         plan = _replace(spec.plan, capacity=s.idx.shape[2])
         idx, valid, _, _ = search(pos, w.radius, alive, plan, ranges)
     else:
         if spec.plan.method == "dense" and s.idx.shape[2] == spec.plan.capacity:
-            idx, valid, overflow, degree, edge, words, flat = _dense_links(
+            idx, valid, overflow, degree, edge, words, flat, deg = _dense_links(
                 spec, xp, s, pos, w.radius, alive, ranges
             )
             if s.words is not None:
@@ -159,7 +159,8 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
     flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age, flat)
     out.update(idx=idx, valid=valid, edge=edge, flat=flat, fresh=fresh)
     if spec.plan.adapt:  # the ranges of the next tick, from this one's degrees
-        deg = valid.sum(axis=2, dtype=xp.int32) - 1
+        if deg is None:
+            deg = valid.sum(axis=2, dtype=xp.int32) - 1
         r2 = (w.radius * w.radius)[:, None]
         out["ranges"] = next_ranges(xp, s.ranges, deg, r2, spec.plan.adapt)
     return out
@@ -168,12 +169,13 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
 def _dense_links(
     spec: Spec, xp: Any, s: SimState, pos: Any, radius: Any, alive: Any, ranges: Any = None
 ) -> tuple:
-    """JAX, dense search: ``(idx, valid, overflow, degree, edge, words, flat)``, the previous
+    """JAX, dense search: ``(idx, valid, overflow, degree, edge, words, flat, deg)``, the previous
     tick's slots and arrival ticks (and with a one-slot ring its ring indices ``flat``, else
     None) kept as they are when no replica's topology changed (then the neighbour bitmasks
-    equal the old ones), else the slots picked from the bitmasks and the edges carried over. The
-    same results either way; the selection and the matching (most of a tick's network cost) are
-    skipped while a formation holds together.
+    equal the old ones), else the slots picked from the bitmasks and the edges carried over,
+    and ``deg`` ``(B, N)`` the neighbours each device holds. The same results either way;
+    the selection and the matching (most of a tick's network cost) are skipped while a
+    formation holds together.
 
     The old bitmasks are ``s.words`` where the chunk carries them, else rebuilt from the old
     slots. The slots are a function of the bitmasks (truncated alike on an overflow), so equal
@@ -201,7 +203,10 @@ def _dense_links(
         lambda c: c[0], changed, (~same, s.idx, s.valid, s.edge, flat)
     )
     overflow = xp.any(degree > spec.plan.capacity - 1, axis=1)
-    return idx, valid, overflow, xp.max(degree), edge, words, flat
+    # the neighbours each device holds, int32 (``valid``'s count less the device itself, as
+    # the slots take the lowest min(degree, K - 1) ids), without a pass over the slots
+    deg = xp.minimum(degree, spec.plan.capacity - 1).astype(xp.int32)
+    return idx, valid, overflow, xp.max(degree), edge, words, flat, deg
 
 
 def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str, Any]]:
