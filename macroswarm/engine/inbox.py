@@ -219,7 +219,13 @@ def _where_dev(xp: Any, cond: Any, new: Any, old: Any) -> Any:
 
 
 def carry_edges(
-    xp: Any, old_idx: Any, old_valid: Any, old_tick: Any, new_idx: Any, new_valid: Any
+    xp: Any,
+    old_idx: Any,
+    old_valid: Any,
+    old_tick: Any,
+    new_idx: Any,
+    new_valid: Any,
+    changed: bool = False,
 ) -> Any:
     """Arrival ticks ``(B, N, K-1)`` of the new edge slots, carried from the old ones.
 
@@ -227,6 +233,8 @@ def carry_edges(
         old_idx, old_valid: the previous tick's slots ``(B, N, K_old)``.
         old_tick: ``(B, N, K_old - 1)`` last arrival per old edge slot.
         new_idx, new_valid: this tick's slots ``(B, N, K)``.
+        changed: the caller knows the slots changed (JAX: match them without first checking
+            whether they are the same; the result is the same either way).
     Returns:
         ``(B, N, K-1)``: the arrival tick of the same (receiver, sender) edge if it existed,
         else :data:`NEVER`.
@@ -242,7 +250,7 @@ def carry_edges(
     def match(_: Any) -> Any:
         return carry(xp, old_idx, old_valid, old_tick, new_idx, new_valid)
 
-    if old_idx.shape != new_idx.shape:
+    if changed or old_idx.shape != new_idx.shape:
         return match(None)
     same = xp.array_equal(old_idx, new_idx) & xp.array_equal(old_valid, new_valid)
     return jax.lax.cond(same, lambda _: old_tick, match, None)

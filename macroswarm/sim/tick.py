@@ -193,7 +193,7 @@ def _dense_links(
     def changed(c: tuple) -> tuple:
         _, idx0, valid0, edge0, flat = c
         idx, valid, _, _ = dense_jax.slots_of(words, degree, spec.plan.capacity)
-        edge = inbox.carry_edges(xp, idx0, valid0, edge0, idx, valid)
+        edge = inbox.carry_edges(xp, idx0, valid0, edge0, idx, valid, changed=True)
         if flat is not None:  # one ring slot: the ring indices follow from the slots alone
             flat = inbox.ring_rows(xp, idx, flat.dtype)
         return xp.asarray(False), idx, valid, edge, flat
