@@ -84,7 +84,8 @@ def test_numpy_and_jax_agree() -> None:
     assert jx.stats["delivered"] == ref.stats["delivered"]
 
 
-def test_jax_overflow_grows_the_capacity_and_cells_match_numpy() -> None:
+@pytest.mark.parametrize("method", ["cells", "dense"])
+def test_jax_overflow_grows_the_capacity_and_matches_numpy(method: str) -> None:
     pytest.importorskip("jax")
 
     def gather():
@@ -96,14 +97,15 @@ def test_jax_overflow_grows_the_capacity_and_cells_match_numpy() -> None:
     ref = Simulation(gather, dep, **kw).run(15.0, record=("d", "neighbours"))
     # capacity=2: no headroom over the initial topology (the capacity is at least the initial
     # max degree + 1); the swarm contracts, the degree outgrows it inside the scan
-    jx = Simulation(gather, dep, backend="jax", neighbour_search="cells", capacity=2, **kw).run(
+    # (dense: the slots kept while the topology holds, the padded ring indices with them)
+    jx = Simulation(gather, dep, backend="jax", neighbour_search=method, capacity=2, **kw).run(
         15.0, record=("d", "neighbours")
     )
     realloc = jx.stats["reallocations"]
     assert realloc, "expected the neighbour capacity to overflow and be re-allocated"
     assert realloc[-1]["to"]["capacity"] > realloc[0]["from"]["capacity"]
     assert jx.outcome["neighbours"]["capacity"] >= ref.outputs["neighbours"].max() + 1
-    assert jx.outcome["neighbours"]["method"] == "cells"
+    assert jx.outcome["neighbours"]["method"] == method
     assert np.array_equal(jx.outputs["neighbours"], ref.outputs["neighbours"])
     assert np.allclose(jx.positions, ref.positions, atol=1e-9)
     assert np.allclose(jx.outputs["d"], ref.outputs["d"], rtol=1e-12)
