@@ -189,7 +189,7 @@ class Context:
             full = xp.concatenate(
                 [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
             )
-        pickers = getattr(self.env.inbox, "pickers", None)
+        pickers = getattr(inbox, "pickers", None)
         picks = pickers(path, [f.data for f in own]) if pickers else [None] * len(own)
         return [
             NbrField(

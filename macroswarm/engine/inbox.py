@@ -404,11 +404,8 @@ def reading(
     dt = ring_index_dtype(xp, h * b * n)
     if h == 1:  # one ring slot: no modulo (an integer division per edge)
         return (ring_rows(xp, idx, dt) if flat is None else flat), fresh
-    rows = xp.arange(b, dtype=dt)[:, None, None]
-    snd = idx[:, :, 1:].astype(dt, copy=False)  # (numpy: int64 already, no copy)
     slot = (xp.where(fresh, edge_tick, 0) % h).astype(dt, copy=False)
-    flat = (slot * b + rows) * n + snd
-    return flat, fresh
+    return slot * (b * n) + ring_rows(xp, idx, dt), fresh
 
 
 def ring_rows(xp: Any, idx: Any, dtype: Any) -> Any:
