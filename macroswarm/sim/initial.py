@@ -126,10 +126,18 @@ def discover_structure(
 
 
 def initial_state(
-    spec: tick.Spec, world: World, disc: Structure, positions: np.ndarray
+    spec: tick.Spec,
+    world: World,
+    disc: Structure,
+    positions: np.ndarray,
+    ranges: np.ndarray | None = None,
 ) -> SimState:
     """The state before the first tick (numpy arrays) at ``positions`` ``(B, N, 3)`` m, with
-    the first tick's network (the exact numpy search, padded to ``spec.plan.capacity``)."""
+    the first tick's network (the exact numpy search, padded to ``spec.plan.capacity``).
+
+    ``ranges``: with an adaptive range, the settled ``(B, N)`` squared ranges at ``positions``
+    for ``world.radius`` if the caller has them (:func:`.search.ranges.settled_ranges`; else
+    computed here)."""
     b, n = spec.b, spec.n
     k = spec.plan.capacity
 
@@ -166,7 +174,11 @@ def initial_state(
         bad=np.zeros((b, n), bool),
         overflow=np.zeros((b,), bool),
         maxdeg=np.int64(0),
-        ranges=_initial_ranges(spec, world, pos0),
+        ranges=(
+            np.array(ranges)
+            if ranges is not None and spec.plan.adapt
+            else _initial_ranges(spec, world, pos0)
+        ),
     )
     exact = dc_replace(spec, plan=search.SearchPlan(k, "exact", adapt=spec.plan.adapt))
     s = replace(s, **tick.links(exact, np, world, s, np.int64(0), pos0))

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable, Sequence
+from dataclasses import replace as dc_replace
 from pathlib import Path
 from typing import Any
 
@@ -201,7 +202,11 @@ class Simulation:
             )
         self.planar = bool(np.all(self.initial_positions[..., 2] == 0.0))
         self._compiled = JitCache(4)
-        self._learned: search.SearchPlan | None = None
+        self._learned: tuple[search.SearchPlan, search.SearchPlan] | None = None
+        """(the first plan of the settings, the plan a run grew it to)"""
+        # what a run prepares on the host from the settings alone, kept for the next run:
+        # name -> (settings, initial positions, value), recomputed if either changed
+        self._memo: dict[str, tuple[Any, np.ndarray, Any]] = {}
 
     def share_compiled(self, first: Simulation) -> None:
         """Run with ``first``'s program object and compiled chunks (JAX: no tracing again).
@@ -317,15 +322,44 @@ class Simulation:
 
     # -- structure discovery -----------------------------------------------------------------
     def _discover(self, world: World, k: int) -> Structure:
-        return discover_structure(
-            self.program,
-            self.xp,
-            self._spec(h=1, duration=0.0),
-            world,
-            self.environment,
-            self.initial_positions,
+        spec = self._spec(h=1, duration=0.0)
+        args = (self.program, self.xp, spec, world, self.environment, self.initial_positions, k)
+        if self.xp is np:
+            return discover_structure(*args)
+        # JAX discovers abstractly: the structure follows from the program (checked pure), the
+        # static settings, the initial positions and the inputs' shapes; a later run with the
+        # same ones reuses it instead of tracing the program again
+        import jax
+
+        env0 = self.environment.init(np, world.env) if self.environment else {}
+        leaves, tree = jax.tree_util.tree_flatten((world, env0))
+        key = (
             k,
+            chunks.static_key(spec),
+            tree,
+            tuple((np.shape(a), np.asarray(a).dtype.str) for a in leaves),
         )
+        known = self._memo.get("structure")
+        if known is not None and known[0] == key and known[1] is self.initial_positions:
+            return dc_replace(known[2], env_state=env0)
+        disc = discover_structure(*args)
+        self._memo["structure"] = (key, self.initial_positions, disc)
+        return disc
+
+    def _settled_ranges(self) -> np.ndarray | None:
+        """With ``adaptive_range``: the first tick's ``(B, N)`` squared ranges at the initial
+        positions (:func:`.search.ranges.settled_ranges`), computed once for these settings."""
+        if not self.adaptive_range:
+            return None
+        key = (self.radius.tobytes(), self.adaptive_range)
+        known = self._memo.get("ranges")
+        if known is None or known[0] != key or known[1] is not self.initial_positions:
+            from .search.ranges import settled_ranges
+
+            rho2 = settled_ranges(self.initial_positions, self.radius, self.adaptive_range)
+            rho2.setflags(write=False)
+            known = self._memo["ranges"] = (key, self.initial_positions, rho2)
+        return known[2]
 
     @property
     def switches(self) -> tuple[bool, bool, int, bool]:
@@ -373,25 +407,44 @@ class Simulation:
         return ticks + 1 if loss else 1
 
     def _first_plan(self) -> search.SearchPlan:
-        if self.xp is np:
-            idx0, _ = search.unit_disk_neighbours(
-                self.initial_positions, self.radius, adapt=self.adaptive_range
-            )
-            return search.SearchPlan(
-                max(idx0.shape[2], self.capacity or 1), "exact", adapt=self.adaptive_range or 0
-            )
-        plan, _ = search.initial_plan(
-            self.initial_positions,
-            self.radius,
+        plan = self._initial_plan()
+        # a later run of the same simulation starts from the capacities an earlier one grew
+        # to (no second overflow, and the compiled program is reused) unless its settings
+        # changed since (then the first plan it grew from is another one)
+        if self._learned is not None and self._learned[0] == plan:
+            return self._learned[1]
+        return plan
+
+    def _initial_plan(self) -> search.SearchPlan:
+        """The neighbour plan of the settings at the initial positions (computed once)."""
+        key = (
+            self.xp is np,
+            self.radius.tobytes(),
             self.capacity,
             self.neighbour_search,
-            self.adaptive_range or 0,
+            self.adaptive_range,
         )
-        # a later run of the same simulation starts from the capacities an earlier one grew
-        # to (no second overflow, and the compiled program is reused)
-        if self._learned is not None and self._learned.method == plan.method:
-            plan = self._learned
-        return plan
+        known = self._memo.get("plan")
+        if known is None or known[0] != key or known[1] is not self.initial_positions:
+            ranges = self._settled_ranges()
+            if self.xp is np:
+                idx0, _ = search.unit_disk_neighbours(
+                    self.initial_positions, self.radius, ranges=ranges
+                )
+                plan = search.SearchPlan(
+                    max(idx0.shape[2], self.capacity or 1), "exact", adapt=self.adaptive_range or 0
+                )
+            else:
+                plan, _ = search.initial_plan(
+                    self.initial_positions,
+                    self.radius,
+                    self.capacity,
+                    self.neighbour_search,
+                    self.adaptive_range or 0,
+                    ranges,
+                )
+            known = self._memo["plan"] = (key, self.initial_positions, plan)
+        return known[2]
 
     # -- a user-owned loop -------------------------------------------------------------------
     def init(self, duration: float) -> tuple[World, SimState]:
@@ -407,7 +460,7 @@ class Simulation:
         world = self.world(duration)
         spec = self._step_spec(world, duration)
         disc = self._discover(world, spec.plan.capacity)
-        state = initial_state(spec, world, disc, self.initial_positions)
+        state = initial_state(spec, world, disc, self.initial_positions, self._settled_ranges())
         if self.xp is not np:
             import jax
 
@@ -525,7 +578,7 @@ class Simulation:
             every=every,
             plan=plan,
         )
-        state = initial_state(spec, world, disc, self.initial_positions)
+        state = initial_state(spec, world, disc, self.initial_positions, self._settled_ranges())
         if xp is not np:
             import jax
 
@@ -547,7 +600,8 @@ class Simulation:
                     state, part, spec = chunks.run_jax(
                         spec, world, state, size, self._compiled, n, reallocs, on_event
                     )
-                    self._learned = spec.plan
+                    if spec.plan != plan:
+                        self._learned = (self._initial_plan(), spec.plan)
                 part["times"] = (np.arange(done + 1, done + size + 1) * every) * self.dt
                 done += size
                 recorder.add(part)
@@ -614,7 +668,6 @@ def _host(tree: Any) -> Any:
 
 
 def _replace_plan_capacity(plan: search.SearchPlan, k: int) -> search.SearchPlan:
-    from dataclasses import replace as dc_replace
 
     return dc_replace(plan, capacity=k)
 

@@ -101,10 +101,19 @@ def initial_plan(
     capacity: int | None,
     method: str | None,
     adapt: int = 0,
+    ranges: np.ndarray | None = None,
 ) -> tuple[SearchPlan, int]:
-    """A JAX plan with headroom from the initial positions; also the initial max degree."""
+    """A JAX plan with headroom from the initial positions; also the initial max degree.
+
+    ``ranges``: with ``adapt``, the devices' settled squared ranges at ``positions``
+    (:func:`.ranges.settled_ranges`) if the caller has them (else they are computed here).
+    """
     b, n, _ = positions.shape
-    idx, valid = unit_disk_neighbours(positions, radius, adapt=adapt or None)
+    if adapt and ranges is None:
+        from .ranges import settled_ranges
+
+        ranges = settled_ranges(positions, radius, adapt)
+    idx, valid = unit_disk_neighbours(positions, radius, ranges=ranges if adapt else None)
     need = int(valid.sum(axis=2).max())  # max degree + 1
     if capacity is None:
         k = min(n, max(need + 4, int(np.ceil(need * 1.5))))
@@ -123,12 +132,7 @@ def initial_plan(
     plan = SearchPlan(k, "cells", (), (float(lo[0]), float(lo[1])), cell, adapt)
     from .cells_jax import candidate_counts, capacities_for
 
-    ranges = None
-    if adapt:
-        from .ranges import settled_ranges
-
-        ranges = settled_ranges(positions, radius, adapt)
-    counts = candidate_counts(positions, None, radius, plan, ranges)
+    counts = candidate_counts(positions, None, radius, plan, ranges if adapt else None)
     fit = capacities_for(counts, min(GROUPS, n), n)
     return replace(plan, candidates=_roomy(tuple(max(8, f) for f in fit), n)), need
 
