@@ -181,6 +181,16 @@ def step_jax(spec: tick.Spec, cache: JitCache) -> Callable[[World, SimState], Si
     return cache.get(("step", *static_key(spec)), lambda: one)
 
 
+def widest(plans: list[SearchPlan]) -> SearchPlan:
+    """One plan that serves every one of ``plans`` (those of one run's replica groups, which
+    grew apart): the largest capacity and, for the cells search, the largest candidates."""
+    out = max(plans, key=lambda p: p.capacity)
+    if any(p != out for p in plans) and out.candidates:
+        cands = [p.candidates for p in plans if len(p.candidates) == len(out.candidates)]
+        out = _replace(out, candidates=tuple(int(max(c)) for c in zip(*cands, strict=True)))
+    return out
+
+
 def pad_state(s: SimState, k: int) -> SimState:
     """``s`` with its neighbour slots padded to ``k`` (after a capacity growth)."""
     import jax.numpy as jnp
@@ -217,4 +227,4 @@ def _stack(samples: list[dict]) -> dict[str, Any]:
     }
 
 
-__all__ = ["SearchPlan", "pad_state", "run_jax", "run_numpy", "step_jax"]
+__all__ = ["SearchPlan", "pad_state", "run_jax", "run_numpy", "step_jax", "widest"]

@@ -54,7 +54,7 @@ from ..engine.jit import JitCache
 from ..engine.pytree import ensure_registered
 from ..engine.schedule import Schedule
 from ..files import jsonable
-from . import chunks, faults, kinematics, perception, search, tick
+from . import chunks, faults, groups, kinematics, perception, search, tick
 from . import deployments as _deployments
 from .describe import describe_array, program_name, program_values
 from .diagnostics import warn_nonfinite, warn_resolution
@@ -109,6 +109,12 @@ class Simulation:
             everyone in range, the unit disk. Where nobody has more than ``m`` devices in range
             the two are identical; a crowding swarm keeps ``K`` (and the cost of a tick)
             bounded instead of growing it.
+        threads: JAX only: run the replicas as this many equal groups at once, one thread
+            each (:mod:`macroswarm.sim.groups`; the same simulation as one batch, bit for
+            bit; a metric summed over the devices may differ in its last bits). None
+            (default): one group per core this process may use; lowered to a count that
+            divides the replicas into equal groups of two or more; 1: one batch. A run with an
+            environment is one batch.
     """
 
     def __init__(
@@ -135,6 +141,7 @@ class Simulation:
         capacity: int | None = None,
         neighbour_search: str | None = None,
         adaptive_range: int | None = None,
+        threads: int | None = None,
     ) -> None:
         if not callable(program):
             raise ValueError(f"program must be a zero-argument function, got {program!r}")
@@ -185,6 +192,7 @@ class Simulation:
         self.adaptive_range = (
             None if adaptive_range is None else positive_int(adaptive_range, "adaptive_range")
         )
+        self.threads = None if threads is None else positive_int(threads, "threads")
         self.always_on: tuple[str, ...] = ()
         """Models compiled in even where every replica has them at zero: ``"noise"``,
         ``"loss"`` (results unchanged — a zero σ perceives exact positions, a zero loss
@@ -316,14 +324,18 @@ class Simulation:
                 "capacity": self.capacity,
                 "neighbour_search": self.neighbour_search,
                 **({"adaptive_range": self.adaptive_range} if self.adaptive_range else {}),
+                **({"threads": self.threads} if self.threads is not None else {}),
                 "planar": self.planar,
             }
         )
 
     # -- structure discovery -----------------------------------------------------------------
-    def _discover(self, world: World, k: int) -> Structure:
-        spec = self._spec(h=1, duration=0.0)
-        args = (self.program, self.xp, spec, world, self.environment, self.initial_positions, k)
+    def _discover(self, world: World, k: int, lo: int = 0, hi: int | None = None) -> Structure:
+        """The program's structure on replicas ``lo:hi`` (default all) of ``world``'s."""
+        hi = self.replicas if hi is None else hi
+        spec = dc_replace(self._spec(h=1, duration=0.0), b=hi - lo)
+        positions = self.initial_positions[lo:hi]
+        args = (self.program, self.xp, spec, world, self.environment, positions, k)
         if self.xp is np:
             return discover_structure(*args)
         # JAX discovers abstractly: the structure follows from the program (checked pure), the
@@ -335,6 +347,7 @@ class Simulation:
         leaves, tree = jax.tree_util.tree_flatten((world, env0))
         key = (
             k,
+            lo,
             chunks.static_key(spec),
             tree,
             tuple((np.shape(a), np.asarray(a).dtype.str) for a in leaves),
@@ -445,6 +458,52 @@ class Simulation:
                 )
             known = self._memo["plan"] = (key, self.initial_positions, plan)
         return known[2]
+
+    def _group_bounds(self) -> list[tuple[int, int]]:
+        """The replicas of each group a run runs at once (JAX; one group on numpy and with an
+        environment, whose arrays are the environment's own)."""
+        if self.xp is np or self.environment is not None:
+            return [(0, self.replicas)]
+        return groups.bounds(self.replicas, groups.group_count(self.replicas, self.threads))
+
+    def _chunk_groups(
+        self,
+        spec: tick.Spec,
+        worlds: list[World],
+        states: list[SimState],
+        size: int,
+        reallocs: list[dict],
+        on_event: Event | None,
+        parts: list[tuple[int, int]],
+        pool: Any,
+    ) -> tuple[list[SimState], dict, tick.Spec]:
+        """One chunk of every group (on ``pool``'s threads once its program is compiled), the
+        groups' samples joined; a capacity one group grew to is given to all (one program)."""
+        cache = self._compiled
+
+        def one(g: int) -> tuple[SimState, dict, tick.Spec, list[dict]]:
+            grown: list[dict] = []
+            s, part, sp = chunks.run_jax(
+                spec, worlds[g], states[g], size, cache, self.n, grown, on_event
+            )
+            if len(parts) > 1:
+                for r in grown:
+                    r["replicas"] = list(parts[g])
+            return s, part, sp, grown
+
+        if len(parts) == 1:
+            s, part, sp, grown = one(0)
+            reallocs.extend(grown)
+            return [s], part, sp
+        first = [] if ("chunk", size, *chunks.static_key(spec)) in cache else [one(0)]
+        rest = list(pool.map(one, range(len(first), len(parts))))
+        done = first + rest
+        for d in done:
+            reallocs.extend(d[3])
+        plan = chunks.widest([d[2].plan for d in done])
+        spec = dc_replace(spec, plan=plan)
+        new = [chunks.pad_state(d[0], plan.capacity) for d in done]
+        return new, groups.join_parts([d[1] for d in done]), spec
 
     # -- a user-owned loop -------------------------------------------------------------------
     def init(self, duration: float) -> tuple[World, SimState]:
@@ -567,8 +626,11 @@ class Simulation:
         world = self.world(duration)
         h = self._ring_length()
         plan = self._first_plan()
-        disc = self._discover(world, plan.capacity)
-        names, sens, shapes = record_names(record, disc, self.replicas, self.n)
+        parts = self._group_bounds()
+        bg = parts[0][1] - parts[0][0]
+        worlds = [world] if len(parts) == 1 else [groups.world_slice(world, *p) for p in parts]
+        disc = self._discover(worlds[0], plan.capacity, 0, bg)  # (every group's structure)
+        names, sens, shapes = record_names(record, disc, bg, self.n)
         spec = self._spec(
             h=h,
             duration=duration,
@@ -578,27 +640,44 @@ class Simulation:
             every=every,
             plan=plan,
         )
-        state = initial_state(spec, world, disc, self.initial_positions, self._settled_ranges())
+        spec = dc_replace(spec, b=bg)
+        ranges = self._settled_ranges()
+        states = [
+            initial_state(
+                spec,
+                w_g,
+                disc,
+                self.initial_positions[lo:hi],
+                None if ranges is None else ranges[lo:hi],
+            )
+            for w_g, (lo, hi) in zip(worlds, parts, strict=True)
+        ]
         if xp is not np:
             import jax
 
             ensure_registered()
-            world, state = jax.device_put((world, state))
+            worlds, states = jax.device_put((worlds, states))
 
         per_sample = b * n * (48 + sum(8 * max(1, math.prod(s)) for s, _ in shapes.values()))
         size_of = chunk_plan(n_samples, per_sample, folder is not None, chunk)
         kept = {k2: s for k2, (s, _) in shapes.items()}
         recorder = Recorder(folder, kept, b, n, list(metrics), on_chunk)
         reallocs: list[dict] = []
+        pool = None
         try:
             done = 0
             while done < n_samples:
                 size = min(size_of, n_samples - done)
                 if xp is np:
-                    state, part = chunks.run_numpy(spec, world, state, size)
+                    state, part = chunks.run_numpy(spec, worlds[0], states[0], size)
+                    states = [state]
                 else:
-                    state, part, spec = chunks.run_jax(
-                        spec, world, state, size, self._compiled, n, reallocs, on_event
+                    if len(parts) > 1 and pool is None:
+                        import concurrent.futures as cf
+
+                        pool = cf.ThreadPoolExecutor(len(parts), thread_name_prefix="replicas")
+                    states, part, spec = self._chunk_groups(
+                        spec, worlds, states, size, reallocs, on_event, parts, pool
                     )
                     if spec.plan != plan:
                         self._learned = (self._initial_plan(), spec.plan)
@@ -611,8 +690,12 @@ class Simulation:
         except BaseException:
             recorder.abort()
             raise
+        finally:
+            if pool is not None:
+                pool.shutdown()
 
-        final = state if xp is np else _host(state)
+        state = groups.join_final(states if xp is np else [_host(s) for s in states])
+        final = state
         warn_nonfinite(final, self.dt)
         warn_resolution(final.pos, self.max_speed, self.dt, "final")
         cfg = self.config(duration)
