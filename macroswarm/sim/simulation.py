@@ -694,8 +694,7 @@ class Simulation:
             if pool is not None:
                 pool.shutdown()
 
-        state = groups.join_final(states if xp is np else [_host(s) for s in states])
-        final = state
+        final = groups.join_final(states if xp is np else [_host(s) for s in states])
         warn_nonfinite(final, self.dt)
         warn_resolution(final.pos, self.max_speed, self.dt, "final")
         cfg = self.config(duration)
