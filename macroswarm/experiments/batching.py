@@ -516,6 +516,10 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
     ]
     sim = merge([b[0] for b in built])
     sim.always_on = tuple(spec.models)
+    if threading.current_thread() is not threading.main_thread():
+        # a runner's thread (LocalRunner's threads, a Dask worker's): the runner already runs
+        # batches side by side, so the replicas stay one batch (macroswarm.sim.groups)
+        sim.threads = 1
     if spec.capacity is not None and spec.backend == "jax" and sim.capacity is None:
         sim.capacity = sim.n if spec.capacity == "all" else int(spec.capacity)
     run_kwargs = _share_compiled(spec, sim, built[0][1])

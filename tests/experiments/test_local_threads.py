@@ -156,3 +156,29 @@ def test_closing_worker_processes_mid_batch_stops_them_at_once():
         time.sleep(0.1)  # (a killed process is gone once the kernel has reaped it)
     assert not any(p.is_alive() for p in procs)
     consumer.join(5.0)
+
+
+def test_a_batch_on_a_runner_thread_is_one_group(tmp_path, monkeypatch):
+    # the runner already runs batches side by side: a batch it runs on a thread does not split
+    # its replicas into groups of its own (macroswarm.sim.groups); on the main thread it does
+    pytest.importorskip("jax")
+    from macroswarm.sim import chunks
+    from macroswarm.sim.groups import group_count
+
+    seen = []
+    real = chunks._chunk
+
+    def counting(spec, size):
+        seen.append(spec.b)
+        return real(spec, size)
+
+    monkeypatch.setattr(chunks, "_chunk", counting)
+    base = {"rows": 3, "cols": 3, "record_every": 2.0}  # (loss cells merge into one batch)
+    exp = Experiment(
+        "vicsek", grid={"loss": [0.0, 0.2]}, seeds=2, duration=4.0, base=base, backend="jax"
+    )
+    run_sweep(exp, tmp_path / "threads", runner=LocalRunner(threads=2))
+    assert seen and set(seen) == {4}  # one batch of the 2 cells x 2 seeds, whole
+    seen.clear()
+    run_sweep(exp, tmp_path / "main", runner=LocalRunner(threads=1))
+    assert set(seen) == {4 // group_count(4, None)}
