@@ -323,14 +323,12 @@ def _carry_numpy(old_idx, old_valid, old_tick, new_idx, new_valid) -> np.ndarray
         and np.array_equal(old_valid, new_valid)
     ):
         return old_tick
-    if not old_valid[:, :, 1:].any():  # no old edges (a first tick): nothing to carry
-        return np.full(new_idx.shape[:2] + (new_idx.shape[2] - 1,), NEVER, np.int64)
+    if not old_valid[:, :, 1:].any():  # no old edges (a first tick, no edge slots): none carry
+        return np.full(new_idx[:, :, 1:].shape, NEVER, dtype=np.int64)
     b, n, _ = new_idx.shape
     rows = np.arange(b * n, dtype=np.int64).reshape(b, n, 1) * (n + 1)
     okey = (rows + np.where(old_valid[:, :, 1:], old_idx[:, :, 1:], n)).ravel()
     nkey = (rows + new_idx[:, :, 1:]).ravel()
-    if okey.size == 0:
-        return np.full(new_idx[:, :, 1:].shape, NEVER, dtype=np.int64)
     pos = np.searchsorted(okey, nkey)
     np.minimum(pos, okey.size - 1, out=pos)
     found = (okey[pos] == nkey).reshape(b, n, -1) & new_valid[:, :, 1:]

@@ -87,18 +87,12 @@ def join_parts(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     if len(parts) == 1:
         return parts[0]
 
-    def cat(key: str) -> Any:
-        return np.concatenate([np.asarray(p[key]) for p in parts], axis=1)
+    def cat(pick: Any) -> Any:
+        return np.concatenate([np.asarray(pick(p)) for p in parts], axis=1)
 
-    out = {k: cat(k) for k in ("positions", "alive")}
-    out["outputs"] = {
-        k: np.concatenate([np.asarray(p["outputs"][k]) for p in parts], axis=1)
-        for k in parts[0]["outputs"]
-    }
-    out["metrics"] = {
-        k: np.concatenate([np.asarray(p["metrics"][k]) for p in parts], axis=1)
-        for k in parts[0]["metrics"]
-    }
+    out = {k: cat(lambda p, k=k: p[k]) for k in ("positions", "alive")}
+    for group in ("outputs", "metrics"):
+        out[group] = {k: cat(lambda p, g=group, k=k: p[g][k]) for k in parts[0][group]}
     return out
 
 

@@ -352,26 +352,29 @@ class Simulation:
             tree,
             tuple((np.shape(a), np.asarray(a).dtype.str) for a in leaves),
         )
-        known = self._memo.get("structure")
-        if known is not None and known[0] == key and known[1] is self.initial_positions:
-            return dc_replace(known[2], env_state=env0)
-        disc = discover_structure(*args)
-        self._memo["structure"] = (key, self.initial_positions, disc)
-        return disc
+        disc = self._remembered("structure", key, lambda: discover_structure(*args))
+        return dc_replace(disc, env_state=env0)  # (this run's: arrays, not shapes)
 
     def _settled_ranges(self) -> np.ndarray | None:
         """With ``adaptive_range``: the first tick's ``(B, N)`` squared ranges at the initial
         positions (:func:`.search.ranges.settled_ranges`), computed once for these settings."""
         if not self.adaptive_range:
             return None
-        key = (self.radius.tobytes(), self.adaptive_range)
-        known = self._memo.get("ranges")
-        if known is None or known[0] != key or known[1] is not self.initial_positions:
-            from .search.ranges import settled_ranges
+        from .search.ranges import settled_ranges
 
+        def settle() -> np.ndarray:
             rho2 = settled_ranges(self.initial_positions, self.radius, self.adaptive_range)
             rho2.setflags(write=False)
-            known = self._memo["ranges"] = (key, self.initial_positions, rho2)
+            return rho2
+
+        return self._remembered("ranges", (self.radius.tobytes(), self.adaptive_range), settle)
+
+    def _remembered(self, name: str, key: Any, make: Callable[[], Any]) -> Any:
+        """``make()``, kept for the next run while ``key`` (the settings it came from) and
+        the initial positions stay the same."""
+        known = self._memo.get(name)
+        if known is None or known[0] != key or known[1] is not self.initial_positions:
+            known = self._memo[name] = (key, self.initial_positions, make())
         return known[2]
 
     @property
@@ -437,27 +440,26 @@ class Simulation:
             self.neighbour_search,
             self.adaptive_range,
         )
-        known = self._memo.get("plan")
-        if known is None or known[0] != key or known[1] is not self.initial_positions:
+
+        def plan() -> search.SearchPlan:
             ranges = self._settled_ranges()
             if self.xp is np:
                 idx0, _ = search.unit_disk_neighbours(
                     self.initial_positions, self.radius, ranges=ranges
                 )
-                plan = search.SearchPlan(
+                return search.SearchPlan(
                     max(idx0.shape[2], self.capacity or 1), "exact", adapt=self.adaptive_range or 0
                 )
-            else:
-                plan, _ = search.initial_plan(
-                    self.initial_positions,
-                    self.radius,
-                    self.capacity,
-                    self.neighbour_search,
-                    self.adaptive_range or 0,
-                    ranges,
-                )
-            known = self._memo["plan"] = (key, self.initial_positions, plan)
-        return known[2]
+            return search.initial_plan(
+                self.initial_positions,
+                self.radius,
+                self.capacity,
+                self.neighbour_search,
+                self.adaptive_range or 0,
+                ranges,
+            )[0]
+
+        return self._remembered("plan", key, plan)
 
     def _group_bounds(self) -> list[tuple[int, int]]:
         """The replicas of each group a run runs at once (JAX; one group on numpy and with an
@@ -474,7 +476,7 @@ class Simulation:
         size: int,
         reallocs: list[dict],
         on_event: Event | None,
-        parts: list[tuple[int, int]],
+        spans: list[tuple[int, int]],
         pool: Any,
     ) -> tuple[list[SimState], dict, tick.Spec]:
         """One chunk of every group (on ``pool``'s threads once its program is compiled), the
@@ -486,17 +488,17 @@ class Simulation:
             s, part, sp = chunks.run_jax(
                 spec, worlds[g], states[g], size, cache, self.n, grown, on_event
             )
-            if len(parts) > 1:
+            if len(spans) > 1:
                 for r in grown:
-                    r["replicas"] = list(parts[g])
+                    r["replicas"] = list(spans[g])
             return s, part, sp, grown
 
-        if len(parts) == 1:
+        if len(spans) == 1:
             s, part, sp, grown = one(0)
             reallocs.extend(grown)
             return [s], part, sp
         first = [] if ("chunk", size, *chunks.static_key(spec)) in cache else [one(0)]
-        rest = list(pool.map(one, range(len(first), len(parts))))
+        rest = list(pool.map(one, range(len(first), len(spans))))
         done = first + rest
         for d in done:
             reallocs.extend(d[3])
@@ -626,9 +628,9 @@ class Simulation:
         world = self.world(duration)
         h = self._ring_length()
         plan = self._first_plan()
-        parts = self._group_bounds()
-        bg = parts[0][1] - parts[0][0]
-        worlds = [world] if len(parts) == 1 else [groups.world_slice(world, *p) for p in parts]
+        spans = self._group_bounds()
+        bg = spans[0][1] - spans[0][0]
+        worlds = [world] if len(spans) == 1 else [groups.world_slice(world, *p) for p in spans]
         disc = self._discover(worlds[0], plan.capacity, 0, bg)  # (every group's structure)
         names, sens, shapes = record_names(record, disc, bg, self.n)
         spec = self._spec(
@@ -650,7 +652,7 @@ class Simulation:
                 self.initial_positions[lo:hi],
                 None if ranges is None else ranges[lo:hi],
             )
-            for w_g, (lo, hi) in zip(worlds, parts, strict=True)
+            for w_g, (lo, hi) in zip(worlds, spans, strict=True)
         ]
         if xp is not np:
             import jax
@@ -672,12 +674,12 @@ class Simulation:
                     state, part = chunks.run_numpy(spec, worlds[0], states[0], size)
                     states = [state]
                 else:
-                    if len(parts) > 1 and pool is None:
+                    if len(spans) > 1 and pool is None:
                         import concurrent.futures as cf
 
-                        pool = cf.ThreadPoolExecutor(len(parts), thread_name_prefix="replicas")
+                        pool = cf.ThreadPoolExecutor(len(spans), thread_name_prefix="replicas")
                     states, part, spec = self._chunk_groups(
-                        spec, worlds, states, size, reallocs, on_event, parts, pool
+                        spec, worlds, states, size, reallocs, on_event, spans, pool
                     )
                     if spec.plan != plan:
                         self._learned = (self._initial_plan(), spec.plan)
@@ -750,7 +752,6 @@ def _host(tree: Any) -> Any:
 
 
 def _replace_plan_capacity(plan: search.SearchPlan, k: int) -> search.SearchPlan:
-
     return dc_replace(plan, capacity=k)
 
 
