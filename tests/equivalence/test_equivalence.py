@@ -24,10 +24,10 @@ SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, database=N
 @st.composite
 def swarms(draw: st.DrawFn, max_n: int = 25) -> dict:
     """``B`` random graphs of N devices (N 2..max_n): positions, radii, sensors, a seed."""
-    n = draw(st.integers(2, max_n) | st.integers(max_n // 2, max_n), label="n")
-    seed = draw(st.integers(0, 2**31 - 1), label="seed")
-    lattice = draw(st.booleans(), label="lattice")
-    radii = draw(st.lists(st.floats(0.8, 6.0), min_size=B, max_size=B), label="radii")
+    n = draw(st.integers(2, max_n) | st.integers(max_n // 2, max_n))
+    seed = draw(st.integers(0, 2**31 - 1))
+    lattice = draw(st.booleans())
+    radii = draw(st.lists(st.floats(0.8, 6.0), min_size=B, max_size=B))
     rng = np.random.default_rng(seed)
     return {
         "n": n,

@@ -88,10 +88,10 @@ def check(sw: dict, schedule: str, backend: str = "numpy") -> None:
 
 @st.composite
 def graphs(draw: st.DrawFn) -> dict:
-    n = draw(st.integers(2, 25) | st.integers(12, 25), label="n")
-    seed = draw(st.integers(0, 2**31 - 1), label="seed")
-    radii = draw(st.lists(st.floats(1.0, 6.0), min_size=B, max_size=B), label="radii")
-    single = draw(st.booleans(), label="single source")
+    n = draw(st.integers(2, 25) | st.integers(12, 25))
+    seed = draw(st.integers(0, 2**31 - 1))
+    radii = draw(st.lists(st.floats(1.0, 6.0), min_size=B, max_size=B))
+    single = draw(st.booleans())
     rng = np.random.default_rng(seed)
     sens = itp.random_sensors(rng, B, n)
     if single:

@@ -15,9 +15,9 @@ RADIUS = 1.5
 def graphs(draw: st.DrawFn, max_n: int = 12) -> np.ndarray:
     """``(N, 3)`` positions of 3..max_n devices: uniform in a box or on a coarse lattice
     (coincident devices: edges of length 0)."""
-    n = draw(st.integers(3, max_n), label="n")
-    seed = draw(st.integers(0, 2**31 - 1), label="seed")
-    lattice = draw(st.booleans(), label="lattice")
+    n = draw(st.integers(3, max_n))
+    seed = draw(st.integers(0, 2**31 - 1))
+    lattice = draw(st.booleans())
     rng = np.random.default_rng(seed)
     side = np.sqrt(n) * 0.9
     if lattice:
