@@ -15,7 +15,8 @@ Usage::
 ``SCENARIO`` is a name from ``macroswarm list`` or a Python file ``path/to/file.py[:NAME]``.
 The work is :func:`macroswarm.experiments.run_scenario`'s. Exit status: 0 (done; a picture that
 failed is a warning, the data is kept), 2 (bad input: nothing ran, nothing written), 1 (the run
-failed: nothing written), 130 (Ctrl-C) or 143 (SIGTERM): nothing written.
+failed: nothing written), 130 (Ctrl-C), 143 (SIGTERM) or 129 (SIGHUP: the terminal closed):
+nothing written.
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ from .experiments.jax_cache import jax_cache_dir
 from .experiments.live import LiveRun
 from .experiments.progress import Terminated
 from .experiments.run import BACKENDS, RunConfigError, prepare, read_run, rerun, run_scenario
-from .files import OutputError, jsonable
+from .files import OutputError, jsonable, symlink_loop
 from .scenarios import Scenario, load_errors, scenarios
+from .scenarios import parse_sets as scenario_sets
 
 DEMO = "demo-vshape"
 """The scenario ``macroswarm demo`` runs."""
@@ -196,15 +198,11 @@ def _out_options(p: argparse.ArgumentParser) -> None:
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, str]:
-    """``["k=v", ...]`` → ``{"k": "v"}`` (later ones win); UsageError on a malformed item."""
-    out: dict[str, str] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. --set n=100")
-        out[key] = value.strip()
-    return out
+    """``["k=v", ...]`` → ``{"k": "v"}``; UsageError on a malformed item or a key given twice."""
+    try:
+        return scenario_sets(items)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
 
 
 # -- printing ------------------------------------------------------------------------------
@@ -244,7 +242,14 @@ def _check_extras() -> None:
 def _out(args: argparse.Namespace, name: str) -> Path:
     if args.out is not None and not args.out.strip():
         raise UsageError("--out '': give a folder name (e.g. --out runs/first)")
-    return Path(args.out) if args.out else _default_out(name)
+    out = Path(args.out) if args.out else _default_out(name)
+    loop = symlink_loop(out)
+    if loop is not None:
+        raise UsageError(
+            f"--out {args.out!r}: {str(loop)!r} is a symbolic link loop (it points back to "
+            "itself); remove the link or choose another --out"
+        )
+    return out
 
 
 def _report(summary: dict[str, Any], args: argparse.Namespace) -> int:
@@ -338,8 +343,12 @@ def cmd_list(args: argparse.Namespace) -> int:
 # -- the entry point -------------------------------------------------------------------------
 
 
-def _on_sigterm(signum: int, frame: FrameType | None) -> None:
-    raise Terminated()
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+"""Signals that stop a command like Ctrl-C (cleaning up), with exit status 128 + the signal."""
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
 
 
 def _dispatch(args: argparse.Namespace) -> int:
@@ -369,11 +378,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"macroswarm: warning: scenario module {mod!r} failed to load: {err}", file=sys.stderr
         )
-    previous = None
+    previous: dict[int, Any] = {}
     try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread: leave SIGTERM alone
-        previous = None
+        for sig in STOP_SIGNALS:
+            old = signal.signal(sig, _on_signal)
+            if old is not None:  # None: set outside Python, cannot be put back
+                previous[sig] = old
+    except ValueError:  # not the main thread: leave the signals alone
+        pass
     try:
         status = _dispatch(args)
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
@@ -385,9 +397,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, RunConfigError, OutputError) as e:
         print(f"macroswarm: error: {e}", file=sys.stderr)
         return 2
-    except Terminated:
-        print("macroswarm: terminated (SIGTERM); nothing written", file=sys.stderr)
-        return 143
+    except Terminated as e:
+        name = signal.Signals(e.signum).name
+        print(f"macroswarm: terminated ({name}); nothing written", file=sys.stderr)
+        return 128 + e.signum
     except KeyboardInterrupt:
         print("macroswarm: interrupted; nothing written", file=sys.stderr)
         return 130
@@ -399,8 +412,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         return 1
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

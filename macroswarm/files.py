@@ -6,16 +6,22 @@ JSON conversion (:func:`jsonable`), the one atomic writer (:func:`atomic`, used 
 
 A run writes into a hidden staging folder next to its target and renames it into place when
 everything is written (:class:`Staging`), so an interrupted or failed run leaves nothing at the
-target. :func:`check_target` says, before anything runs, whether the target can be written.
+target. The staging folder's name holds its owner (host and process id): one that a killed
+process left behind (SIGKILL, a crash) is removed by the next run to the same target, never
+one of a process that is still alive. :func:`check_target` says, before anything runs, whether
+the target can be written.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
 import os
+import re
 import shutil
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -44,14 +50,35 @@ def _existing_ancestor(path: Path) -> Path:
     return p
 
 
+def symlink_loop(path: str | os.PathLike[str]) -> Path | None:
+    """The first component of ``path`` that is a symbolic link loop (``ln -s a a``), or None."""
+    p = Path(path).expanduser().absolute()
+    for q in (*reversed(p.parents), p):
+        if not q.is_symlink():
+            continue
+        try:
+            os.stat(q)
+        except OSError as e:
+            if e.errno == errno.ELOOP:
+                return q
+    return None
+
+
 def check_target(target: str | os.PathLike[str]) -> Path:
     """Check that a result folder can be created at ``target``; return it as an absolute path.
 
     Raises:
-        OutputError: ``target`` exists and is not an empty folder, or the nearest existing
-            folder above it is not a writable folder.
+        OutputError: ``target`` exists and is not an empty folder, is (or lies under) a
+            symbolic link loop, or the nearest existing folder above it is not a writable
+            folder.
     """
     t = Path(target).expanduser().absolute()
+    loop = symlink_loop(t)
+    if loop is not None:
+        raise OutputError(
+            f"output {str(t)!r}: {str(loop)!r} is a symbolic link loop (it points back to "
+            "itself); remove the link or choose another --out"
+        )
     if t.exists() or t.is_symlink():
         if not t.is_dir():
             raise OutputError(f"output {str(t)!r} exists and is not a folder")
@@ -68,11 +95,53 @@ def check_target(target: str | os.PathLike[str]) -> Path:
     return t
 
 
+def _host() -> str:
+    """This machine's name as it appears in a staging folder's name (no dots)."""
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:24] or "host"
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (on this machine); unsure counts as alive."""
+    if pid <= 0:
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError, OverflowError):
+        return True
+    return True
+
+
+def stale_stagings(target: str | os.PathLike[str]) -> list[Path]:
+    """The staging folders of ``target`` whose owner process (on this machine) is gone.
+
+    Only names that :class:`Staging` makes (``.NAME.HOST-PID.XXXXXXXX``) count: a folder of
+    another host, of a live process or of any other name is never listed.
+    """
+    t = Path(target).expanduser().absolute()
+    head, host = f".{t.name}.", _host()
+    own = re.compile(rf"{re.escape(host)}-(\d+)\.[^.]+")
+    try:
+        entries = list(t.parent.iterdir())
+    except OSError:
+        return []
+    stale = []
+    for p in entries:
+        if not p.name.startswith(head):
+            continue
+        m = own.fullmatch(p.name[len(head) :])
+        if m and p.is_dir() and not p.is_symlink() and not _alive(int(m.group(1))):
+            stale.append(p)
+    return sorted(stale)
+
+
 class Staging:
     """A staging folder next to ``target``, renamed to ``target`` by :meth:`commit`.
 
     Use as a context manager: on leaving without a commit (an error, an interrupt) the staging
-    folder and any parent folders it had to create are removed.
+    folder and any parent folders it had to create are removed. Entering it first removes the
+    staging folders of ``target`` left by dead processes (:func:`stale_stagings`).
 
     Example:
         >>> staging = Staging("runs/x")              # doctest: +SKIP
@@ -94,11 +163,15 @@ class Staging:
         while not p.exists():
             missing.append(p)
             p = p.parent
+        for old in stale_stagings(self.target):
+            shutil.rmtree(old, ignore_errors=True)
+        owner = f"{_host()}-{os.getpid()}"
         try:
             for d in reversed(missing):
                 d.mkdir()
                 self._created.append(d)
-            self.path = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", dir=parent))
+            prefix = f".{self.target.name}.{owner}."
+            self.path = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
             self.path.chmod(0o777 & ~_umask())  # mkdtemp makes it private (0700)
         except OSError as e:
             self._cleanup()

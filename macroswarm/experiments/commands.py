@@ -7,6 +7,7 @@ Each command's module exposes ``add_parser(subparsers)`` for the ``macroswarm`` 
 from __future__ import annotations
 
 import argparse
+import signal
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -14,19 +15,23 @@ from .progress import Terminated
 
 
 def interrupt_on_sigterm(signum: int, frame: Any) -> None:
-    """A SIGTERM handler: stop like Ctrl-C (the finished batches are kept for a resume)."""
-    raise Terminated()
+    """A SIGTERM / SIGHUP handler: stop like Ctrl-C (the finished batches are kept for a
+    resume)."""
+    raise Terminated(signum)
 
 
 def interrupted_status(error: KeyboardInterrupt) -> int:
-    """The exit status of a command stopped by ``error``: 143 for SIGTERM, 130 for Ctrl-C."""
-    return 143 if isinstance(error, Terminated) else 130
+    """The exit status of a command stopped by ``error``: 128 + the signal (SIGTERM 143, SIGHUP
+    129), 130 for Ctrl-C."""
+    return 128 + error.signum if isinstance(error, Terminated) else 130
 
 
 def stopped(error: KeyboardInterrupt) -> str:
-    """How a command stopped by ``error`` says so: ``terminated (SIGTERM)`` or ``interrupted``
-    (Ctrl-C), as ``macroswarm run`` does."""
-    return "terminated (SIGTERM)" if isinstance(error, Terminated) else "interrupted"
+    """How a command stopped by ``error`` says so: ``terminated (SIGTERM)`` (or SIGHUP) or
+    ``interrupted`` (Ctrl-C), as ``macroswarm run`` does."""
+    if isinstance(error, Terminated):
+        return f"terminated ({signal.Signals(error.signum).name})"
+    return "interrupted"
 
 
 def standalone(adders: Sequence[Callable[[Any], Any]], argv: Sequence[str]) -> int:

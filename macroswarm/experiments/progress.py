@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import signal
 import threading
 import time
 from typing import TYPE_CHECKING, Any, TextIO
@@ -45,7 +46,12 @@ CHUNK_TICKS = 1000
 
 
 class Terminated(KeyboardInterrupt):
-    """The process was asked to stop (SIGTERM): handled like Ctrl-C, exit status 143."""
+    """The process was asked to stop by a signal (SIGTERM, SIGHUP): handled like Ctrl-C, exit
+    status 128 + :attr:`signum` (143 for SIGTERM, 129 for SIGHUP)."""
+
+    def __init__(self, signum: int = signal.SIGTERM) -> None:
+        super().__init__(int(signum))
+        self.signum = int(signum)
 
 
 def _duration(seconds: float) -> str:

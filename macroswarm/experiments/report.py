@@ -2,6 +2,7 @@
 
 Columns: the claim, what the paper says, what we measured (mean ± std over seeds, with the
 cell), the verdict (holds / differs / not testable) with one sentence why, and the figure.
+Its last line is :data:`MARKER`, by which ``reproduce --publish`` knows a file it may replace.
 """
 
 from __future__ import annotations
@@ -13,6 +14,16 @@ from typing import Any
 from ..files import atomic
 from .report_claims import CLAIMS, Claim, Finding
 from .report_data import Evidence
+
+TITLE = "# Reproduction of MacroSwarm (LMCS 2025) Sect. 6:"
+"""How a report begins (reports written before :data:`MARKER` existed are known by it)."""
+MARKER = "<!-- written by `macroswarm reproduce`: --publish replaces this file -->"
+"""The last line of every report (an HTML comment: invisible where the markdown is shown)."""
+
+
+def is_report(text: str) -> bool:
+    """Whether ``text`` is a report that :func:`render` wrote (it may then be replaced)."""
+    return MARKER in text or text.startswith(TITLE)
 
 
 def evaluate(
@@ -36,7 +47,7 @@ def render(
     ``figures``: figure stem → its path relative to the report (absent: no link).
     """
     figures = figures or {}
-    lines = [f"# Reproduction of MacroSwarm (LMCS 2025) Sect. 6: {header.get('title', '')}", ""]
+    lines = [f"{TITLE} {header.get('title', '')}", ""]
     lines += [f"- **{k}**: {v}" for k, v in header.items() if k != "title"]
     counts: dict[str, int] = {}
     for _, f in findings:
@@ -60,6 +71,8 @@ def render(
         "Verdict rules (tolerances): see `macroswarm/experiments/report_claims.py` and "
         "docs/reproduction.md.",
         "",
+        MARKER,
+        "",
     ]
     return "\n".join(lines)
 
@@ -79,4 +92,4 @@ def write_report(
     return findings
 
 
-__all__ = ["evaluate", "render", "write_report"]
+__all__ = ["MARKER", "TITLE", "evaluate", "is_report", "render", "write_report"]

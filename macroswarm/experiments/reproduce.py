@@ -22,11 +22,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from .. import __version__
-from ..files import atomic
+from ..files import atomic, symlink_loop
 from .batching import MAX_REPLICAS
 from .grid import ExperimentError
 from .lmcs2025 import PAPER, Study, studies
-from .report import write_report
+from .report import is_report, write_report
 from .report_data import Evidence
 
 PAPERS: dict[str, Callable[..., list[Study]]] = {PAPER: studies}
@@ -50,6 +50,17 @@ rescue ~100 s, the 9×9 formations ~30-45 s, the rest ≤ 35 s), so that threads
 
 def _check_out(out: Path, meta: dict[str, Any]) -> None:
     """Refuse an ``OUT`` holding something else or another reproduction (nothing is touched)."""
+    loop = symlink_loop(out)
+    if loop is not None:
+        raise ExperimentError(
+            f"--out {out}: {loop} is a symbolic link loop (it points back to itself); remove "
+            "the link or choose another --out"
+        )
+    if (out.exists() or out.is_symlink()) and not out.is_dir():
+        raise ExperimentError(
+            f"--out {out} exists and is not a folder; give a new or empty folder (or the "
+            "folder of this reproduction, to resume it)"
+        )
     marker = out / MARKER
     if marker.exists():
         try:
@@ -217,10 +228,48 @@ def reproduce(
     }
 
 
-def publish(out: str | Path, doc: str | Path, img_dir: str | Path, prefix: str) -> list[str]:
+def check_publish(doc: str | Path, img_dir: str | Path, *, force: bool = False) -> None:
+    """Refuse a ``--publish`` target that cannot be written or must not be replaced.
+
+    ``doc`` may be replaced only when it is a report this command wrote
+    (:func:`~.report.is_report`) or with ``force``; its folder must exist, ``img_dir`` must be
+    a folder or not exist yet.
+
+    Raises:
+        ExperimentError: what is wrong, and what would do.
+    """
+    doc, img_dir = Path(doc).expanduser(), Path(img_dir).expanduser()
+    if doc.is_dir():
+        raise ExperimentError(
+            f"--publish {doc} is a folder; give a file name such as {doc / 'reproduction.md'}"
+        )
+    if not doc.parent.is_dir():
+        raise ExperimentError(f"--publish {doc}: folder {doc.parent} does not exist; create it")
+    if doc.exists() and not force:
+        try:
+            ours = is_report(doc.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError):
+            ours = False
+        if not ours:
+            raise ExperimentError(
+                f"--publish {doc} exists and is not a report written by macroswarm reproduce; "
+                "give another file, or add --force to replace it"
+            )
+    if img_dir.exists() and not img_dir.is_dir():
+        raise ExperimentError(f"--img-dir {img_dir} exists and is not a folder; give a folder")
+
+
+def publish(
+    out: str | Path, doc: str | Path, img_dir: str | Path, prefix: str, *, force: bool = False
+) -> list[str]:
     """Copy ``OUT/report.md`` to ``doc`` and its PNG figures to ``img_dir/prefix-*.png``,
-    the links rewritten relative to ``doc``; returns the files written."""
-    out, doc, img_dir = Path(out), Path(doc), Path(img_dir)
+    the links rewritten relative to ``doc``; returns the files written.
+
+    ``doc`` is checked first (:func:`check_publish`): an existing file that is not an earlier
+    report is replaced only with ``force``.
+    """
+    check_publish(doc, img_dir, force=force)
+    out, doc, img_dir = Path(out), Path(doc).expanduser(), Path(img_dir).expanduser()
     text = (out / "report.md").read_text()
     img_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -235,4 +284,4 @@ def publish(out: str | Path, doc: str | Path, img_dir: str | Path, prefix: str) 
     return [str(doc), *written]
 
 
-__all__ = ["PAPERS", "THREADS", "context_of", "publish", "reproduce"]
+__all__ = ["PAPERS", "THREADS", "check_publish", "context_of", "publish", "reproduce"]

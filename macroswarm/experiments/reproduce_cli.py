@@ -6,11 +6,11 @@ Usage::
                          [--workers N | --scheduler ADDR | --threads N] [--max-replicas B]
                          [--out DIR]
                          [--backend numpy|jax]
-                         [--no-figures] [--publish DOC.md --img-dir DIR] [--json]
+                         [--no-figures] [--publish DOC.md [--img-dir DIR] [--force]] [--json]
 
 Exit status: 0 all done (the verdicts are in ``report.md``), 1 some cell raised (listed; the
-rest is kept and the report written), 2 bad input (nothing run), 130 interrupted (the finished
-batches are kept: the same command resumes).
+rest is kept and the report written), 2 bad input (nothing run), 130 interrupted, 143
+SIGTERM, 129 SIGHUP (the finished batches are kept: the same command resumes).
 """
 
 from __future__ import annotations
@@ -74,8 +74,18 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder (default runs/PAPER-PRESET[-SUBSET])")
     p.add_argument("--backend", choices=("numpy", "jax"), default="jax", help="array backend")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--publish", default=None, metavar="DOC.md", help="copy the report there")
+    p.add_argument(
+        "--publish",
+        default=None,
+        metavar="DOC.md",
+        help="copy the report there (a file that exists must be an earlier report, or --force)",
+    )
     p.add_argument("--img-dir", default="docs/img", help="with --publish: where the PNG figures go")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="with --publish: replace DOC.md even if it is not a report of this command",
+    )
     p.add_argument("--json", action="store_true", help="one summary object on stdout")
     p.set_defaults(handler=main)
     return p
@@ -83,7 +93,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``macroswarm reproduce``; returns the exit status."""
-    from .reproduce import publish, reproduce
+    from .reproduce import check_publish, publish, reproduce
 
     subset = "quick" if args.quick else ("tiny" if args.tiny else "full")
     out = Path(
@@ -96,8 +106,17 @@ def main(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.force and not args.publish:
+        print(
+            "macroswarm: error: --force goes with --publish DOC.md (it lets the report replace "
+            "a file that is not an earlier report)",
+            file=sys.stderr,
+        )
+        return 2
     old = signal.signal(signal.SIGTERM, interrupt_on_sigterm)
     try:
+        if args.publish:  # before anything runs: a refused target costs no simulation
+            check_publish(args.publish, args.img_dir, force=args.force)
         summary = reproduce(
             args.paper,
             args.preset,
@@ -114,7 +133,9 @@ def main(args: argparse.Namespace) -> int:
         )
         if args.publish:
             prefix = f"repro-{args.preset}" + ("" if subset == "full" else f"-{subset}")
-            summary["published"] = publish(out, args.publish, args.img_dir, prefix)
+            summary["published"] = publish(
+                out, args.publish, args.img_dir, prefix, force=args.force
+            )
     except ExperimentError as e:
         print(f"macroswarm: error: {e}", file=sys.stderr)
         return 2

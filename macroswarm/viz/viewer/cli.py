@@ -1,20 +1,24 @@
 """The ``view`` command::
 
-    macroswarm view RUN_DIR [--port P] [--host H] [--no-open] [--html FILE]
+    macroswarm view RUN_DIR [--port P] [--host H] [--no-open] [--html FILE [--force]]
                     [--colour-by OUTPUT] [--max-mb M]
 
 :func:`add_parser` adds the ``view`` sub-command to the ``macroswarm`` parser; :func:`main`
 runs it (returns the exit status: 0, 2 for bad input with a message on stderr, 130 when
-interrupted). ``python -m macroswarm.viz.viewer`` runs the same command on its own.
+interrupted, 128 + the signal after SIGTERM or SIGHUP). ``python -m macroswarm.viz.viewer``
+runs the same command on its own.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
+import signal
 import sys
 import time
 import webbrowser
+from pathlib import Path
 from typing import Any
 
 from .bundle import DEFAULT_MAX_BYTES, run_bundle
@@ -45,6 +49,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--html", default=None, metavar="FILE", help="write one offline HTML file instead"
     )
+    p.add_argument("--force", action="store_true", help="with --html: replace FILE if it exists")
     p.add_argument(
         "--colour-by", default=None, metavar="OUTPUT", help="colour at first by this output"
     )
@@ -65,11 +70,43 @@ def _check_extras(serving: bool) -> None:
         )
 
 
+def check_file(option: str, path: str | Path, force: bool) -> Path:
+    """The file ``option`` (``--html``, ``--gif``, ...) will write: refused when it exists
+    (unless ``force``), is a folder, or its folder does not exist."""
+    p = Path(path).expanduser()
+    if not str(path).strip():
+        raise ViewerError(f"{option} '': give a file name")
+    if p.is_dir():
+        raise ViewerError(f"{option} {str(p)!r} is a folder; give a file name")
+    if not p.parent.is_dir():
+        raise ViewerError(f"{option} {str(p)!r}: folder {str(p.parent)!r} does not exist")
+    if (p.exists() or p.is_symlink()) and not force:
+        raise ViewerError(
+            f"{option} {str(p)!r} already exists; choose another name, or add --force to replace it"
+        )
+    return p
+
+
+def stopped(e: KeyboardInterrupt) -> tuple[str | None, int]:
+    """The signal that stopped a command (None: Ctrl-C) and its exit status: 130 for Ctrl-C,
+    128 + the signal for ``Terminated`` (SIGTERM 143, SIGHUP 129)."""
+    signum = getattr(e, "signum", None)
+    if signum:
+        return signal.Signals(signum).name, 128 + signum
+    return None, 130
+
+
 def run(args: argparse.Namespace) -> int:
     """The command's work; raises :class:`ViewerError` on bad input."""
+    if args.force and args.html is None:
+        raise ViewerError("--force goes with --html FILE (it replaces an existing FILE)")
+    if args.html is not None:
+        check_file("--html", args.html, args.force)
     _check_extras(serving=args.html is None)
-    if not args.max_mb > 0:
+    if not (math.isfinite(args.max_mb) and args.max_mb * 2**20 >= 1):
         raise ViewerError(f"--max-mb {args.max_mb:g}: must be a positive number of megabytes")
+    if args.port is not None and not 0 <= args.port <= 65535:
+        raise ViewerError(f"--port {args.port}: must be 0..65535 (0: any free port)")
     info = describe_run(args.run_dir)
     colour = args.colour_by
     names = ["id", *(f.name for f in info.fields)]
@@ -109,6 +146,7 @@ def main(args: argparse.Namespace) -> int:
     except ViewerError as e:
         print(f"macroswarm view: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("macroswarm view: stopped", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        name, status = stopped(e)
+        print("macroswarm view: stopped" + (f" ({name})" if name else ""), file=sys.stderr)
+        return status

@@ -1,11 +1,12 @@
 """Animations of a run: GIF (Pillow) or MP4 (the ffmpeg binary of imageio-ffmpeg).
 
-``macroswarm render RUN_DIR (--gif FILE | --mp4 FILE) [--fps F] [--replica B]
+``macroswarm render RUN_DIR (--gif FILE | --mp4 FILE) [--force] [--fps F] [--replica B]
 [--colour-by OUTPUT] [--trail S] [--size PX] [--max-frames K]`` draws every frame with
 matplotlib (Agg) from the same data the viewer gets (:func:`~.bundle.run_bundle`, decimated
 past a byte budget) and hands it to the encoder as soon as it is drawn. An MP4 is streamed
 to ffmpeg (memory bounded by one frame); a GIF's frames are kept by Pillow as 8-bit palette
-images (one byte a pixel) until the file is written.
+images (one byte a pixel) until the file is written. The file appears whole or not at all
+(a temporary name, renamed at the end); an existing one is replaced only with ``--force``.
 """
 
 from __future__ import annotations
@@ -19,11 +20,20 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from ...files import atomic
 from .bundle import MISSING_BOOL, MISSING_INT, run_bundle, unpack
+from .cli import check_file, stopped
 from .run import ViewerError, describe_run
 
 MAX_TRAIL_POINTS = 200_000
 """At most this many trail points a frame (devices are thinned past it)."""
+
+FPS = (0.01, 1000.0)
+"""The frame rates ``--fps`` takes (a GIF stores each frame's delay in hundredths of a second)."""
+SIZE = (64, 4096)
+"""The frame sizes ``--size`` takes, pixels (a frame is drawn in memory: 64 MiB at 4096)."""
+PLAIN_EVERY = 10.0
+"""Seconds between two progress lines when the stream is not a terminal."""
 
 
 def _colours(header: dict, arrays: dict, name: str | None, b: int) -> tuple[Any, Any]:
@@ -150,10 +160,95 @@ def _frames(
         yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
+def _check_name(out: Path, fmt: str | None) -> str:
+    """The format (``gif`` / ``mp4``) of ``out``; ``fmt``: the one its option asked for."""
+    kind = out.suffix.lower()[1:]
+    if fmt is None:
+        if kind not in ("gif", "mp4"):
+            raise ViewerError(f"{str(out)!r}: the animation's name must end in .gif or .mp4")
+        return kind
+    if fmt not in ("gif", "mp4"):
+        raise ViewerError(f"format {fmt!r}: must be gif or mp4")
+    if kind == fmt:
+        return fmt
+    right = out.with_suffix(f".{fmt}").name
+    if kind in ("gif", "mp4"):
+        article = "an" if kind == "mp4" else "a"
+        raise ViewerError(
+            f"--{fmt} {str(out)!r}: the extension .{kind} does not match the format "
+            f"{fmt.upper()}; name it {right!r}, or use --{kind} {str(out)!r} for "
+            f"{article} {kind.upper()}"
+        )
+    raise ViewerError(
+        f"--{fmt} {str(out)!r}: the animation's name must end in .gif or .mp4, for --{fmt} in "
+        f".{fmt} (e.g. {right!r})"
+    )
+
+
+def _check_numbers(fps: float, size: int, max_frames: int, trail: float) -> None:
+    """Each option's value against its range (NaN is never in one)."""
+    if not FPS[0] <= fps <= FPS[1]:
+        raise ViewerError(
+            f"--fps {fps:g}: must be a number of frames per second from {FPS[0]:g} to {FPS[1]:g}"
+        )
+    if not SIZE[0] <= size <= SIZE[1]:
+        raise ViewerError(
+            f"--size {size}: must be a whole number of pixels from {SIZE[0]} to {SIZE[1]}"
+        )
+    if not max_frames >= 1:
+        raise ViewerError(f"--max-frames {max_frames}: must be a whole number >= 1")
+    if not trail >= 0:
+        raise ViewerError(
+            f"--trail {trail:g}: must be a number of seconds >= 0 (0: no trail, inf: the whole "
+            "path)"
+        )
+
+
+class _Progress:
+    """``tick(k)`` after frame ``k`` of ``total``: a bar redrawn in place on a terminal,
+    elsewhere a plain line at the start, every :data:`PLAIN_EVERY` seconds and at the end."""
+
+    def __init__(self, stream: TextIO | None, total: int, name: str) -> None:
+        self.stream, self.total = stream, total
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self.start = self.shown = time.monotonic()
+        self.open = False  # a bar is on the line
+        if stream is not None and not self.tty:
+            self._print(f"render: {total} frames to {name}")
+
+    def _print(self, text: str, end: str = "\n") -> None:
+        if self.stream is not None:
+            print(text, end=end, file=self.stream, flush=True)
+
+    def tick(self, k: int) -> None:
+        now = time.monotonic()
+        every = 0.3 if self.tty else PLAIN_EVERY
+        if self.stream is None or (k < self.total and now - self.shown < every):
+            return
+        self.shown = now
+        if self.tty:
+            bar = "#" * int(30 * k / self.total)
+            self._print(f"\rrender: [{bar:<30}] {k}/{self.total} frames", end="")
+            self.open = True
+            if k == self.total:
+                self.end()
+        else:
+            done = "done, " if k == self.total else ""
+            self._print(f"render: {done}{k}/{self.total} frames in {now - self.start:.0f} s")
+
+    def end(self) -> None:
+        """End the bar's line (on a terminal, when one is drawn)."""
+        if self.open:
+            self._print("")
+            self.open = False
+
+
 def render(
     run_dir: str | os.PathLike[str],
     out: str | os.PathLike[str],
     *,
+    fmt: str | None = None,
+    force: bool = False,
     fps: float = 20.0,
     replica: int = 0,
     colour_by: str | None = None,
@@ -167,25 +262,27 @@ def render(
     Args:
         run_dir: a run folder.
         out: the file to write (atomically: a temporary name, renamed when complete).
+        fmt: ``gif`` or ``mp4``, the format asked for (``out`` must end in it); None: the
+            one ``out``'s suffix names.
+        force: replace ``out`` if it exists (else an existing ``out`` is refused).
         fps: frames per second of the animation.
         replica: which replica.
         colour_by: ``id`` (default) or a recorded output (``name``, ``name_x``, ``|name|``).
         trail: seconds of path drawn behind each device (0: none).
         size: width and height in pixels (a multiple of 16 for MP4).
         max_frames: at most this many frames (evenly spaced over the run, the last kept).
-        progress: where to show a progress line (None: nowhere).
+        progress: where to show the progress (None: nowhere): a bar on a terminal, else a
+            few plain lines.
     Returns:
         ``{"path", "frames", "size": (W, H)}``.
     """
+    if not str(out).strip():
+        raise ViewerError(f"--{fmt or 'gif'} '': give a file name (ending in .gif or .mp4)")
     out = Path(out).expanduser()
-    kind = out.suffix.lower()
-    if kind not in (".gif", ".mp4"):
-        raise ViewerError(f"{str(out)!r}: the animation's name must end in .gif or .mp4")
-    if not out.parent.is_dir():
-        raise ViewerError(f"{str(out)!r}: folder {str(out.parent)!r} does not exist")
-    if not (fps > 0 and size >= 64 and max_frames >= 1 and trail >= 0):
-        raise ViewerError("--fps must be > 0, --size >= 64, --max-frames >= 1, --trail >= 0")
-    if kind == ".mp4":
+    kind = _check_name(out, fmt)
+    check_file(f"--{kind}", out, force)
+    _check_numbers(fps, size, max_frames, trail)
+    if kind == "mp4":
         size = max(64, (size // 16) * 16)
     info = describe_run(run_dir)
     if not 0 <= replica < info.replicas:
@@ -197,34 +294,23 @@ def render(
         header, arrays, replica=replica, colour_by=colour_by, trail=trail, size=size, keep=keep
     )
     first = next(frames)  # any bad --colour-by is raised here, before a file exists
-    tmp = out.with_name(f".{out.name}.partial{kind}")
-    shown = [0.0]
-
-    def tick(k: int) -> None:
-        now = time.monotonic()
-        if progress is not None and (now - shown[0] > 0.3 or k == len(keep)):
-            shown[0] = now
-            bar = "#" * int(30 * k / len(keep))
-            print(f"\rrender: [{bar:<30}] {k}/{len(keep)} frames", end="", file=progress)
+    shown = _Progress(progress, len(keep), str(out))
 
     def all_frames() -> Iterator[np.ndarray]:
         yield first
-        tick(1)
+        shown.tick(1)
         for k, img in enumerate(frames, start=2):
             yield img
-            tick(k)
+            shown.tick(k)
 
     try:
-        if kind == ".mp4":
-            _write_mp4(tmp, all_frames(), first.shape, fps)
-        else:
-            _write_gif(tmp, all_frames(), fps)
-        os.replace(tmp, out)
+        with atomic(out) as tmp:
+            if kind == "mp4":
+                _write_mp4(tmp, all_frames(), first.shape, fps)
+            else:
+                _write_gif(tmp, all_frames(), fps)
     finally:
-        if tmp.exists():
-            tmp.unlink()
-        if progress is not None:
-            print(file=progress)
+        shown.end()
     return {"path": str(out), "frames": len(keep), "size": (first.shape[1], first.shape[0])}
 
 
@@ -275,14 +361,30 @@ def configure(p: Any) -> None:
     """The ``render`` arguments, on any parser."""
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (`macroswarm run --out`)")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--gif", metavar="FILE", help="write a GIF")
-    g.add_argument("--mp4", metavar="FILE", help="write an MP4 (H.264)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    g.add_argument("--gif", metavar="FILE", help="write a GIF (FILE must end in .gif)")
+    g.add_argument("--mp4", metavar="FILE", help="write an MP4, H.264 (FILE must end in .mp4)")
+    p.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=20.0,
+        help=f"frames per second, {FPS[0]:g} to {FPS[1]:g} (default 20)",
+    )
     p.add_argument("--replica", type=int, default=0, help="which replica (default 0)")
     p.add_argument("--colour-by", default=None, metavar="OUTPUT", help="id or a recorded output")
-    p.add_argument("--trail", type=float, default=0.0, metavar="S", help="trail length, s")
-    p.add_argument("--size", type=int, default=640, metavar="PX", help="width = height, pixels")
-    p.add_argument("--max-frames", type=int, default=600, help="at most this many frames")
+    p.add_argument(
+        "--trail", type=float, default=0.0, metavar="S", help="trail length, s (>= 0; inf: all)"
+    )
+    p.add_argument(
+        "--size",
+        type=int,
+        default=640,
+        metavar="PX",
+        help=f"width = height, pixels, {SIZE[0]} to {SIZE[1]} (default 640)",
+    )
+    p.add_argument(
+        "--max-frames", type=int, default=600, help="at most this many frames, >= 1 (default 600)"
+    )
 
 
 def main(args: Any) -> int:
@@ -290,7 +392,9 @@ def main(args: Any) -> int:
     try:
         r = render(
             args.run_dir,
-            args.gif or args.mp4,
+            args.gif if args.gif is not None else args.mp4,
+            fmt="gif" if args.gif is not None else "mp4",
+            force=args.force,
             fps=args.fps,
             replica=args.replica,
             colour_by=args.colour_by,
@@ -302,8 +406,10 @@ def main(args: Any) -> int:
     except ViewerError as e:
         print(f"macroswarm render: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("macroswarm render: interrupted; nothing written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        name, status = stopped(e)
+        how = f"terminated ({name})" if name else "interrupted"
+        print(f"macroswarm render: {how}; nothing written", file=sys.stderr)
+        return status
     print(f"wrote {r['path']}: {r['frames']} frames, {r['size'][0]}x{r['size'][1]}")
     return 0
