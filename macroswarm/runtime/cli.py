@@ -1,9 +1,12 @@
 """The runtime's commands: ``macroswarm device`` and ``macroswarm swarm-local``.
 
 ``device`` runs one device of a swarm (a Zenoh peer) until stopped (SIGINT / SIGTERM) or for
-``--duration`` seconds; ``swarm-local`` starts N such processes on loopback with simulated
-bodies placed as a scenario's deployment, stops them all at the end and records the run like a
-simulation (see :mod:`.local`). Also runnable as ``python -m macroswarm.runtime COMMAND``.
+``--duration`` seconds; every option, the ``--log`` folder included, is checked before its
+Zenoh session opens, and the session is closed on every way out. ``swarm-local`` starts N such
+processes on loopback with simulated bodies placed as a scenario's deployment, shows its
+progress on stderr, stops them all at the end, records the run like a simulation and prints the
+final metrics and the folder (see :mod:`.local`). Also runnable as
+``python -m macroswarm.runtime COMMAND``.
 
 Exit status: 0 done, 2 bad input (message on stderr), 3 another device has the same id,
 1 a failure while running, 130 interrupted.
@@ -29,7 +32,9 @@ class UsageError(Exception):
 def add_parser(subparsers: Any) -> None:
     """Add ``device`` and ``swarm-local`` to an ``argparse`` subparsers object."""
     dev = subparsers.add_parser("device", help="run one device of a swarm (a Zenoh peer)")
-    dev.add_argument("--id", type=int, required=True, help="this device's id (unique, >= 0)")
+    dev.add_argument(
+        "--id", type=_device_id, required=True, help="this device's id (unique, 0 .. 2**63 - 1)"
+    )
     what = dev.add_mutually_exclusive_group(required=True)
     what.add_argument("--program", metavar="MODULE:FUNCTION", help="the aggregate program")
     what.add_argument(
@@ -65,7 +70,12 @@ def add_parser(subparsers: Any) -> None:
         metavar="F",
         help="file holding the swarm key (default: $MACROSWARM_SWARM_KEY)",
     )
-    dev.add_argument("--log", default=None, metavar="DIR", help="append one JSON line per round")
+    dev.add_argument(
+        "--log",
+        default=None,
+        metavar="DIR",
+        help="write one JSON line per round to DIR/device-ID.jsonl (continued after a restart)",
+    )
     dev.add_argument(
         "--position",
         default=None,
@@ -114,14 +124,27 @@ def add_parser(subparsers: Any) -> None:
     loc.add_argument("--out", default=None, metavar="DIR", help="results folder (must not exist)")
 
 
+def _id_range() -> str:
+    from .security import MAX_ID
+
+    return f"a device id is a whole number from 0 to {MAX_ID} (the message header's 64-bit id)"
+
+
+def _device_id(text: str) -> int:
+    """``--id``: an integer (its range is checked with the other options)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; {_id_range()}") from None
+
+
 def _sets(items: Sequence[str]) -> dict[str, str]:
-    out: dict[str, str] = {}
-    for item in items:
-        k, sep, v = item.partition("=")
-        if not sep or not k.strip():
-            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. --set rows=3")
-        out[k.strip()] = v.strip()
-    return out
+    from ..scenarios import parse_sets
+
+    try:
+        return parse_sets(items, example="rows=3")
+    except ValueError as e:
+        raise UsageError(str(e)) from None
 
 
 def _position(text: str) -> np.ndarray:
@@ -139,16 +162,15 @@ def _positive(value: float | None, name: str) -> None:
         raise UsageError(f"{name} {value}: must be a positive number")
 
 
-def build_device(args: argparse.Namespace) -> Any:
-    """The :class:`~.device.Device` the ``device`` command runs (its transport open)."""
+def _device_spec(args: argparse.Namespace) -> dict[str, Any]:
+    """Everything a device needs but its transport and log, checked (nothing is opened)."""
     from .body import SimulatedBody
-    from .device import Device
     from .programs import ProgramError, load, scenario
-    from .security import SwarmKey, SwarmKeyError
-    from .transport import TransportError, ZenohTransport
+    from .security import MAX_ID, SwarmKey, SwarmKeyError
+    from .transport import TransportError, check_endpoints
 
-    if args.id < 0:
-        raise UsageError(f"--id {args.id}: must be an integer >= 0")
+    if not 0 <= args.id <= MAX_ID:
+        raise UsageError(f"--id {args.id}: out of range; {_id_range()}")
     for name in ("period", "retention", "duration", "range"):
         _positive(getattr(args, name), "--" + name)
     try:
@@ -179,7 +201,6 @@ def build_device(args: argparse.Namespace) -> Any:
         raise UsageError(str(e)) from None
     if args.position is not None:
         pos = _position(args.position)
-    period = args.period if args.period is not None else (period or 0.1)
     body = SimulatedBody(
         np.zeros(3) if pos is None else pos,
         max_speed=args.max_speed if args.max_speed is not None else (speed or 1.0),
@@ -187,6 +208,27 @@ def build_device(args: argparse.Namespace) -> Any:
         seed=args.seed * 100003 + args.id,
         sensors=sensors,
     )
+    try:
+        check_endpoints(args.listen, args.connect)
+    except TransportError as e:
+        raise UsageError(str(e)) from None
+    return {
+        "body": body,
+        "program": program,
+        "key": key,
+        "period": args.period if args.period is not None else (period or 0.1),
+        "radius": args.range if args.range is not None else radius,
+        "retention": args.retention if args.retention is not None else retention,
+        "description": desc,
+    }
+
+
+def _open_device(args: argparse.Namespace, spec: dict[str, Any], on_round: Any = None) -> Any:
+    """The :class:`~.device.Device` of ``spec`` with its Zenoh transport open (closed again
+    if the device cannot be made)."""
+    from .device import Device
+    from .transport import TransportError, ZenohTransport
+
     try:
         transport = ZenohTransport(
             args.id,
@@ -201,30 +243,55 @@ def build_device(args: argparse.Namespace) -> Any:
     try:
         return Device(
             args.id,
-            body,
-            program,
+            spec["body"],
+            spec["program"],
             transport,
-            key,
-            period=period,
-            radius=args.range if args.range is not None else radius,
-            retention=args.retention if args.retention is not None else retention,
+            spec["key"],
+            period=spec["period"],
+            radius=spec["radius"],
+            retention=spec["retention"],
             seed=args.seed,
-            description=desc,
+            description=spec["description"],
             origin=args.origin,
+            on_round=on_round,
         )
     except Exception as e:
         transport.close()
-        raise UsageError(f"--program: {e}") from None
+        raise UsageError(f"{'--program' if args.program else '--scenario'}: {e}") from None
+
+
+def build_device(args: argparse.Namespace) -> Any:
+    """The :class:`~.device.Device` the ``device`` command runs (its transport open)."""
+    return _open_device(args, _device_spec(args))
 
 
 def cmd_device(args: argparse.Namespace) -> int:
-    """``macroswarm device``: run until SIGINT / SIGTERM, ``--duration`` or the parent dies."""
-    from .log import RoundLog
+    """``macroswarm device``: run until SIGINT / SIGTERM, ``--duration`` or the parent dies.
+
+    Everything is checked and the log opened before the Zenoh session; the session and the log
+    are closed on every path out.
+    """
+    from .log import LogError, RoundLog
+
+    spec = _device_spec(args)
+    try:
+        log = RoundLog(args.log, args.id) if args.log else None
+    except LogError as e:
+        raise UsageError(f"--log {args.log}: {e}") from None
+    try:
+        device = _open_device(args, spec, log)
+        try:
+            return _run_device(device, args)
+        finally:
+            device.transport.close()
+    finally:
+        if log is not None:
+            log.close()
+
+
+def _run_device(device: Any, args: argparse.Namespace) -> int:
     from .security import DuplicateIdError
 
-    device = build_device(args)
-    log = RoundLog(args.log, args.id) if args.log else None
-    device.on_round = log
     stops = (signal.SIGTERM, signal.SIGINT)
     previous = {s: signal.signal(s, lambda *_: device.stop()) for s in stops}
     parent = args.parent_pid
@@ -239,9 +306,6 @@ def cmd_device(args: argparse.Namespace) -> int:
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
-        device.transport.close()
-        if log is not None:
-            log.close()
     print(f"macroswarm device {args.id}: {device.counters()}", file=sys.stderr)
     return 0
 
@@ -263,6 +327,8 @@ def main(args: argparse.Namespace) -> int:
                 period=args.period,
                 record_every=args.record_every,
                 out=args.out,
+                stream=sys.stdout,
+                progress=sys.stderr,
             )
         except LocalError as e:
             raise UsageError(str(e)) from None

@@ -36,7 +36,7 @@ from .body import Body
 from .codec import Layout
 from .inbox import DeviceInbox
 from .neighbours import NeighbourTable
-from .security import Guard, Header, SwarmKey, program_hash, seal
+from .security import MAX_ID, Guard, Header, SwarmKey, program_hash, seal
 from .transport import Transport
 
 
@@ -78,8 +78,8 @@ class Device:
         origin: float | None = None,
         on_round: Callable[[Device, Any], None] | None = None,
     ) -> None:
-        if not isinstance(id, int | np.integer) or id < 0:
-            raise ValueError(f"device id must be an integer >= 0, got {id!r}")
+        if not isinstance(id, int | np.integer) or not 0 <= id <= MAX_ID:
+            raise ValueError(f"device id must be an integer from 0 to {MAX_ID}, got {id!r}")
         if not (period > 0 and np.isfinite(period)):
             raise ValueError(f"period must be a positive number of seconds, got {period}")
         if radius is not None and not radius > 0:

@@ -7,13 +7,19 @@ the children in their environment, never written), picks N free loopback ports, 
 program and takes its own position, range, speed and sensors from it. When every device has run
 its first round, the run lasts ``duration`` seconds; then all children get SIGTERM (SIGKILL
 after a grace period), also on Ctrl-C or an error, and each one stops by itself if the launcher
-dies. The round logs are merged into a result folder in the layout of a simulation run.
+dies. Progress goes to ``progress`` (the command: stderr), the final metrics and the folder to
+``stream``. The round logs are merged into a result folder with a simulation's data files
+(``samples.parquet``, ``metrics.parquet``, ``initial.parquet``, ``config.json``), and its
+``run.json`` says ``kind: "swarm-local"`` and the ``command`` that repeats it (see
+:func:`run_record`; ``macroswarm rerun`` repeats simulations only).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
+import shlex
 import signal
 import socket
 import subprocess
@@ -21,14 +27,17 @@ import sys
 import time
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
+from .. import __version__
 from ..files import OutputError, Staging, write_json
 from .programs import ProgramError, scenario
 from .security import KEY_ENV, SwarmKey
 
 GRACE = 5.0  # seconds a child has to stop after SIGTERM
 STARTUP = 120.0  # seconds the devices have to start
+PLAIN_EVERY = 10.0  # seconds between two progress lines when not on a terminal (as `run`)
+WIDTH = 30  # characters of the progress bar on a terminal (as `run`)
 
 
 class LocalError(ValueError):
@@ -98,6 +107,85 @@ def _first_rounds(logs: Path, n: int) -> int:
     return count
 
 
+class SwarmProgress:
+    """``swarm-local``'s progress on ``stream`` (None: nowhere), as ``macroswarm run`` shows it.
+
+    On a terminal a line redrawn in place (devices started, then a bar of the wall-clock
+    duration); elsewhere plain lines: at the start, once every device runs, every
+    :data:`PLAIN_EVERY` seconds, and at the end.
+    """
+
+    def __init__(self, stream: TextIO | None, label: str, n: int, duration: float) -> None:
+        self.stream, self.label, self.n, self.duration = stream, label, n, duration
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self.start = time.monotonic()
+        self.running_since: float | None = None
+        self.done = 0.0
+        self._drawn = False
+        self._last_draw = 0.0
+        self._last_plain = self.start
+
+    def _write(self, text: str) -> None:
+        if self.stream is not None:
+            self.stream.write(text)
+            self.stream.flush()
+
+    def line(self, text: str) -> None:
+        """A whole line (clearing the redrawn one first on a terminal)."""
+        self._write(("\r\033[K" if self._drawn else "") + f"{self.label}: {text}\n")
+        self._drawn = False
+
+    def _redraw(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_draw >= 0.1:
+            self._last_draw = now
+            self._write(f"\r\033[K{self.label} {text}")
+            self._drawn = True
+
+    def begin(self) -> None:
+        """Say that the devices are starting."""
+        self.line(f"starting {_count(self.n, 'device process')} on loopback")
+
+    def starting(self, running: int) -> None:
+        """While the devices start: ``running`` of them have run their first round."""
+        if self.tty:
+            elapsed = time.monotonic() - self.start
+            self._redraw(f"{running}/{_count(self.n, 'device')} running, {elapsed:.1f} s")
+
+    def running(self) -> None:
+        """Every device runs: the duration starts now."""
+        self.running_since = time.monotonic()
+        self._last_plain = self.running_since
+        self.line(
+            f"{_count(self.n, 'device')} running after {self.running_since - self.start:.1f} s; "
+            f"running for {self.duration:g} s"
+        )
+
+    def update(self, t: float) -> None:
+        """``t`` seconds of the duration have passed."""
+        self.done = t
+        frac = min(max(t / self.duration, 0.0), 1.0)
+        left = max(self.duration - t, 0.0)
+        if self.tty:
+            bar = "#" * round(frac * WIDTH) + "." * (WIDTH - round(frac * WIDTH))
+            self._redraw(f"[{bar}] {frac:4.0%}  {t:.0f}/{self.duration:g} s  {left:.0f} s left ")
+            return
+        now = time.monotonic()
+        if now - self._last_plain >= PLAIN_EVERY and frac < 1:
+            self._last_plain = now
+            self.line(f"{frac:.0%}, {t:.0f}/{self.duration:g} s, {left:.0f} s left")
+
+    def close(self, status: str) -> None:
+        """The end: ``done``, or how far it got (``failed``, ``interrupted``)."""
+        elapsed = time.monotonic() - self.start
+        if status == "done":
+            self.line(f"done, {self.duration:g} s on {_count(self.n, 'device')} in {elapsed:.1f} s")
+        elif self.running_since is None:
+            self.line(f"{status} while the devices started, after {elapsed:.1f} s")
+        else:
+            self.line(f"{status} at {self.done:.1f} of {self.duration:g} s, after {elapsed:.1f} s")
+
+
 def swarm_local(
     n: int,
     name: str,
@@ -108,15 +196,20 @@ def swarm_local(
     period: float | None = None,
     record_every: float | None = None,
     out: str | Path | None = None,
-    stream: Any = sys.stdout,
+    stream: TextIO | None = sys.stdout,
+    progress: TextIO | None = None,
 ) -> int:
     """Run the scenario ``name`` as ``n`` device processes; write the result folder.
 
+    Args:
+        stream: where the summary goes (final metrics, the folder; None: nowhere).
+        progress: where the progress lines go (None: nowhere; the command: stderr).
     Returns:
         0 when every device ran to the end, 1 if one failed (its error is shown).
     Raises:
         LocalError: bad input (the message says what to change).
     """
+    t0 = time.perf_counter()
     try:
         sc, sim, run, params, _ = scenario(name, sets, seed)
     except ProgramError as e:
@@ -139,8 +232,10 @@ def swarm_local(
     if not (math.isfinite(period) and period > 0):
         raise LocalError(f"--period {period}: must be a positive number of seconds")
     every = float(record_every or run.get("record_every") or period)
-    if not every > 0:
-        raise LocalError(f"--record-every {every}: must be > 0 s")
+    if not (math.isfinite(every) and every > 0):
+        raise LocalError(f"--record-every {every}: must be a positive number of seconds")
+    if importlib.util.find_spec("pyarrow") is None:
+        raise LocalError("writing the results needs pyarrow: pip install 'macroswarm[runtime]'")
     target = Path(out) if out else _default_out(name)
     try:
         staging = Staging(target)
@@ -148,6 +243,8 @@ def swarm_local(
         raise LocalError(str(e)) from None
 
     key = SwarmKey.generate()
+    line = SwarmProgress(progress, name, n, duration)
+    status = "failed"
     with staging as folder:
         logs = folder / "devices"
         logs.mkdir()
@@ -161,10 +258,12 @@ def swarm_local(
         errs = [open(logs / f"device-{i}.stderr", "wb") for i in range(n)]  # noqa: SIM115
         failed = []
         try:
+            line.begin()
             for i in range(n):
                 procs.append(spawn(device_command(i, eps, common), key, errs[i]))
             deadline = time.monotonic() + STARTUP
-            while _first_rounds(logs, n) < n:
+            while (running := _first_rounds(logs, n)) < n:
+                line.starting(running)
                 dead = [i for i, p in enumerate(procs) if p.poll() is not None]
                 if dead or time.monotonic() > deadline:
                     failed = dead or list(range(n))
@@ -172,17 +271,26 @@ def swarm_local(
                 time.sleep(0.1)
             started = time.time() - origin
             if not failed:
-                end = time.monotonic() + duration
-                while time.monotonic() < end:
+                line.running()
+                begin = time.monotonic()
+                end = begin + duration
+                while (now := time.monotonic()) < end:
+                    line.update(now - begin)
                     dead = [i for i, p in enumerate(procs) if p.poll() is not None]
                     if dead:
                         failed = dead
                         break
                     time.sleep(0.1)
+                line.update(min(time.monotonic() - begin, duration))
+            status = "done" if not failed else "failed"
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
         finally:
             stop_all(procs)
             for f in errs:
                 f.close()
+            line.close(status)
         if failed:
             msg = (logs / f"device-{failed[0]}.stderr").read_text(errors="replace").strip()
             print(
@@ -214,10 +322,84 @@ def swarm_local(
             stale=max(3 * period, every),
         )
         write_json(folder / "runtime.json", cfg["runtime"])
-        _trace(result, folder / "trace.png", f"{name}: {n} device processes")
+        settings = {
+            "devices": n,
+            "duration": duration,
+            "seed": seed,
+            "period": period,
+            "record_every": every,
+        }
+        write_json(folder / "run.json", run_record(name, sets, params, settings))
+        _trace(result, folder / "trace.png", f"{name}: {_count(n, 'device process')}")
         final = staging.commit()
-    print(f"swarm-local: {n} devices, {result.times[-1]:.1f} s; results: {final}", file=stream)
+    for metric, why in result.config.get("metrics_skipped", {}).items():
+        print(f"swarm-local: warning: metric {metric!r} not computed: {why}", file=sys.stderr)
+    if stream is not None:
+        _print_summary(
+            name, n, duration, time.perf_counter() - t0, result.outcome["metrics"], final, stream
+        )
     return 0
+
+
+KIND = "swarm-local"
+"""``run.json``'s ``kind`` in a ``swarm-local`` folder (a simulation run's has no ``kind``)."""
+
+
+def command_line(n: int, name: str, sets: dict[str, str], settings: dict[str, Any]) -> str:
+    """The ``macroswarm swarm-local`` command that repeats a run (without ``--out``)."""
+    argv = ["macroswarm", "swarm-local", str(n), name]
+    for k, v in sets.items():
+        argv += ["--set", f"{k}={v}"]
+    argv += ["--duration", repr(float(settings["duration"])), "--seed", str(settings["seed"])]
+    argv += ["--period", repr(float(settings["period"]))]
+    argv += ["--record-every", repr(float(settings["record_every"]))]
+    return shlex.join(argv)
+
+
+def run_record(
+    name: str, sets: dict[str, str], params: dict[str, Any], settings: dict[str, Any]
+) -> dict[str, Any]:
+    """A ``swarm-local`` folder's ``run.json``: ``kind`` (:data:`KIND`), ``command`` (the
+    command line that repeats it, add ``--out``), ``scenario``, ``params`` (resolved),
+    ``swarm_local`` (devices, duration, seed, period, record_every) and the version.
+
+    It has no ``settings``: ``macroswarm rerun`` repeats simulations, not device runs."""
+    return {
+        "kind": KIND,
+        "command": command_line(int(settings["devices"]), name, sets, settings),
+        "scenario": name,
+        "params": params,
+        "swarm_local": settings,
+        "macroswarm": __version__,
+    }
+
+
+def _print_summary(
+    name: str,
+    n: int,
+    duration: float,
+    wall: float,
+    metrics: dict[str, float | None],
+    out: Path,
+    stream: TextIO,
+) -> None:
+    """The final metrics and where the results are, in ``macroswarm run``'s format."""
+    print(
+        f"{name}: {duration:g} s on {_count(n, 'device process')} (Zenoh, loopback), "
+        f"in {wall:.1f} s",
+        file=stream,
+    )
+    width = max((len(k) for k in metrics), default=0)
+    for k, v in metrics.items():
+        shown = "n/a" if v is None else f"{v:.4g}"
+        print(f"  {k:<{width}} = {shown}  (final)", file=stream)
+    print(f"results: {out}", file=stream)
+    if (out / "trace.png").is_file():
+        print(f"picture: {out / 'trace.png'}", file=stream)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "es" if noun.endswith("s") else "s")
 
 
 def _trace(result: Any, path: Path, title: str) -> None:

@@ -1,13 +1,14 @@
 """Per-device round logs and their merge into a result folder like a simulation run's.
 
 A device with ``--log DIR`` appends one JSON line per round to ``DIR/device-<id>.jsonl``
-(flushed every line, so a killed device leaves a readable log; a truncated last line is
-skipped): ``wall`` (Unix s), ``time`` (s since the swarm's origin), ``round``, ``x, y, z``
-(true position, m), ``vx, vy, vz`` (applied velocity, m/s), ``neighbours``, ``outputs`` (the
-program's named outputs, its velocity goal as ``goal`` and its actuators, per-device values as
-nested lists), ``counters`` (messages accepted and dropped by reason), ``latency`` (ages of the
-exports accepted for this round, s), ``bytes`` (of the message sent) and ``cpu`` (process CPU
-seconds so far). The swarm key is never written.
+(created if missing; an existing file is continued only if it is a round log, e.g. the
+device's own before a restart; flushed every line, so a killed device leaves a readable log; a
+truncated last line is skipped): ``wall`` (Unix s), ``time`` (s since the swarm's origin),
+``round``, ``x, y, z`` (true position, m), ``vx, vy, vz`` (applied velocity, m/s),
+``neighbours``, ``outputs`` (the program's named outputs, its velocity goal as ``goal`` and its
+actuators, per-device values as nested lists), ``counters`` (messages accepted and dropped by
+reason), ``latency`` (ages of the exports accepted for this round, s), ``bytes`` (of the
+message sent) and ``cpu`` (process CPU seconds so far). The swarm key is never written.
 
 :func:`merge` samples the logs of a swarm every ``record_every`` seconds (each device's last
 round at or before the sample time) into ``samples.parquet``, ``metrics.parquet``,
@@ -59,13 +60,63 @@ def named_outputs(out: Any) -> dict[str, np.ndarray]:
     return flat
 
 
+RECORD_KEYS = ("wall", "time", "round", "x", "y", "z")
+"""Keys every round record has: how an existing file is recognised as a round log."""
+
+
+class LogError(ValueError):
+    """A round log that cannot be written (the message says what to change)."""
+
+
 class RoundLog:
-    """Appends a device's rounds to ``folder/device-<id>.jsonl``."""
+    """Appends a device's rounds to ``folder/device-<id>.jsonl``.
+
+    The folder is created if missing. An existing file is continued only if it is a round log
+    (a restarted device); anything else there is refused. A log that got no round is removed
+    again by :meth:`close` if this object created it (with the folders it created).
+
+    Raises:
+        LogError: the folder cannot be created or written, or the file is not a round log.
+    """
 
     def __init__(self, folder: str | Path, device_id: int) -> None:
-        self.path = Path(folder) / f"device-{int(device_id)}.jsonl"
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.file: TextIO = open(self.path, "a", encoding="utf-8", buffering=1)  # noqa: SIM115
+        folder = Path(folder)
+        self.path = folder / f"device-{int(device_id)}.jsonl"
+        self.records = 0
+        self._created: list[Path] = []
+        if folder.exists() and not folder.is_dir():
+            raise LogError(
+                f"{str(folder)!r} is a file, not a folder: give a folder (it is created if "
+                f"missing) where the device writes {self.path.name}"
+            )
+        missing = [p for p in (folder, *folder.parents) if not p.exists()]
+        try:
+            for d in reversed(missing):
+                d.mkdir()
+                self._created.append(d)
+        except OSError as e:
+            self._remove_created()
+            raise LogError(
+                f"cannot create the folder {str(folder)!r} ({e.strerror or e}): give a folder "
+                "that exists or can be created, and is writable"
+            ) from None
+        if self.path.is_dir():
+            raise LogError(f"{str(self.path)!r} is a folder, not a log file: remove it")
+        self._new = not self.path.exists()
+        if not self._new and not _is_round_log(self.path):
+            raise LogError(
+                f"{str(self.path)!r} exists and is not a round log of a device: it is not "
+                "overwritten; remove it or give another folder"
+            )
+        try:
+            self.file: TextIO = open(self.path, "a", encoding="utf-8", buffering=1)  # noqa: SIM115
+            if not self._new and _ends_mid_line(self.path):  # a device killed mid-record
+                self.file.write("\n")
+        except OSError as e:
+            self._remove_created()
+            raise LogError(
+                f"cannot write {str(self.path)!r} ({e.strerror or e}): give a writable folder"
+            ) from None
 
     def __call__(self, device: Any, out: Any) -> None:
         body = device.body
@@ -89,9 +140,47 @@ class RoundLog:
             "cpu": time.process_time(),
         }
         self.file.write(json.dumps(rec, default=float) + "\n")
+        self.records += 1
 
     def close(self) -> None:
+        """Close the file; remove it if this object created it and no round was written."""
         self.file.close()
+        if self._new and self.records == 0:
+            self.path.unlink(missing_ok=True)
+            self._remove_created()
+
+    def _remove_created(self) -> None:
+        for d in reversed(self._created):
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        self._created = []
+
+
+def _ends_mid_line(path: Path) -> bool:
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        if f.tell() == 0:
+            return False
+        f.seek(-1, 2)
+        return f.read(1) != b"\n"
+
+
+def _is_round_log(path: Path) -> bool:
+    """Whether ``path`` is empty or starts with a round record (what :class:`RoundLog` writes)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            first = f.readline()
+    except (OSError, UnicodeDecodeError):
+        return False
+    if not first:
+        return True
+    try:
+        rec = json.loads(first)
+    except json.JSONDecodeError:
+        return False
+    return isinstance(rec, dict) and all(k in rec for k in RECORD_KEYS)
 
 
 def read(path: str | Path) -> list[dict[str, Any]]:

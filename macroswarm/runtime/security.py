@@ -41,6 +41,8 @@ import numpy as np
 MAGIC = b"MSX1"
 SIGNED = 1
 HEADER = struct.Struct("<qQQd16s3d")
+MAX_ID = 2**63 - 1
+"""The largest device id: the header carries the sender id as a signed 64-bit integer."""
 TAG_BYTES = 32
 KEY_ENV = "MACROSWARM_SWARM_KEY"
 MIN_KEY_BYTES = 16

@@ -14,7 +14,11 @@ opaque here: authentication is :mod:`.security`'s job, so a transport needs no t
 
 from __future__ import annotations
 
+import errno
+import ipaddress
 import json
+import re
+import socket
 import threading
 from collections import deque
 from collections.abc import Sequence
@@ -136,12 +140,7 @@ def zenoh_config(
         raise TransportError(
             "the Zenoh transport needs the eclipse-zenoh package: pip install 'macroswarm[runtime]'"
         ) from e
-    for ep in (*listen, *connect):
-        if not isinstance(ep, str) or "/" not in ep:
-            raise TransportError(
-                f"endpoint {ep!r} is not a Zenoh endpoint; write PROTOCOL/ADDRESS:PORT, e.g. "
-                "tcp/127.0.0.1:7447"
-            )
+    check_endpoints(listen, connect)
     if file is not None:
         try:
             conf = zenoh.Config.from_file(str(file))
@@ -195,10 +194,10 @@ class ZenohTransport:
         try:
             self.session = zenoh.open(conf)
         except Exception as e:
+            hint = listen_hint(listen)
             raise TransportError(
                 f"cannot open a Zenoh session (listen {list(listen)}, connect {list(connect)}): "
-                f"{_first_line(e)}. If the address is in use, choose another port for --listen "
-                "(e.g. tcp/127.0.0.1:0 for any free port)."
+                f"{_first_line(e)}" + (f"; {hint}" if hint else "")
             ) from None
         self.inbox = _Queue()
         self.key = f"macroswarm/{swarm}/export/{int(device)}"
@@ -227,6 +226,115 @@ class ZenohTransport:
             self.session.close()
 
 
+IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+"""Zenoh link protocols whose address is ``HOST:PORT`` (checked before Zenoh starts)."""
+
+_LABEL = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)")
+_RUST_AT = re.compile(r"\s+at\s+\S+\.rs:\d+(?::\d+)?\.?")
+
+
+def check_endpoints(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> None:
+    """Raise TransportError naming the first endpoint :func:`endpoint_problem` refuses."""
+    for flag, eps in (("--listen", listen), ("--connect", connect)):
+        for ep in eps:
+            problem = endpoint_problem(ep, listen=flag == "--listen")
+            if problem:
+                raise TransportError(f"{flag} {ep!r}: {problem}")
+
+
+def endpoint_problem(endpoint: object, *, listen: bool) -> str | None:
+    """What is wrong with a Zenoh endpoint, or None if it looks valid.
+
+    ``PROTOCOL/ADDRESS`` (then optional ``?metadata`` and ``#config``). For the IP protocols
+    (:data:`IP_PROTOCOLS`) the address must be ``HOST:PORT``: an IPv4 address, an IPv6 address
+    in brackets or a host name, and a port 1..65535 (0 too for ``listen``: any free port).
+    Other protocols (``unixsock-stream/PATH``, ...) are left to Zenoh.
+    """
+    example = "e.g. tcp/127.0.0.1:7447"
+    if not isinstance(endpoint, str) or "/" not in endpoint:
+        return f"not a Zenoh endpoint; write PROTOCOL/HOST:PORT, {example}"
+    proto, _, rest = endpoint.partition("/")
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    if proto not in IP_PROTOCOLS:
+        return (
+            None
+            if proto and address
+            else f"not a Zenoh endpoint; write PROTOCOL/HOST:PORT, {example}"
+        )
+    host, sep, port = address.rpartition(":")
+    if not sep or not host:
+        return f"no port: write {proto}/HOST:PORT, {example}"
+    lowest = 0 if listen else 1
+    zero = " (or 0 for any free port)" if listen else ""
+    if not port.isdigit():
+        return f"{port!r} is not a port number: give 1..65535{zero}, {example}"
+    if not lowest <= int(port) <= 65535:
+        return f"port {port} is out of range: give 1..65535{zero}, {example}"
+    return _host_problem(host)
+
+
+def _host_problem(host: str) -> str | None:
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            ipaddress.IPv6Address(host[1:-1])
+        except ValueError:
+            return f"{host[1:-1]!r} is not a valid IPv6 address (e.g. [::1])"
+        return None
+    if ":" in host:
+        return f"the IPv6 address {host!r} goes in brackets, e.g. tcp/[::1]:7447"
+    if re.fullmatch(r"[0-9.]+", host):
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            return (
+                f"{host!r} is not a valid IPv4 address (four numbers 0..255 separated by dots, "
+                "e.g. 127.0.0.1)"
+            )
+        return None
+    labels = host.rstrip(".").split(".")
+    if len(host) > 253 or not all(_LABEL.fullmatch(x) for x in labels) or labels[-1].isdigit():
+        return (
+            f"{host!r} is not a valid host name or IP address (letters, digits and '-' between "
+            "dots, e.g. drone3.local, or an address such as 192.168.1.7)"
+        )
+    return None
+
+
+def listen_hint(listen: Sequence[str]) -> str | None:
+    """Why a ``listen`` endpoint cannot be bound, when a test bind tells: the port is in use,
+    or the address is not one of this machine's (None when neither is the case)."""
+    for ep in listen:
+        proto, _, rest = ep.partition("/")
+        if proto not in IP_PROTOCOLS or endpoint_problem(ep, listen=True):
+            continue
+        host, _, port = re.split(r"[?#]", rest, maxsplit=1)[0].rpartition(":")
+        if int(port) == 0:
+            continue
+        kind = socket.SOCK_DGRAM if proto in ("udp", "quic") else socket.SOCK_STREAM
+        try:
+            infos = socket.getaddrinfo(host.strip("[]"), int(port), type=kind)
+        except OSError:
+            return f"{host!r} (in {ep}) cannot be resolved to an address"
+        for family, socktype, protocol, _, addr in infos:
+            try:
+                with socket.socket(family, socktype, protocol) as s:
+                    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                    s.bind(addr)
+            except OSError as e:
+                if e.errno == errno.EADDRINUSE:
+                    return (
+                        f"{ep} is in use (another program or device listens there): choose "
+                        f"another port for --listen (e.g. {proto}/{host}:0 for any free port)"
+                    )
+                if e.errno == errno.EADDRNOTAVAIL:
+                    return (
+                        f"{host} (in {ep}) is not an address of this machine: listen on one of "
+                        f"its addresses, or on {proto}/0.0.0.0:{port} for all of them"
+                    )
+    return None
+
+
 def _first_line(e: BaseException) -> str:
-    text = str(e).strip().splitlines()
-    return text[0][:300] if text else type(e).__name__
+    """The first line of an error, without the Rust source locations Zenoh appends."""
+    text = _RUST_AT.sub("", str(e)).strip().splitlines()
+    return text[0][:300].rstrip(". ") if text else type(e).__name__
