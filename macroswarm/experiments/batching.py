@@ -329,31 +329,36 @@ def plan_jobs(
             where = (exp.scenario, exp.duration, exp.backend, cap, key)
             keyed.setdefault(where, []).append((events, run, j))
     groups: dict[tuple, list[CellRun]] = {}
+    where_in: dict[tuple, dict[str, int]] = {}  # group -> cell key -> its place in the group
     owners: dict[tuple, dict[str, list[int]]] = {}
     for where, members in keyed.items():
         sigs = [e for e, _, _ in members if e]
         for events, run, j in members:  # cells without failure events join the first with some
             g: tuple = (where, events or (sigs[0] if sigs else ""))
             while True:  # a cell key appears once per batch: the same run shares, another splits
-                runs = {r.key: r for r in groups.get(g, [])}
-                old = runs.get(run.key)
+                at = where_in.get(g, {}).get(run.key)
+                old = None if at is None else groups[g][at]
                 if old is None or (old.params, old.seeds) == (run.params, run.seeds):
                     break
                 g = (*g, "again")
-            if old is None:
-                groups.setdefault(g, []).append(run)
+            if at is None:
+                where_in.setdefault(g, {})[run.key] = len(groups.setdefault(g, []))
+                groups[g].append(run)
             elif run.keep_traces and not old.keep_traces:
-                groups[g][groups[g].index(old)] = run
+                groups[g][at] = run
             owners.setdefault(g, {}).setdefault(run.key, []).append(j)
     planned = []
     for g, members in groups.items():
         (scenario, duration, backend, cap, _), _events = g[0], g[1]
         group = hashlib.sha256(repr(g).encode()).hexdigest()[:16]
         parts: list[list[CellRun]] = [[]]
+        size = 0  # the replicas of parts[-1]
         for c in members:
-            if parts[-1] and sum(len(x.seeds) for x in parts[-1]) + len(c.seeds) > max_replicas:
+            if parts[-1] and size + len(c.seeds) > max_replicas:
                 parts.append([])
+                size = 0
             parts[-1].append(c)
+            size += len(c.seeds)
         switches = [
             _merged_switches([flags[scenario, x.key] for x in part]) if share else None
             for part in parts

@@ -157,7 +157,6 @@ class Dataset:
 
     def write_batch(self, exp: Experiment, result: dict[str, Any]) -> Path:
         """Write one finished batch: its timeseries part and the traces it kept."""
-        by_key = {c.key: c for c in exp.cells()}
         times = np.asarray(result["times"], float)
         t = len(times)
         cols: dict[str, list | np.ndarray] = {"cell": [], "seed": [], "time": []}
@@ -168,7 +167,7 @@ class Dataset:
         for m in metrics:
             cols[m] = []
         for key, r in result["cells"].items():
-            cell = by_key[key]
+            cell = exp.cell(key)
             seeds = exp.seeds_of(cell)
             s = len(seeds)
             cols["cell"] += [key] * (s * t)

@@ -20,6 +20,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -53,6 +54,10 @@ def digest(obj: Any, size: int = 16) -> str:
     return hashlib.blake2b(_canonical(obj).encode(), digest_size=size // 2).hexdigest()
 
 
+def _show(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 @dataclass(frozen=True)
 class Cell:
     """One point of the grid.
@@ -67,20 +72,14 @@ class Cell:
     params: dict[str, Any]
     overrides: dict[str, Any]
 
-    @property
+    @functools.cached_property
     def key(self) -> str:
         """The cell's identity: a hash of the scenario and its resolved parameters."""
         return "c" + digest({"scenario": self.scenario, "params": self.params}, 12)
 
     def label(self) -> str:
         """``key=value, ...`` of the grid's keys (the base cell: ``defaults``)."""
-        return (
-            ", ".join(
-                f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                for k, v in self.overrides.items()
-            )
-            or "defaults"
-        )
+        return ", ".join(f"{k}={_show(v)}" for k, v in self.overrides.items()) or "defaults"
 
 
 def cell_seeds(base_seed: int, cell: Cell, count: int) -> list[int]:
@@ -89,13 +88,58 @@ def cell_seeds(base_seed: int, cell: Cell, count: int) -> list[int]:
     Seed ``i`` of a cell is the same whatever the other cells of the sweep, the order of the
     grid or the number of seeds asked for (the first ``count`` of a longer list).
     """
+    head = _canonical([int(base_seed), cell.scenario, cell.params])[:-1]  # (once per cell)
     out = []
-    for i in range(count):
-        h = hashlib.blake2b(
-            _canonical([int(base_seed), cell.scenario, cell.params, i]).encode(), digest_size=8
-        )
+    for i in range(count):  # the hash of _canonical([base_seed, scenario, params, i])
+        h = hashlib.blake2b(f"{head},{int(i)}]".encode(), digest_size=8)
         out.append(int.from_bytes(h.digest(), "little") >> 1)
     return out
+
+
+def count_cells(definition: Mapping[str, Any]) -> int:
+    """How many cells an experiment definition (what :meth:`Experiment.from_dict` reads)
+    expands to, without expanding it: each grid key's values are parsed once and repeats
+    dropped, so a huge product is counted at once. Exact for a product or one-at-a-time grid
+    of valid values; a list of cells counts its cells, repeats included. Values that do not
+    parse count as distinct (:class:`Experiment` then refuses them).
+
+    Raises:
+        ExperimentError: an unknown scenario.
+    """
+    try:
+        sc = get(str(definition.get("scenario")))
+    except KeyError as e:
+        raise ExperimentError(e.args[0]) from None
+    grid = definition.get("cells", definition.get("grid", {}))
+    if isinstance(grid, str) or not isinstance(grid, Mapping | Sequence):
+        return 1
+    if not isinstance(grid, Mapping):
+        return len(grid)
+    base = definition.get("base") or {}
+
+    def parsed(key: str, value: Any) -> Any:
+        p = sc.params.get(key)
+        try:
+            if p is None:
+                raise ValueError(key)
+            v = p.parse(key, value) if isinstance(value, str) else p.check(key, value)
+            hash(v)
+            return v
+        except (TypeError, ValueError):
+            return ("unparsed", key, repr(value))  # distinct from every valid value
+
+    distinct = {}
+    for k, v in grid.items():
+        vals = [v] if isinstance(v, str) or not isinstance(v, Sequence) else list(v)
+        distinct[k] = {parsed(k, x) for x in vals}
+    if definition.get("mode") == "one-at-a-time":
+        centre = {
+            k: parsed(k, base[k]) if k in base else sc.params[k].default
+            for k in distinct
+            if k in sc.params
+        }
+        return 1 + sum(len(vals - {centre.get(k, ("none",))}) for k, vals in distinct.items())
+    return math.prod(len(vals) for vals in distinct.values())
 
 
 @dataclass
@@ -113,8 +157,9 @@ class Experiment:
         base: fixed parameter values for every cell (one-at-a-time: the centre).
         seed: the base seed the cells' seeds derive from.
         backend: ``"numpy"`` or ``"jax"``.
-        keep_traces: cells (dicts of grid values, matched on their keys) whose full
-            trajectories are kept; ``True`` for all.
+        keep_traces: cells (dicts of parameter values, matched on their keys) whose full
+            trajectories are kept; ``True`` for all. Each key must be a parameter of the
+            scenario and each value valid for it (ExperimentError otherwise).
         name: a label for the figures and the progress line.
     """
 
@@ -156,6 +201,14 @@ class Experiment:
         self.duration = float(d)
         self.name = self.name or self.scenario
         self._cells = self._expand()
+        self._by_key = {c.key: c for c in self._cells}
+        keys: dict[str, None] = {}
+        for c in self._cells:
+            keys.update(dict.fromkeys(c.overrides))
+        self._keys = list(keys)
+        self._seeds: dict[tuple[int, int, str], list[int]] = {}
+        self._hash: tuple[tuple, str] | None = None
+        self._traces = self._check_traces()
 
     # -- expansion -----------------------------------------------------------------------------
     def _check_keys(self, keys: Sequence[str], where: str) -> None:
@@ -171,6 +224,22 @@ class Experiment:
                 f"{where}: unknown parameter(s) {', '.join(bad)} for scenario {self.scenario!r}; "
                 f"valid: {', '.join(sorted(self._sc.params))}"
             )
+
+    def _check_traces(self) -> list[dict[str, Any]] | bool:
+        """``keep_traces`` with every selector's values parsed (ExperimentError if invalid)."""
+        kt = self.keep_traces
+        if kt is None or isinstance(kt, bool):
+            return bool(kt)
+        if (
+            isinstance(kt, str | Mapping)
+            or not isinstance(kt, Sequence)
+            or not all(isinstance(sel, Mapping) for sel in kt)
+        ):
+            raise ExperimentError(
+                f"keep_traces = {kt!r}: give true (every cell) or a list of {{key: value}} "
+                "selectors, e.g. [{loss = 0.0}]"
+            )
+        return [{k: self._value(k, v) for k, v in sel.items()} for sel in kt]
 
     def _resolve(self, overrides: dict[str, Any]) -> Cell:
         try:
@@ -232,37 +301,61 @@ class Experiment:
         """The grid's cells, in grid order, without duplicates."""
         return list(self._cells)
 
+    def cell(self, key: str) -> Cell:
+        """The cell whose :attr:`Cell.key` is ``key`` (KeyError if the grid has none)."""
+        return self._by_key[key]
+
     @property
     def keys(self) -> list[str]:
         """The parameters the grid varies (in order of first appearance)."""
-        out: list[str] = []
-        for c in self._cells:
-            out += [k for k in c.overrides if k not in out]
-        return out
+        return list(self._keys)
 
     def seeds_of(self, cell: Cell) -> list[int]:
         """The seeds of ``cell`` in this experiment (see :func:`cell_seeds`)."""
-        return cell_seeds(self.seed, cell, self.seeds)
+        at = (self.seed, self.seeds, cell.key)
+        got = self._seeds.get(at)
+        if got is None:
+            got = self._seeds[at] = cell_seeds(self.seed, cell, self.seeds)
+        return list(got)
 
     def keeps_traces(self, cell: Cell) -> bool:
         """Whether the full trajectories of ``cell`` are kept."""
-        if self.keep_traces is True:
-            return True
-        if not self.keep_traces:
-            return False
+        if isinstance(self._traces, bool):
+            return self._traces
         return any(
-            all(k in cell.params and cell.params[k] == self._value(k, v) for k, v in sel.items())
-            for sel in self.keep_traces
+            all(k in cell.params and cell.params[k] == v for k, v in sel.items())
+            for sel in self._traces
         )
+
+    def unmatched_traces(self) -> list[str]:
+        """The ``keep_traces`` selectors that match no cell of the grid, each described with
+        the values its keys take in the grid (``macroswarm sweep`` refuses them)."""
+        if isinstance(self._traces, bool):
+            return []
+        out = []
+        for sel in self._traces:
+            if any(all(c.params[k] == v for k, v in sel.items()) for c in self._cells):
+                continue
+            given = ",".join(f"{k}={_show(v)}" for k, v in sel.items())
+            takes = "; ".join(
+                f"{k} takes "
+                + ", ".join(map(_show, dict.fromkeys(c.params[k] for c in self._cells)))
+                for k in sel
+            )
+            out.append(f"{given} matches no cell of the grid ({takes})")
+        return out
 
     def _value(self, key: str, value: Any) -> Any:
         if key not in self._sc.params:
             raise ExperimentError(
-                f"keep_traces: unknown parameter {key!r}; valid: "
+                f"keep_traces: unknown parameter {key!r} for scenario {self.scenario!r}; valid: "
                 f"{', '.join(sorted(self._sc.params))}"
             )
         p = self._sc.params[key]
-        v = p.parse(key, value) if isinstance(value, str) else value
+        try:
+            v = p.parse(key, value) if isinstance(value, str) else p.check(key, value)
+        except (TypeError, ValueError) as e:
+            raise ExperimentError(f"keep_traces: {e}") from None
         return float(v) if p.type is float and isinstance(v, int) and not isinstance(v, bool) else v
 
     def spec(self) -> dict[str, Any]:
@@ -302,7 +395,10 @@ class Experiment:
     @property
     def hash(self) -> str:
         """A content hash of :meth:`spec`."""
-        return digest(self.spec())
+        at = (self.scenario, self.seeds, self.seed, self.duration, self.backend)
+        if self._hash is None or self._hash[0] != at:
+            self._hash = (at, digest(self.spec()))
+        return self._hash[1]
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Experiment:
@@ -345,14 +441,28 @@ class Experiment:
         loss = [0.0, 0.1, 0.4]
         noise = [0.0, 5.0]
         """
-        p = Path(path)
-        try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except OSError as e:
-            raise ExperimentError(f"cannot read {str(p)!r}: {e.strerror}") from None
-        except tomllib.TOMLDecodeError as e:
-            raise ExperimentError(f"{str(p)!r} is not valid TOML: {e}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(read_toml(path))
 
 
-__all__ = ["Cell", "Experiment", "ExperimentError", "MODES", "cell_seeds", "digest"]
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """An experiment TOML file as a dict, not yet checked (:meth:`Experiment.from_dict` checks
+    it); ExperimentError naming the file if it cannot be read or is not TOML."""
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ExperimentError(f"cannot read {str(p)!r}: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ExperimentError(f"{str(p)!r} is not valid TOML: {e}") from None
+
+
+__all__ = [
+    "Cell",
+    "Experiment",
+    "ExperimentError",
+    "MODES",
+    "cell_seeds",
+    "count_cells",
+    "digest",
+    "read_toml",
+]

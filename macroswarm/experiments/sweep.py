@@ -16,14 +16,14 @@ cells of the same structure sharing batches (``macroswarm reproduce``).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, overload
 
 from .batching import MAX_REPLICAS, BatchSpec, plan_jobs
 from .dataset import Dataset
-from .grid import Experiment, ExperimentError
+from .grid import Cell, Experiment, ExperimentError
 from .runners import DaskRunner, LocalRunner
 
 PLAIN_EVERY = 5.0
@@ -84,6 +84,92 @@ class SweepProgress:
             self.stream.write("\r\033[K")
         self.stream.write(self.line() + "\n")
         self.stream.flush()
+
+
+def size_line(exp: Experiment) -> str:
+    """What ``exp`` asks for, said before anything is planned: cells x seeds = runs, the
+    simulated seconds and, where the scenario records every ``record_every`` seconds, about how
+    many timeseries rows the dataset will hold."""
+    cells = exp.cells()
+    runs = len(cells) * exp.seeds
+    duration = float(exp.duration or 0.0)
+    out = (
+        f"{exp.name}: {len(cells)} cells x {exp.seeds} seeds = {runs} runs, "
+        f"{runs * duration:g} s simulated"
+    )
+    every = [c.params.get("record_every") for c in cells]
+    if all(isinstance(e, int | float) and e > 0 for e in every):
+        rows = sum(max(1, round(duration / e)) for e in every) * exp.seeds  # (from t = e)
+        out += f", about {rows:,} timeseries rows"
+    return out + "; planning builds each cell once (one tick)"
+
+
+class PlanProgress:
+    """Progress of the planning (every cell is built once): cells planned / total and the
+    elapsed time; redrawn in place on a terminal, a plain line every few seconds otherwise."""
+
+    def __init__(self, stream: TextIO | None, total: int) -> None:
+        self.stream = stream
+        self.total = total
+        self.done = 0
+        self.t0 = time.perf_counter()
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self._last = self.t0
+
+    def line(self) -> str:
+        return f"planning: {self.done}/{self.total} cells, {time.perf_counter() - self.t0:.1f} s"
+
+    def tick(self) -> None:
+        """One more cell planned."""
+        self.done = min(self.done + 1, self.total)
+        if self.stream is None:
+            return
+        now = time.perf_counter()
+        if self.tty:
+            if now - self._last < 0.1 and self.done < self.total:
+                return
+            self.stream.write("\r\033[K" + self.line())
+        elif now - self._last >= PLAIN_EVERY:
+            self.stream.write(self.line() + "\n")
+        else:
+            return
+        self._last = now
+        self.stream.flush()
+
+    def close(self, batches: int) -> None:
+        if self.stream is None:
+            return
+        if self.tty:
+            self.stream.write("\r\033[K")
+        self.stream.write(
+            f"planned: {self.total} cells into {batches} batch(es) in "
+            f"{time.perf_counter() - self.t0:.1f} s\n"
+        )
+        self.stream.flush()
+
+
+class _Planned(Sequence[Cell]):
+    """A job's cells to plan, counting those the planner has gone past (it builds them in
+    order) on a :class:`PlanProgress`."""
+
+    def __init__(self, cells: list[Cell], bar: PlanProgress) -> None:
+        self._cells = cells
+        self._bar = bar
+
+    def __len__(self) -> int:
+        return len(self._cells)
+
+    @overload
+    def __getitem__(self, i: int) -> Cell: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[Cell]: ...
+    def __getitem__(self, i: int | slice) -> Cell | list[Cell]:
+        return self._cells[i]
+
+    def __iter__(self) -> Iterator[Cell]:
+        for c in self._cells:
+            yield c
+            self._bar.tick()
 
 
 def _describe(spec: BatchSpec, i: int, n: int) -> str:
@@ -198,12 +284,17 @@ def run_sweeps(
     states: list[_Job] = []
     try:
         for job in jobs:
+            if progress is not None:
+                progress.write(size_line(job.exp) + "\n")
+                progress.flush()
             states.append(_Job(job, progress))
+        bar = PlanProgress(progress, sum(len(st.todo) for st in states))
         planned, build_errors = plan_jobs(
-            [(st.exp, st.todo, st.capacity) for st in states],
+            [(st.exp, _Planned(st.todo, bar), st.capacity) for st in states],
             max_replicas=max_replicas,
             share=share,
         )
+        bar.close(len(planned))
         plan_s = time.perf_counter() - t0
         for st, errs in zip(states, build_errors, strict=True):
             st.errors.update(errs)
@@ -272,16 +363,18 @@ class _Job:
         self.ds.open_for(self.exp)
         self.done = self.ds.done_cells()
         cells = self.exp.cells()
-        self.skipped = len([c for c in cells if c.key in self.done])
+        self.total = len(cells)
+        self.skipped = self.n_done = sum(1 for c in cells if c.key in self.done)
         self.todo = [c for c in cells if c.key not in self.done]
+        self.traces = {c.key for c in self.todo if self.exp.keeps_traces(c)}
         self.errors: dict[str, str] = {}
-        self.bar = SweepProgress(progress, self.exp, len(cells), self.skipped)
+        self.bar = SweepProgress(progress, self.exp, self.total, self.skipped)
         self.batches = self.replicas = 0
         self.wall_s = 0.0
 
     def write(self, spec: BatchSpec, result: dict[str, Any], keys: list[str]) -> None:
         """Write this sweep's cells of a finished batch as its own part."""
-        mine = spec.only(keys, [c.key for c in self.todo if self.exp.keeps_traces(c)])
+        mine = spec.only(keys, [k for k in keys if k in self.traces])
         cells = {}
         for c in mine.cells:
             r = result["cells"][c.key]
@@ -292,17 +385,19 @@ class _Job:
         self.replicas += mine.replicas
         self.wall_s += float(result.get("wall_s", 0.0)) * share
         for c in mine.cells:
+            if c.key not in self.done:
+                self.n_done += 1
             self.done[c.key] = path.stem
             self.errors.pop(c.key, None)
-        self.bar.done = len([c for c in self.exp.cells() if c.key in self.done])
+        self.bar.done = self.n_done
 
     def summary(self, plan_s: float) -> dict[str, Any]:
         return {
             "out": str(Path(self.out)),
             "experiment": self.exp.hash,
-            "cells": len(self.exp.cells()),
+            "cells": self.total,
             "seeds": self.exp.seeds,
-            "done": len([c for c in self.exp.cells() if c.key in self.done]),
+            "done": self.n_done,
             "skipped": self.skipped,
             "failed": self.errors,
             "batches": self.batches,
@@ -311,4 +406,4 @@ class _Job:
         }
 
 
-__all__ = ["SweepJob", "SweepProgress", "run_sweep", "run_sweeps"]
+__all__ = ["PlanProgress", "SweepJob", "SweepProgress", "run_sweep", "run_sweeps", "size_line"]

@@ -5,10 +5,16 @@ Usage::
     macroswarm sweep SCENARIO --grid KEY=V1,V2,... [--grid ...] [--one-at-a-time]
                      [--set KEY=VALUE ...] --seeds N [--seed S] [--duration T]
                      [--backend numpy|jax] [--workers N | --scheduler ADDR] [--out DIR]
-                     [--keep-traces [KEY=V,...]] [--max-replicas B] [--figures] [--json]
-    macroswarm sweep FILE.toml [options above override the file]
-    macroswarm sweep --resume DIR [--workers N | --scheduler ADDR] [--json]
+                     [--keep-traces [KEY=V,...]] [--max-replicas B] [--max-runs N]
+                     [--figures] [--json]
+    macroswarm sweep FILE.toml [options above override the file, --grid key by key]
+    macroswarm sweep --resume DIR [--keep-traces ...] [--max-runs N]
+                     [--workers N | --scheduler ADDR] [--json]
     macroswarm plot DIR [--metric M ...] [--x KEY] [--hue KEY] [--out FOLDER] [--json]
+
+A sweep of more than :data:`MAX_RUNS` runs (cells x seeds) is refused unless ``--max-runs``
+allows it; ``--resume`` counts the whole experiment the same way. A ``--grid`` key is given
+once; with a FILE.toml it replaces that key's values in the file's ``[grid]``.
 
 Exit status: 0 when every cell is done, 1 when some cell raised (the others are kept, the
 errors listed) or the run failed, 2 on bad input (nothing run), 130 when interrupted (the
@@ -28,13 +34,22 @@ from typing import Any
 
 from ..files import jsonable
 from .commands import interrupt_on_sigterm, interrupted_status, standalone, stopped
-from .grid import Experiment, ExperimentError
+from .grid import Experiment, ExperimentError, count_cells, read_toml
+
+MAX_RUNS = 10_000
+"""Runs (cells x seeds) a sweep does at most unless ``--max-runs`` allows more: planning
+builds every cell once and ``experiment.json`` lists every cell, so a grid of tens of
+thousands of cells takes minutes before the first batch starts."""
+
+_EXAMPLE = {"--grid": "loss=0,0.1,0.4", "--set": "n=100", "--keep-traces": "loss=0,noise=5"}
 
 
 def _kv(item: str, opt: str) -> tuple[str, str]:
     key, sep, value = item.partition("=")
     if not sep or not key.strip():
-        raise ExperimentError(f"{opt} {item!r}: expected KEY=VALUE, e.g. {opt} loss=0,0.1,0.4")
+        raise ExperimentError(
+            f"{opt} {item!r}: expected KEY=VALUE, e.g. {opt} {_EXAMPLE.get(opt, 'loss=0')}"
+        )
     return key.strip(), value.strip()
 
 
@@ -102,6 +117,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--max-replicas", type=int, default=None, help="replicas per batch at most (default 512)"
     )
+    p.add_argument(
+        "--max-runs",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"allow up to N runs (cells x seeds; default {MAX_RUNS}: a larger sweep is refused)",
+    )
     p.add_argument("--figures", action="store_true", help="write the figures at the end")
     p.add_argument("--json", action="store_true", help="print one JSON summary to stdout")
     p.set_defaults(handler=main)
@@ -128,21 +150,73 @@ def _selectors(items: list[str] | None) -> bool | list[dict[str, str]]:
         return True
     out = []
     for item in items:
-        out.append(dict(_kv(part, "--keep-traces") for part in item.split(",")))
+        sel: dict[str, str] = {}
+        for part in item.split(","):
+            k, v = _kv(part, "--keep-traces")
+            if k in sel:
+                raise ExperimentError(
+                    f"--keep-traces {item!r}: {k} given twice; a selector names each key once "
+                    "(repeat --keep-traces to keep several cells)"
+                )
+            sel[k] = v
+        out.append(sel)
     return out
 
 
+def _check_size(d: dict[str, Any], limit: int | None) -> None:
+    """Refuse a definition of more runs than ``limit`` (default :data:`MAX_RUNS`), counted
+    before its cells are expanded."""
+    if limit is not None and limit < 1:
+        raise ExperimentError(f"--max-runs {limit}: must be >= 1")
+    limit = MAX_RUNS if limit is None else limit
+    cells = count_cells(d)
+    seeds = d.get("seeds", 1)
+    if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
+        return  # (Experiment refuses it)
+    runs = cells * seeds
+    if runs > limit:
+        raise ExperimentError(
+            f"{cells} cells x {seeds} seeds = {runs} runs, more than the limit of {limit} "
+            f"(planning builds every cell, every run is simulated and stored); give "
+            f"--max-runs {runs} to run it anyway, or fewer values or seeds"
+        )
+
+
 def experiment_from_args(args: argparse.Namespace) -> Experiment:
-    """The experiment the command line describes (ExperimentError on bad input)."""
+    """The experiment the command line describes (ExperimentError on bad input, including a
+    sweep of more runs than ``--max-runs`` / :data:`MAX_RUNS`)."""
+    limit = getattr(args, "max_runs", None)
+    keep = _selectors(args.keep_traces)
     if args.resume is not None:
         from .dataset import Dataset
 
-        if args.target or args.grid or args.sets or args.out:
-            raise ExperimentError(
-                "--resume DIR continues the experiment stored there; give no scenario, --grid, "
-                "--set or --out with it"
+        given = [
+            opt
+            for opt, v in (
+                ("a scenario", args.target),
+                ("--grid", args.grid),
+                ("--set", args.sets),
+                ("--out", args.out),
+                ("--seeds", args.seeds),
+                ("--seed", args.seed),
+                ("--duration", args.duration),
+                ("--backend", args.backend),
+                ("--one-at-a-time", args.one_at_a_time),
             )
-        return Dataset(args.resume).experiment()
+            if v not in (None, [], False)
+        ]
+        if given:
+            raise ExperimentError(
+                "--resume DIR continues the experiment stored there; give no "
+                f"{', '.join(given)} with it (only --keep-traces, --max-runs, --max-replicas, "
+                "--workers / --scheduler, --figures and --json)"
+            )
+        d = dict(Dataset(args.resume).read_meta()["definition"])
+        if args.keep_traces:
+            d["keep_traces"] = keep
+        _check_size(d, limit)
+        exp = Experiment.from_dict(d)
+        return _checked(exp, "--keep-traces") if args.keep_traces else exp
     if not args.target:
         raise ExperimentError(
             "give a SCENARIO (see `macroswarm list`), a FILE.toml or --resume DIR"
@@ -151,11 +225,13 @@ def experiment_from_args(args: argparse.Namespace) -> Experiment:
     for k in ("seeds", "seed", "duration", "backend"):
         if getattr(args, k) is not None:
             over[k] = getattr(args, k)
-    keep = _selectors(args.keep_traces)
     if keep:
         over["keep_traces"] = keep
     if args.target.endswith(".toml") or Path(args.target).is_file():
-        base = Experiment.from_toml(args.target).definition()
+        base = read_toml(args.target)  # (checked by Experiment.from_dict, once merged)
+        if "cells" in base and "grid" not in base:
+            base["grid"], base["mode"] = base.pop("cells"), "list"
+        base.setdefault("grid", {})
         if args.grid and not isinstance(base.get("grid"), dict):
             raise ExperimentError(
                 f"{args.target} lists its cells; --grid adds to a product grid only"
@@ -163,8 +239,15 @@ def experiment_from_args(args: argparse.Namespace) -> Experiment:
     else:
         base = {"scenario": args.target, "grid": {}}
     grid = dict(base.get("grid") or {}) if isinstance(base.get("grid"), dict) else base["grid"]
-    for item in args.grid:
+    given: dict[str, str] = {}
+    for item in args.grid:  # a key of the file's [grid]: the command line's values replace it
         k, v = _kv(item, "--grid")
+        if k in given:
+            raise ExperimentError(
+                f"--grid {k} given twice ({given[k]!r} and {item!r}); give each key once with "
+                f"all its values, e.g. --grid {k}=V1,V2,V3"
+            )
+        given[k] = item
         vals = [x.strip() for x in v.split(",") if x.strip()]
         if not vals:
             raise ExperimentError(f"--grid {item!r}: no values; give KEY=V1,V2,...")
@@ -182,7 +265,18 @@ def experiment_from_args(args: argparse.Namespace) -> Experiment:
         base.pop("mode", None)
     if isinstance(base.get("seeds"), int) and base["seeds"] < 1:
         raise ExperimentError(f"--seeds {base['seeds']}: need at least 1 seed per cell")
-    return Experiment.from_dict(base)
+    _check_size(base, limit)
+    where = "--keep-traces" if args.keep_traces else f"keep_traces (in {args.target})"
+    return _checked(Experiment.from_dict(base), where)
+
+
+def _checked(exp: Experiment, where: str) -> Experiment:
+    """``exp``, unless a ``keep_traces`` selector (given as ``where`` says) matches none of
+    its cells."""
+    bad = exp.unmatched_traces()
+    if bad:
+        raise ExperimentError(f"{where} {bad[0]}; give values of the grid, or drop it")
+    return exp
 
 
 def _default_out(exp: Experiment) -> Path:
