@@ -101,6 +101,12 @@ def rep(init: Value, f: Callable[[Value], Value]) -> Value:
     Returns:
         The new value (same structure as ``init``).
 
+    Integer overflow: integer state wraps around silently, the same on numpy and JAX
+    (two's-complement arithmetic; no round checks it): ``rep(0, lambda n: n + 1)`` is int64 and
+    goes from ``2**63 - 1`` to ``-2**63``; a field made int32 (``.astype(np.int32)``) wraps at
+    ``2**31``. Keep a quantity that grows without bound in floats (``rep(0.0, ...)``) or bound
+    it (``mux(n < limit, n + 1, n)``); see "Integers" in docs/language.md.
+
     Example:
         >>> rounds = rep(0, lambda n: n + 1)
     """
@@ -188,7 +194,7 @@ def mux(cond: NbrLike, then: Value, otherwise: Value) -> Value:
         and not isinstance(then, _TREES)
         and not isinstance(otherwise, _TREES)
     ):
-        return apply(cond.xp.where, cond, then, otherwise)
+        return apply(cond.xp.where, cond, then, otherwise, what="mux(cond, then, otherwise)")
     t_leaves, ts = flatten(then)
     o_leaves, os_ = flatten(otherwise)
     if len(t_leaves) != len(o_leaves):
@@ -201,7 +207,10 @@ def mux(cond: NbrLike, then: Value, otherwise: Value) -> Value:
             f"mux needs a boolean field of value shape (), got {cond.value_shape}"
         )
     xp = cond.xp if isinstance(cond, Field | NbrField) else np
-    out = [apply(xp.where, cond, a, b) for a, b in zip(t_leaves, o_leaves, strict=True)]
+    out = [
+        apply(xp.where, cond, a, b, what="mux(cond, then, otherwise)")
+        for a, b in zip(t_leaves, o_leaves, strict=True)
+    ]
     return unflatten(ts, out)
 
 

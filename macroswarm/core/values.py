@@ -51,19 +51,67 @@ def _describe(x: Any) -> str:
     return f"constant of shape {tuple(np.shape(x))}"
 
 
-def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
+_SYMBOLS = {
+    operator.add: "+",
+    operator.sub: "-",
+    operator.mul: "*",
+    operator.truediv: "/",
+    operator.floordiv: "//",
+    operator.mod: "%",
+    operator.pow: "**",
+    operator.and_: "&",
+    operator.or_: "|",
+    operator.xor: "^",
+    operator.lt: "<",
+    operator.le: "<=",
+    operator.gt: ">",
+    operator.ge: ">=",
+    operator.eq: "==",
+    operator.ne: "!=",
+}
+"""The operators' symbols, to name the operation in a shape error."""
+
+
+def _operation(fn: Callable[..., Any] | None, what: str | None) -> str:
+    """How a shape error names the operation: ``what``, an operator's symbol or the name."""
+    if what is not None:
+        return what
+    try:
+        sym = _SYMBOLS.get(fn) if fn is not None else None
+    except TypeError:  # an unhashable callable
+        sym = None
+    if sym is not None:
+        return f"`{sym}`"
+    name = getattr(fn, "__name__", "")
+    return f"{name}()" if name and name != "<lambda>" else "an elementwise operation"
+
+
+def _arguments(what: str | None) -> list[str]:
+    """The argument names of ``what`` when it reads ``name(a, b, ...)`` (else none)."""
+    if not what or not what.endswith(")") or "(" not in what:
+        return []
+    return [a.strip() for a in what[what.index("(") + 1 : -1].split(",") if a.strip()]
+
+
+def _align(
+    operands: list[Any], fn: Callable[..., Any] | None = None, what: str | None = None
+) -> tuple[list[Any], int, Any]:
     """Expand operands so that device axes line up and value axes broadcast.
 
     Returns the raw arrays, the number of leading device axes of the result (2 or 3) and the
-    combined neighbour mask (or None).
+    combined neighbour mask (or None). ``fn`` / ``what`` name the operation in a shape error.
     """
     shapes = [_value_shape(x) for x in operands]
     try:
         target = np.broadcast_shapes(*[s for s, _ in shapes])
     except ValueError:
+        described = [_describe(x) for x in operands]
+        names = _arguments(what)
+        if len(names) == len(operands):  # what = "mux(cond, then, otherwise)": label each
+            described = [f"{a} = {d}" for a, d in zip(names, described, strict=True)]
         raise FieldShapeError(
-            "cannot combine "
-            + " with ".join(_describe(x) for x in operands)
+            f"{_operation(fn, what)}: cannot combine "
+            + " with ".join(described)
             + ": value shapes must be equal or broadcast (a number field with a vector field is "
             "fine; a 3-vector with a 2-vector is not). Reshape or index one side, e.g. v[..., :2]."
         ) from None
@@ -83,7 +131,8 @@ def _align(operands: list[Any]) -> tuple[list[Any], int, Any]:
     scope: Any = _UNSET
     for x, (vs, n) in zip(operands, shapes, strict=True):
         if n == 0:
-            out.append(x)
+            # a vector constant enters as a plain array (its operators would check again)
+            out.append(x.view(np.ndarray) if type(x) is Vec else x)
             continue
         d = x.data
         pad = (1,) * (len(target) - len(vs))
@@ -159,15 +208,19 @@ def _fast(operands: tuple[Any, ...]) -> tuple[list[Any], int, Any] | None:
     return arrays, (3 if kind is NbrField else 2), (mask, scope)
 
 
-def apply(fn: Callable[..., Array], *operands: NbrLike) -> Any:
-    """Apply an elementwise array function to fields, neighbour fields and constants."""
+def apply(fn: Callable[..., Array], *operands: NbrLike, what: str | None = None) -> Any:
+    """Apply an elementwise array function to fields, neighbour fields and constants.
+
+    Value shapes that do not broadcast raise :class:`FieldShapeError` naming the operation
+    (``what``, e.g. ``"dot"``; by default the operator's symbol or ``fn``'s name) and the shapes.
+    """
     fast = _fast(operands)
     if fast is not None:
         arrays, lead, mask = fast
         return _wrap(fn(*arrays), lead, mask)
     if not any(isinstance(x, Field | NbrField) for x in operands):
         return fn(*operands)
-    arrays, lead, mask = _align(list(operands))
+    arrays, lead, mask = _align(list(operands), fn, what)
     return _wrap(fn(*arrays), lead, mask)
 
 
@@ -571,6 +624,63 @@ class NbrField(_FieldOps):
 
     def __repr__(self) -> str:
         return f"NbrField(shape={tuple(self.data.shape)}, dtype={self.data.dtype})"
+
+
+class Vec(np.ndarray):
+    """The constant vector :func:`vec` returns: a float64 numpy array of shape ``(3,)``.
+
+    It is an ordinary array, except that arithmetic with an array whose shape does not
+    broadcast against it (``vec(1, 0) + np.zeros(2)``) raises :class:`FieldShapeError` naming
+    the operation and both shapes, as arithmetic between fields does, instead of numpy's
+    broadcasting error. Results are plain arrays; with a field, the field's operators run.
+    """
+
+    __slots__ = ()
+
+
+def _vec_op(name: str, symbol: str, reflected: bool) -> Any:
+    base = getattr(np.ndarray, name)
+
+    def op(self: Vec, other: Any) -> Any:
+        if isinstance(other, Field | NbrField):
+            return NotImplemented  # the field's operator aligns the device axes
+        try:
+            return base(self.view(np.ndarray), other)
+        except ValueError:
+            _check_broadcast(self, other, symbol, reflected)
+            raise
+
+    op.__name__ = name
+    return op
+
+
+def _check_broadcast(v: np.ndarray, other: Any, symbol: str, reflected: bool) -> None:
+    """FieldShapeError if ``v`` and ``other`` do not broadcast (else nothing)."""
+    shape = tuple(np.shape(other))
+    try:
+        np.broadcast_shapes(v.shape, shape)
+    except ValueError:
+        mine, theirs = f"vector constant of shape {v.shape}", f"array of shape {shape}"
+        left, right = (theirs, mine) if reflected else (mine, theirs)
+        raise FieldShapeError(
+            f"`{symbol}`: cannot combine {left} with {right}: value shapes must be equal or "
+            "broadcast (a vector's trailing axis is 3: x, y, z). Give the other side 3 "
+            "components (vec(x, y) for a point in the plane) or index the vector, e.g. v[:2]."
+        ) from None
+
+
+for _name, _symbol in (
+    ("add", "+"),
+    ("sub", "-"),
+    ("mul", "*"),
+    ("truediv", "/"),
+    ("floordiv", "//"),
+    ("mod", "%"),
+    ("pow", "**"),
+):
+    setattr(Vec, f"__{_name}__", _vec_op(f"__{_name}__", _symbol, False))
+    setattr(Vec, f"__r{_name}__", _vec_op(f"__r{_name}__", _symbol, True))
+del _name, _symbol
 
 
 def _data(x: Any) -> Any:

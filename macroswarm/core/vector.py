@@ -12,7 +12,7 @@ import numpy as np
 
 from .backend import namespace_of
 from .types import FieldLike, NbrLike
-from .values import Field, NbrField, apply
+from .values import Field, NbrField, Vec, apply
 
 
 def _xp(v: Any) -> Any:
@@ -30,9 +30,13 @@ def _check_vec(v: Any, name: str) -> None:
         )
 
 
-def vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
-    """A constant 3-vector, e.g. ``vec(1, 0)``; broadcasts against vector fields."""
-    return np.array([x, y, z], dtype=float)
+def vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Vec:
+    """A constant 3-vector, e.g. ``vec(1, 0)``; broadcasts against vector fields.
+
+    A float64 array of shape ``(3,)`` (a :class:`Vec`): combined with an array of a shape that
+    does not broadcast, it raises :class:`FieldShapeError` naming both shapes.
+    """
+    return np.array([x, y, z], dtype=float).view(Vec)
 
 
 ZERO = vec()
@@ -43,7 +47,10 @@ def dot(a: NbrLike, b: NbrLike) -> Any:
     _check_vec(a, "dot")
     _check_vec(b, "dot")
     return apply(
-        lambda x, y: x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2], a, b
+        lambda x, y: x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2],
+        a,
+        b,
+        what="dot(a, b)",
     )
 
 
@@ -84,7 +91,7 @@ def cross(a: NbrLike, b: NbrLike) -> Any:
             axis=-1,
         )
 
-    return apply(f, a, b)
+    return apply(f, a, b, what="cross(a, b)")
 
 
 def rotate(v: NbrLike, angle: NbrLike) -> Any:
@@ -105,7 +112,7 @@ def rotate(v: NbrLike, angle: NbrLike) -> Any:
     if isinstance(angle, Field | NbrField):
         # give the angle a trailing axis so it lines up with the vector's components
         angle = angle.map(lambda a: a[..., None])
-    return apply(f, v, angle)
+    return apply(f, v, angle, what="rotate(v, angle)")
 
 
 def angle(v: NbrLike) -> Any:
@@ -122,4 +129,5 @@ def from_angle(theta: FieldLike, length: FieldLike = 1.0) -> Any:
         lambda t, r: xp.stack([r * xp.cos(t), r * xp.sin(t), xp.zeros_like(t * r)], axis=-1),
         theta,
         length,
+        what="from_angle(theta, length)",
     )

@@ -17,7 +17,10 @@ the far end of a long arm converge on it and crowd (a 10 000-drone V at the pape
 up to ~100 devices within 200 m, where the lattice has 4–8), and with a neighbour capacity
 shared by every device one crowd made every device's tick pay for it. A crowded drone lowers
 its range toward 20 neighbours; elsewhere (the lattice, the formed V: at most ~14 within
-200 m) it is the unit disk. ``--set adaptive_range=0`` keeps the unit disk throughout.
+200 m) it is the unit disk. ``--set adaptive_range=0`` keeps the unit disk throughout. A
+value below the lattice's neighbours one step away (4; fewer on a lattice of one or two rows)
+is refused (:func:`check_large`): a drone would drop them all at once, and the allocation
+would place (almost) nobody.
 
 ``leader − me`` is corrected for the motion of the followers and of the leader since their
 last round (``compensate``, default true; see :func:`~macroswarm.swarm.leader.vector_to_leader`):
@@ -46,6 +49,12 @@ from .registry import Param
 
 ALLOCATIONS = ("tree", "id", "distance")
 
+DT = 1.0
+"""The tick of the large formations, s."""
+
+MAX_N = 1_000_000
+"""The most drones a large formation takes (its lattice and neighbour tables must fit)."""
+
 
 def lattice(n: int, step: float, jitter: float, seed: int) -> tuple[np.ndarray, int]:
     """``(n, 3)`` positions on a square lattice (row-major, ``ceil(√n)`` columns) jittered by
@@ -63,11 +72,14 @@ def lattice(n: int, step: float, jitter: float, seed: int) -> tuple[np.ndarray, 
 def large_params(**extra: Param) -> dict[str, Param]:
     """The parameters every large formation scenario takes (plus ``extra``)."""
     params = {
-        "n": Param(1000, "number of drones (leader included)", int, min=2),
+        "n": Param(1000, "number of drones (leader included)", int, min=2, max=MAX_N),
         "step": Param(150.0, "lattice step, m", float, min=0.01),
         "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
         "radius": Param(
-            None, "communication range, m (default: 4/3 x step, the paper's ratio)", float, min=0
+            None,
+            "communication range, m (default: 4/3 x step, the paper's ratio)",
+            float,
+            min=0.01,
         ),
         "max_speed": Param(5.5, "drones' top speed, m/s", float, min=0.0),
         "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
@@ -79,18 +91,26 @@ def large_params(**extra: Param) -> dict[str, Param]:
             str,
             choices=ALLOCATIONS,
         ),
-        "settle": Param(10.0, "tree allocation: seconds before a bad freeze is redone", float),
+        "settle": Param(
+            10.0, "tree allocation: seconds before a bad freeze is redone", float, min=0.0
+        ),
         "keep_order": Param(
             True,
             "tree allocation: after a membership change, the survivors keep their order along "
             "the shape (false: the new tree is ranked afresh; a V with alternating arms always is)",
             bool,
         ),
-        "capacity": Param(32, "neighbour slots per device, self included", int, min=2),
+        "capacity": Param(
+            32,
+            "neighbour slots per device at the start, self included (grown as needed; at most n)",
+            int,
+            min=1,
+        ),
         "adaptive_range": Param(
             20,
             "transmit power control: a drone with more than this many in range lowers its "
-            "range toward that many (0: everyone in range, the unit disk)",
+            "range toward that many (0: everyone in range, the unit disk; else at least the "
+            "lattice's neighbours one step away, 4)",
             int,
             min=0,
         ),
@@ -106,10 +126,40 @@ def large_params(**extra: Param) -> dict[str, Param]:
             0.0, "fraction of the devices removed (the leader never)", float, min=0.0, max=0.9
         ),
         "failure_at": Param(600.0, "when they are removed, s", float, min=0.0),
-        "record_every": Param(10.0, "seconds between recorded samples", float, min=0.01),
+        "record_every": Param(
+            10.0, "seconds between recorded samples (whole ticks of 1 s)", float, min=DT
+        ),
     }
     params.update(extra)
     return params
+
+
+def lattice_links(n: int) -> int:
+    """The most neighbours one lattice step away that a drone of :func:`lattice`'s ``n`` has
+    (4 inside the lattice; fewer on a lattice of one or two rows)."""
+    cols = math.ceil(math.sqrt(n))
+    i = np.arange(min(n, 3 * cols))  # the second row has the interior's degree, if any
+    c = i % cols
+    degree = (c > 0) * 1 + ((c < cols - 1) & (i + 1 < n)) + (i >= cols) + (i + cols < n)
+    return int(degree.max())
+
+
+def check_large(p: dict[str, Any]) -> None:
+    """Refuse parameters with which the allocation cannot place the swarm (a ValueError that
+    says why and what would work): an ``adaptive_range`` below the lattice's neighbours one
+    step away (:func:`lattice_links`), when they are within the range."""
+    m = p["adaptive_range"]
+    radius = p["radius"] if p["radius"] is not None else 4.0 / 3.0 * p["step"]
+    links = lattice_links(p["n"])
+    if m and radius >= p["step"] and m < links:
+        raise ValueError(
+            f"adaptive_range={m} is below the {links} neighbours one step ({p['step']:g} m) "
+            f"away that a drone of the lattice has within the {radius:g} m range: lowering its "
+            f"range toward {m} neighbours, a drone drops all of them at once (they are about "
+            "equally far), the lattice falls apart or its links change every tick, and the "
+            "tree allocation places (almost) nobody (placed stays near 0). Use "
+            f"adaptive_range=0 (the unit disk) or >= {links} (default 20)"
+        )
 
 
 def allocation_of(p: dict[str, Any], keep_order: bool = True) -> Any:
@@ -163,6 +213,7 @@ def build_large(
     from ..sim import Failures, Simulation
     from ..swarm.pattern import formation
 
+    check_large(p)
     positions, leader_id = lattice(p["n"], p["step"], p["jitter"], p["seed"])
     radius = p["radius"] if p["radius"] is not None else 4.0 / 3.0 * p["step"]
     lv = leader_velocity(p)
@@ -194,11 +245,11 @@ def build_large(
         replicas=p["replicas"],
         seed=p["seed"],
         radius=radius,
-        dt=1.0,
+        dt=DT,
         max_speed=p["max_speed"],
         failures=failures,
         backend=p["backend"],
-        capacity=p["capacity"],
+        capacity=min(p["capacity"], p["n"]),  # no device has more than n slots
         neighbour_search="cells" if p["backend"] == "jax" and p["n"] > 512 else None,
         adaptive_range=p["adaptive_range"] or None,
     )

@@ -13,7 +13,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ._formation_large import LARGE_COLUMNS, LARGE_METRICS, build_large, large_params
+from ._formation_large import (
+    LARGE_COLUMNS,
+    LARGE_METRICS,
+    build_large,
+    check_large,
+    large_params,
+)
 from .registry import Param, Scenario, register
 
 
@@ -45,6 +51,7 @@ SCENARIO = register(
         build=build,
         metrics=LARGE_METRICS,
         columns=LARGE_COLUMNS,
+        check=check_large,
         duration=600.0,
         tags=("pattern", "large"),
     )

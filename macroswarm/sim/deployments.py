@@ -32,7 +32,9 @@ __all__ = [
     "Deployment",
     "Explicit",
     "Grid",
+    "MAX_DEVICES",
     "Uniform",
+    "box_sides",
     "circle",
     "explicit",
     "from_csv",
@@ -65,17 +67,36 @@ class Deployment(ABC):
         return uniform(np, seeds, 0, stable_hash(f"deployments.{tag}"), ids, (k,))
 
 
+MAX_DEVICES = 100_000_000
+"""The most devices a lattice deployment lays out (2.4 GB of positions per replica): more is
+a step too small for its bounds, refused with the count rather than a MemoryError."""
+
+
+def _check_count(n: int, what: str) -> None:
+    if n > MAX_DEVICES:
+        raise ValueError(
+            f"{what} would hold {n:.3g} devices, more than the {MAX_DEVICES:,} a deployment "
+            "may have: make the step larger or the bounds (or rows and cols) smaller"
+        )
+
+
+def box_sides(box: Any, name: str = "box") -> tuple[float, float]:
+    """The sides ``(x, y)`` of a box ``[0, x] × [0, y]`` given as a number or a pair: finite and
+    > 0 m, else a ValueError saying so."""
+    return _pair(box, name, positive=True)
+
+
 def _pair(value: Any, name: str, *, positive: bool = False) -> tuple[float, float]:
     if np.ndim(value) == 0:
         v = finite_float(value, name)
         out = (v, v)
     else:
-        vals = list(np.asarray(value, dtype=float).ravel())
+        vals = [float(v) for v in np.asarray(value, dtype=float).ravel()]
         if len(vals) != 2:
             raise ValueError(f"{name} must be a number or a pair (x, y), got {value!r}")
         out = (finite_float(vals[0], name), finite_float(vals[1], name))
     if positive and min(out) <= 0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
+        raise ValueError(f"{name} must be > 0 (a number or a pair (x, y), each > 0), got {value!r}")
     return out
 
 
@@ -113,6 +134,7 @@ class Grid(Deployment):
             if b < a:
                 raise ValueError(f"grid end must be >= start on {name}, got {start!r}, {end!r}")
             counts.append(int(math.floor((b - a) / s + 1e-9)) + 1)
+        _check_count(counts[0] * counts[1], f"a grid from {start!r} to {end!r} by step {step!r}")
         self.cols, self.rows = counts
         self.n = self.rows * self.cols
         rr, cc = np.meshgrid(np.arange(self.rows), np.arange(self.cols), indexing="ij")
@@ -223,6 +245,11 @@ class Explicit(Deployment):
                 "explicit positions must have shape (N, 2), (N, 3) or (B, N, 3) with N >= 1, "
                 f"got {np.shape(positions)}"
             )
+        if p.ndim == 3 and p.shape[0] < 1:
+            raise ValueError(
+                "explicit positions (B, N, 3) need at least one replica (B >= 1), got "
+                f"{np.shape(positions)}; give (N, 3) positions to share them between replicas"
+            )
         if not np.all(np.isfinite(p)):
             raise ValueError("explicit positions must be finite (found NaN or inf)")
         self.array = p
@@ -274,7 +301,11 @@ def grid_positions(
     """
     rows = positive_int(rows, "rows", minimum=0)
     cols = positive_int(cols, "cols", minimum=0)
-    step = float(step)
+    _check_count(rows * cols, f"a {rows} x {cols} grid")
+    try:
+        step = float(step)
+    except (TypeError, ValueError):
+        raise ValueError(f"step must be a finite number > 0, got {step!r}") from None
     if not (math.isfinite(step) and step > 0.0):
         raise ValueError(f"step must be finite and > 0, got {step!r}")
     ox, oy = _pair(origin, "origin")
@@ -294,7 +325,7 @@ def random_positions(
     seed ``seed + b``, the same whether drawn alone or in a batch.
     """
     replicas = positive_int(replicas, "replicas")
-    bx, by = _pair(box, "box", positive=True)
+    bx, by = box_sides(box)
     seeds = (int(seed) + np.arange(replicas)).astype(np.uint64)
     return Uniform(n, (0.0, 0.0), (bx, by)).positions(seeds)
 

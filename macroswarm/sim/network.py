@@ -35,7 +35,7 @@ from ..engine.inbox import EmptyInbox, GatherInbox
 from ..engine.jit import JitCache
 from ..engine.pytree import ensure_registered, pytree, replace
 from ..engine.schedule import Schedule
-from .deployments import grid_positions, uniform_box
+from .deployments import box_sides, grid_positions, uniform_box
 from .search import unit_disk_neighbours
 
 
@@ -130,6 +130,11 @@ class Network:
                 f"positions must have shape (N, 3), (N, 2), (B, N, 3) or (B, N, 2); got "
                 f"{np.shape(positions)}"
             )
+        if p.shape[0] < 1 or p.shape[1] < 1:
+            raise ValueError(
+                f"a Network needs at least one replica and one device: positions of shape "
+                f"(N, 3) or (B, N, 3) with B, N >= 1; got {np.shape(positions)}"
+            )
         self.positions = p
         self.radius = radius
         self.idx, self.valid = unit_disk_neighbours(p, radius, capacity=capacity)
@@ -155,7 +160,19 @@ class Network:
         replicas: int = 1,
     ) -> Network:
         """A ``rows × cols`` lattice (id = row·cols + col); default radius 1.5·step gives the
-        8-neighbour (Moore) neighbourhood."""
+        8-neighbour (Moore) neighbourhood.
+
+        ``rows``, ``cols`` and ``replicas`` are integers >= 1, ``step`` and ``radius`` finite
+        and > 0 (a ValueError says which is not)."""
+        for name, value in (("rows", rows), ("cols", cols)):
+            try:
+                positive_int(value, name)
+            except ValueError:
+                raise ValueError(
+                    f"Network.grid needs rows and cols integers >= 1 (a rows x cols lattice of "
+                    f"at least one device), got {name}={value!r}"
+                ) from None
+        replicas = positive_int(replicas, "replicas")
         p = grid_positions(rows, cols, step)
         return cls(
             np.broadcast_to(p, (replicas,) + p.shape), 1.5 * step if radius is None else radius
@@ -172,9 +189,13 @@ class Network:
         seed: int = 0,
     ) -> Network:
         """``n`` devices uniform in ``[0, box_x] × [0, box_y]``, replica ``b`` placed from seed
-        ``seed + b`` (counter-based, as :func:`~macroswarm.sim.deployments.uniform_box`)."""
+        ``seed + b`` (counter-based, as :func:`~macroswarm.sim.deployments.uniform_box`).
+
+        ``n`` and ``replicas`` are integers >= 1, ``box`` a number or a pair ``(x, y)`` of
+        finite sides > 0 m, ``radius`` finite and > 0 (a ValueError says which is not)."""
         seeds = replica_seeds(seed, positive_int(replicas, "replicas"))
-        dep = uniform_box(n, (0.0, 0.0), tuple(float(v) for v in box))
+        bx, by = box_sides(box, "Network.random box")
+        dep = uniform_box(n, (0.0, 0.0), (bx, by))
         return cls(dep.positions(seeds.astype(np.uint64)), radius)
 
     # ------------------------------------------------------------------------------------
