@@ -166,5 +166,6 @@ SCENARIO = register(
         },
         columns={"gradient": "estimated distance from device 0, m (inf while unreached)"},
         duration=200.0,
+        pair_metrics=True,  # the true distances: Bellman-Ford over (B, N, N) weights
     )
 )

@@ -36,12 +36,16 @@ import importlib
 import importlib.metadata
 import importlib.util
 import math
+import numbers
+import os
 import pkgutil
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 LIMIT = 1e9
 """A number parameter without a declared range must lie within ±LIMIT (and be finite)."""
@@ -77,6 +81,34 @@ class Param:
             ) from None
         return self.check(name, value)
 
+    def _kind(self, name: str, value: Any) -> Any:
+        """``value`` if it is of this parameter's kind (a number for a number, ...), else
+        ValueError; a whole-valued float for an int parameter becomes that int."""
+        if self.type is int and isinstance(value, float) and value.is_integer():
+            return int(value)
+        kinds: dict[type, tuple[type, ...]] = {
+            int: (numbers.Integral,),
+            float: (numbers.Real,),
+            bool: (bool, np.bool_),
+            str: (str,),
+        }
+        want = kinds.get(self.type)
+        bad_bool = self.type in (int, float) and isinstance(value, bool | np.bool_)
+        if want is not None and (bad_bool or not isinstance(value, want)):
+            what = {int: "a whole number", float: "a number", bool: "true or false"}.get(
+                self.type, f"a {self.type.__name__}"
+            )
+            raise ValueError(f"{name}={value!r}: expected {what} ({self.help})")
+        return value
+
+    def range_text(self) -> str:
+        """The allowed values, as ``macroswarm list -v`` shows them: ``{a, b}``, ``[lo..hi]``
+        or ``any``."""
+        if self.choices is not None:
+            return "{" + ", ".join(map(str, self.choices)) + "}"
+        lo, hi = self.bounds()
+        return "any" if lo is None else f"[{lo:g}..{hi:g}]"
+
     def bounds(self) -> tuple[float | None, float | None]:
         """The range a number must lie in: the declared ``min``/``max``, else ±:data:`LIMIT`."""
         if self.choices is not None or self.type not in (int, float):
@@ -86,7 +118,9 @@ class Param:
         return lo, hi
 
     def check(self, name: str, value: Any) -> Any:
-        """Check an already-typed value against the choices and the range; return it."""
+        """Check an already-typed value (its kind, the choices, the range); return it (a
+        whole-valued float for an int parameter as an int)."""
+        value = self._kind(name, value)
         if isinstance(value, float) and math.isnan(value):
             raise ValueError(f"{name}=nan: expected a number ({self.help})")
         if isinstance(value, float) and not math.isfinite(value):
@@ -123,6 +157,16 @@ class Scenario:
             ``replica``, ``device``, ``alive``, ``x``, ``y``, ``z`` are in every run.
         check: a check of the parameters together (e.g. one below another), called by
             :meth:`resolve` after each is checked alone; raises ValueError saying what is wrong.
+        devices: ``params -> N``, the number of devices a run of these (resolved) parameters
+            deploys, for the memory check made before anything is built. Default: the ``n``
+            parameter, else ``rows × cols``, else ``size²`` (an int ``size``), where the
+            scenario has them (:meth:`device_count`).
+        pair_metrics: whether its metrics compare every pair of devices at each sample
+            (``(B, N, N)`` arrays, as ``nearest`` and ``min_distance`` do): the memory check
+            counts them.
+
+    A parameter whose default lies outside its own range or choices, or defaults that fail
+    ``check``, are refused when the Scenario is made (ValueError naming both).
     """
 
     name: str
@@ -135,6 +179,49 @@ class Scenario:
     metrics: Mapping[str, str] = field(default_factory=dict)
     columns: Mapping[str, str] = field(default_factory=dict)
     check: Callable[[dict[str, Any]], None] | None = None
+    devices: Callable[[dict[str, Any]], int] | None = None
+    pair_metrics: bool = False
+
+    def __post_init__(self) -> None:
+        for k, p in self.params.items():
+            if p.default is None:  # "unset": the build chooses (e.g. a range from the step)
+                continue
+            try:
+                p.check(k, p.default)
+            except (TypeError, ValueError) as e:
+                raise ValueError(
+                    f"scenario {self.name!r}: parameter {k!r} has the default {p.default!r}, "
+                    f"outside its own range {p.range_text()} ({e}); change the default or "
+                    "the range"
+                ) from None
+        if self.check is not None:
+            try:
+                self.check({k: p.default for k, p in self.params.items()})
+            except ValueError as e:
+                raise ValueError(
+                    f"scenario {self.name!r}: its defaults fail its own check: {e}"
+                ) from None
+
+    def device_count(self, params: Mapping[str, Any]) -> int | None:
+        """How many devices a run of these resolved parameters deploys: :attr:`devices`'s
+        answer, else ``n``, ``rows × cols`` or ``size²`` (an int ``size``); None when the
+        scenario says nothing of it (then only the built simulation tells)."""
+        if self.devices is not None:
+            return int(self.devices(dict(params)))
+
+        def whole(key: str) -> int | None:
+            p = self.params.get(key)
+            v = params.get(key)
+            if p is None or p.type is not int or isinstance(v, bool):
+                return None
+            return int(v) if isinstance(v, numbers.Integral) else None
+
+        n, rows, cols, size = whole("n"), whole("rows"), whole("cols"), whole("size")
+        if n is not None:
+            return n
+        if rows is not None and cols is not None:
+            return rows * cols
+        return size * size if size is not None else None
 
     def resolve(self, overrides: dict[str, Any]) -> dict[str, Any]:
         """Defaults updated with ``overrides`` (already-typed values or strings)."""
@@ -256,6 +343,31 @@ def _split_file(spec: str) -> tuple[Path, str | None] | None:
     return None
 
 
+DATA_SUFFIXES = (".toml", ".json", ".yaml", ".yml", ".txt", ".csv", ".md", ".ipynb", ".cfg")
+"""Suffixes of files that are no scenario (a name with one is taken for a file)."""
+
+
+def _not_python(spec: str) -> str | None:
+    """What is wrong when ``spec`` (no registered name) names a file that is not Python:
+    an existing file, a path, or a name with a data file's suffix; None otherwise."""
+    if spec in scenarios():
+        return None
+    path = Path(spec.rpartition(":")[0] or spec).expanduser()
+    suffix = path.suffix.lower()
+    if not (path.exists() or os.sep in spec or "/" in spec or suffix in DATA_SUFFIXES):
+        return None
+    if (path / "run.json").is_file():
+        return f"{spec!r} is a run's folder, not a scenario: repeat it with macroswarm rerun {path}"
+    if suffix == ".toml":
+        return (
+            f"{spec!r}: scenario files are Python (.py); sweeps take .toml: macroswarm sweep {path}"
+        )
+    return (
+        f"{spec!r} is not a scenario: scenario files are Python (.py), e.g. macroswarm run "
+        "my_scenarios.py:NAME; sweeps take .toml: macroswarm sweep EXPERIMENT.toml"
+    )
+
+
 def _load_file(path: Path) -> Any:
     """Import a user's scenario file once (a second call returns the same module)."""
     full = path.expanduser().resolve()
@@ -287,6 +399,9 @@ def find(spec: str | Scenario) -> Scenario:
         return spec
     file = _split_file(str(spec))
     if file is None:
+        not_python = _not_python(str(spec))
+        if not_python is not None:
+            raise KeyError(not_python)
         return get(str(spec))
     path, name = file
     return _scenario_in(_load_file(path), name, str(path))
@@ -303,3 +418,25 @@ def source(spec: str | Scenario) -> str | None:
     path, name = file
     full = str(path.expanduser().resolve())
     return f"{full}:{name}" if name else full
+
+
+def parse_sets(items: Sequence[str], example: str = "n=100") -> dict[str, str]:
+    """``["k=v", ...]`` (the ``--set`` options) → ``{"k": "v"}``, keys and values stripped.
+
+    Raises:
+        ValueError: an item is not ``KEY=VALUE``, or a key is given twice (which value was meant
+            cannot be known: neither wins).
+    """
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE, e.g. --set {example}")
+        if key in out:
+            raise ValueError(
+                f"--set {key}: given twice ({key}={out[key]} and {key}={value.strip()}); "
+                "give each parameter once"
+            )
+        out[key] = value.strip()
+    return out

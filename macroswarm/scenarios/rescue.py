@@ -231,5 +231,7 @@ SCENARIO = register(
         },
         duration=5400.0,
         tags=("team", "planning", "case-study"),
+        devices=lambda p: int(p["explorers"]) + int(p["healers"]),
+        pair_metrics=True,  # min_distance
     )
 )

@@ -60,5 +60,6 @@ SCENARIO = register(
         metrics=describe(*FLOCK),
         duration=100.0,
         tags=("flocking",),
+        pair_metrics=True,  # nearest, min_distance
     )
 )

@@ -70,5 +70,6 @@ SCENARIO = register(
         metrics=describe(*FLOCK),
         duration=150.0,
         tags=("flocking",),
+        pair_metrics=True,  # nearest, min_distance
     )
 )

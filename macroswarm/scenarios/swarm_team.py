@@ -173,5 +173,6 @@ SCENARIO = register(
         },
         duration=600.0,
         tags=("team",),
+        devices=lambda p: len(rescue_positions()[0]),  # a fixed deployment
     )
 )

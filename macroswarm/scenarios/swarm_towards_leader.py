@@ -104,5 +104,6 @@ SCENARIO = register(
         ),
         duration=300.0,
         tags=("leader", "flocking"),
+        pair_metrics=True,  # nearest, rho, min_distance
     )
 )
