@@ -1,8 +1,18 @@
 """macroswarm: field-based compositional swarm programming (MacroSwarm), vectorised.
 
-Layers (imports go one way, top to bottom of this list): ``core`` (the language),
-``lib`` (general aggregate blocks), ``swarm`` (MacroSwarm blocks), ``sim`` (simulator),
-``scenarios`` / ``cli`` on top.
+Layers, each importing only those below it (``tests/test_layering.py`` checks the directions):
+
+- ``core``: the aggregate language (fields, ``rep``, ``share``, ``nbr``, ``branch``, ``align``);
+- ``lib``: general aggregate blocks (gradients, spreading, accumulation, election, timers);
+- ``swarm``: the MacroSwarm blocks (movement, flocking, leader, team, pattern, planning,
+  consensus);
+- ``engine``: the one round runtime every platform shares (environment, inboxes, commit);
+- ``sim``: the simulator (``Network``, ``Simulation``, world models, neighbour search, recording);
+- ``metrics``: the metrics of a recorded frame (the paper's in ``metrics.paper``);
+- ``scenarios``: the registry and the ready scenarios;
+- ``experiments`` (runs, sweeps, the paper's reproduction), ``runtime`` (real devices over
+  Zenoh) and ``viz`` (pictures, the browser viewer, animations);
+- ``cli``: the ``macroswarm`` command (parsing and printing only).
 """
 
 __version__ = "0.1.0"

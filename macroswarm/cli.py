@@ -29,7 +29,6 @@ import os
 import signal
 import sys
 from collections.abc import Sequence
-from datetime import datetime
 from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
@@ -39,7 +38,7 @@ from .experiments.jax_cache import jax_cache_dir
 from .experiments.live import LiveRun
 from .experiments.progress import Terminated
 from .experiments.run import BACKENDS, RunConfigError, prepare, read_run, rerun, run_scenario
-from .files import OutputError, jsonable, symlink_loop
+from .files import OutputError, default_out, jsonable, symlink_loop
 from .scenarios import Scenario, load_errors, scenarios
 from .scenarios import parse_sets as scenario_sets
 
@@ -224,15 +223,6 @@ def _print_summary(s: dict[str, Any], stream: TextIO) -> None:
         print(f"picture: {Path(s['out']) / 'trace.png'}", file=stream)
 
 
-def _default_out(name: str) -> Path:
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("runs") / f"{Path(name).stem if name.endswith('.py') else name}-{stamp}"
-    out, i = base, 1
-    while out.exists():
-        out, i = Path(f"{base}-{i}"), i + 1
-    return out
-
-
 def _check_extras() -> None:
     """Results need pyarrow (Parquet): the ``sim`` extra (matplotlib, for the picture, too)."""
     if importlib.util.find_spec("pyarrow") is None:
@@ -242,7 +232,11 @@ def _check_extras() -> None:
 def _out(args: argparse.Namespace, name: str) -> Path:
     if args.out is not None and not args.out.strip():
         raise UsageError("--out '': give a folder name (e.g. --out runs/first)")
-    out = Path(args.out) if args.out else _default_out(name)
+    out = (
+        Path(args.out)
+        if args.out
+        else default_out(Path(name).stem if name.endswith(".py") else name)
+    )
     loop = symlink_loop(out)
     if loop is not None:
         raise UsageError(

@@ -24,6 +24,7 @@ import shutil
 import socket
 import tempfile
 from collections.abc import Iterator
+from datetime import datetime
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -252,3 +253,15 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
     text = json.dumps(jsonable(obj), indent=2, sort_keys=False, allow_nan=False) + "\n"
     with atomic(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def default_out(label: str, root: str | os.PathLike[str] = "runs") -> Path:
+    """A new folder name for a run: ``ROOT/LABEL-YYYYmmdd-HHMMSS`` (``-1``, ``-2``… appended
+    while that name exists). ``label`` is a scenario's name, or a file's stem; ``:`` becomes
+    ``-`` (``file.py:NAME``)."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{label.replace(':', '-')}-{stamp}"
+    out, i = base, 1
+    while out.exists():
+        out, i = Path(f"{base}-{i}"), i + 1
+    return out

@@ -9,7 +9,7 @@ on every backend, because the program's structure does not depend on data.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from .active import current, pop, push
@@ -87,7 +87,6 @@ class RoundEnv:
     active: Array | None = None
     nbr_distance: Array | None = None
     nbr_at: Any = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class _Scope:

@@ -116,7 +116,7 @@ def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
     :func:`discover` for a ready environment (its inbox is replaced by an empty one).
     """
     k = env.nbr_valid.shape[2]
-    fields = {k2: v for k2, v in env.__dict__.items() if k2 not in ("xp", "inbox", "extra")}
+    fields = {k2: v for k2, v in env.__dict__.items() if k2 not in ("xp", "inbox")}
 
     def make(xp: Any, arrays: dict) -> tuple[RoundEnv, None]:
         return RoundEnv(**{**arrays, "xp": xp, "inbox": EmptyInbox(xp, k)}), None

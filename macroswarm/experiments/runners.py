@@ -296,9 +296,6 @@ class DaskRunner:
         else:
             self._futures.add(fut)
 
-    def in_flight(self) -> int:
-        return 0 if self._futures is None else self._futures.count()
-
     def results(self) -> Iterator[tuple[BatchSpec, dict | None, BaseException | None]]:
         if self._futures is None:
             return

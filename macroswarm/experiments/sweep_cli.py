@@ -28,11 +28,10 @@ import json
 import signal
 import sys
 from collections.abc import Sequence
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from ..files import jsonable
+from ..files import default_out, jsonable
 from .commands import interrupt_on_sigterm, interrupted_status, standalone, stopped
 from .grid import Experiment, ExperimentError, count_cells, read_toml
 
@@ -279,10 +278,6 @@ def _checked(exp: Experiment, where: str) -> Experiment:
     return exp
 
 
-def _default_out(exp: Experiment) -> Path:
-    return Path("runs") / f"sweep-{exp.scenario}-{datetime.now():%Y%m%d-%H%M%S}"
-
-
 def main(args: argparse.Namespace) -> int:
     """Run ``macroswarm sweep``; returns the exit status."""
     from .batching import MAX_REPLICAS
@@ -291,7 +286,7 @@ def main(args: argparse.Namespace) -> int:
     out: Path | None = None
     try:
         exp = experiment_from_args(args)
-        out = Path(args.resume or args.out or _default_out(exp))
+        out = Path(args.resume or args.out or default_out(f"sweep-{exp.scenario}"))
         if args.max_replicas is not None and args.max_replicas < 1:
             raise ExperimentError(f"--max-replicas {args.max_replicas}: must be >= 1")
         old = signal.signal(signal.SIGTERM, interrupt_on_sigterm)

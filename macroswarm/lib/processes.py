@@ -20,7 +20,7 @@ with ``on_overflow="flag"``, it keeps its own key, else the smallest, and sets
 reruns with the capacity doubled until nothing overflows, as the simulator regrows the
 neighbour capacity (the overflowed run is discarded: results equal a run started with the
 larger capacity). Keys ``0..C-1`` never collide: ``capacity = M`` for a known universe of M
-keys (the former ``n_keys``). On the device runtime each device computes alone and cannot redo
+keys. On the device runtime each device computes alone and cannot redo
 its past: choose the capacity up front and use ``on_overflow="flag"``; slots and alignment are
 the same there (key ``k`` in slot ``k mod C`` at every device).
 """
@@ -89,7 +89,6 @@ def spawn(
     args: Value,
     capacity: int | None = None,
     *,
-    n_keys: int | None = None,
     on_overflow: str = "raise",
 ) -> Spawned:
     """Run a dynamic set of process instances (ScaFi ``sspawn``, Collektive processes).
@@ -102,7 +101,6 @@ def spawn(
             round, or -1 for none.
         args: passed to every instance.
         capacity: C, the slots per device (>= 1): key ``k`` uses slot ``k mod C``.
-        n_keys: the former name of ``capacity`` (keys ``0..n_keys-1`` never collide).
         on_overflow: ``"raise"``: on numpy, raise :class:`SpawnCapacityError` (JAX cannot
             and flags); ``"flag"``: on both backends keep the device's own key (else the
             smallest) and set :attr:`Spawned.overflow` — what a real device, which cannot
@@ -118,11 +116,9 @@ def spawn(
         >>> rescue = spawn(lambda k, _: (gradient(mid() == k), gradient(mid() == k) < 50.0),
         ...                starts, None, capacity=4)
     """
-    if capacity is None and n_keys is None:
+    if capacity is None:
         raise ValueError("spawn: give capacity (the slots per device), e.g. capacity=8")
-    if capacity is not None and n_keys is not None and capacity != n_keys:
-        raise ValueError("spawn: give capacity or n_keys (its former name), not both")
-    c_in = capacity if capacity is not None else n_keys
+    c_in = capacity
     if isinstance(c_in, bool) or not isinstance(c_in, int | np.integer) or c_in < 1:
         raise ValueError(f"spawn: capacity must be an integer >= 1, got {c_in!r}")
     c = int(c_in)

@@ -25,12 +25,11 @@ import socket
 import subprocess
 import sys
 import time
-from datetime import datetime
 from pathlib import Path
 from typing import Any, TextIO
 
 from .. import __version__
-from ..files import OutputError, Staging, write_json
+from ..files import OutputError, Staging, default_out, write_json
 from .programs import ProgramError, scenario
 from .security import KEY_ENV, SwarmKey
 
@@ -236,7 +235,7 @@ def swarm_local(
         raise LocalError(f"--record-every {every}: must be a positive number of seconds")
     if importlib.util.find_spec("pyarrow") is None:
         raise LocalError("writing the results needs pyarrow: pip install 'macroswarm[runtime]'")
-    target = Path(out) if out else _default_out(name)
+    target = Path(out) if out else default_out(f"{name}-devices")
     try:
         staging = Staging(target)
     except OutputError as e:
@@ -415,12 +414,3 @@ def _trace(result: Any, path: Path, title: str) -> None:
     positions = np.concatenate([result.initial_positions[None], result.positions])
     alive = np.concatenate([np.ones((1,) + result.alive.shape[1:], bool), result.alive])
     save_trace(path, positions, alive=alive, times=np.r_[0.0, result.times], title=title)
-
-
-def _default_out(name: str) -> Path:
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("runs") / f"{name.replace(':', '-')}-devices-{stamp}"
-    out, i = base, 1
-    while out.exists():
-        out, i = Path(f"{base}-{i}"), i + 1
-    return out

@@ -4,7 +4,7 @@ Everything in the first part of this module is plain Python: one device is evalu
 time, values are Python floats / ints / bools / tuples / :class:`Vec`, a neighbour field is a
 dict ``device id -> value`` (:class:`NF`), and a device's export is a dict ``path -> value``.
 
-Semantics (field calculus with ``share``, as in DESIGN.md):
+Semantics (field calculus with ``share``, as the language docs, docs/language.md, state them):
 
 * Every construct call gets a *path*: the enclosing scope's path, the construct's kind and its
   call counter inside that scope. ``branch`` puts the side taken in the path (``branch0.T``),

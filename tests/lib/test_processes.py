@@ -34,7 +34,7 @@ def program(sources: tuple[int, ...], n_keys: int, life: bool = True):
             if life
             else (lambda k, a: (gradient(mid() == k), gradient(mid() == k) <= REACH))
         )
-        r = spawn(proc, starts, None, n_keys=n_keys)
+        r = spawn(proc, starts, None, capacity=n_keys)
         return r.present, r.values
 
     return p
