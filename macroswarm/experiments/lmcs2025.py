@@ -23,6 +23,7 @@ consensus D ∈ {0, 0.4}) and
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -145,7 +146,8 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
         d_vals, p_vals, k_vals = D_ALL, P_ALL, K_ALL
         settings: dict[str, Any] = {}
         if subset != "full":
-            if family == "v" and subset == "quick":  # "tighter forms faster": the wider V's ideal
+            if (family == "v" and subset == "quick") or subset == "tiny":
+                # "tighter forms faster" (tiny: every shape trend): a second ideal cell
                 settings["angles"] = [values[0], values[1]]
             values = [values[0] if family == "line" else values[1]]  # the claims' values
             d_vals, p_vals, k_vals = [0.0, 0.7], [0.0, 10.0], [0.2]
@@ -157,6 +159,11 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
         if subset == "quick":  # the cells the claims name, not the D × P corners only
             grid = [{key: values[0], "loss": d, "noise": p} for d, p in QUICK_DP]
             grid += [{key: a, "loss": 0.0, "noise": 0.0} for a in settings.get("angles", [])[:1]]
+        elif subset == "tiny":
+            grid = [{key: values[0], "loss": d, "noise": p} for d in d_vals for p in p_vals]
+            grid += [
+                {key: a, "loss": 0.0, "noise": 0.0} for a in settings["angles"] if a not in values
+            ]
         mid = values[len(values) // 2]
         traces = [  # the paper's trajectory figures: ideal, with P, with D + P
             {key: mid, "loss": 0.0, "noise": 0.0},
@@ -188,8 +195,13 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
                 CAPACITY[family],
             )
         )
+        if family != "separation":
+            out.append(_kd(family, scenario, key, values, kb, fk, subset, common))
+            if preset == "paper":
+                out.append(_attr(family, scenario, key, values, base, subset, common))
     base, duration, seeds = _platform(preset, "v", subset)
-    sizes = [8, 9] if subset == "full" else ([9] if subset == "quick" else [4])
+    # 7×7 beside the paper's 8×8 and 9×9: "larger swarms take longer" needs a smaller one
+    sizes = [7, 8, 9] if subset == "full" else ([9] if subset == "quick" else [3, 4])
     for family, (scenario, key, paper_vals, art_vals) in _FORMATIONS.items():
         if family == "separation":
             continue
@@ -211,7 +223,7 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
                     duration=duration,
                     backend=backend,
                 ),
-                {"shape": family},
+                {"shape": family, "values": [values[1]]},
                 CAPACITY[f"sizes-{family}"],
             )
         )
@@ -238,8 +250,116 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
             {"radius": base["radius"], "step": base["step"]},
         )
     )
-    out.append(_rescue(preset, subset, backend))
+    out += _rescue_studies(preset, subset, backend)
     return out
+
+
+KD_LOSS = [0.0, 0.1, 0.4]
+"""D of the failure-and-loss studies (``{family}-kd``), P = 0."""
+ATTR_CELLS = {"v": [(0.1, 5.0)], "line": [(0.4, 10.0)], "circle": [(0.4, 10.0), (0.7, 10.0)]}
+"""The (D, P) cells the claims name, rerun per attribution variant beside the ideal cell."""
+ATTR_VARIANTS = ("paper", "artifact-platform", "reference-controller", "eps-2", "eps-5", "eps-10")
+"""The attribution variants (``attr-{family}``): ``paper`` the preset's own cell,
+``artifact-platform`` the artifact's speed (1 m/s) and range (350 m, circle 250 m),
+``reference-controller`` ScaFi's unit-speed rule (``approach=unit``, its confidence 5 m),
+``eps-E`` the error threshold ε = E m."""
+
+
+def _kd(
+    family: str,
+    scenario: str,
+    key: str,
+    values: list,
+    kb: dict[str, Any],
+    fk: float,
+    subset: str,
+    common: dict[str, Any],
+) -> Study:
+    """Failures K combined with message loss D (P = 0), failing at the ``-k`` studies' T_k."""
+    ks = K_ALL if subset == "full" else [0.2]
+    ds = KD_LOSS
+    grid = {key: values, "failure_fraction": ks, "loss": ds}
+    return Study(
+        f"{family}-kd",
+        family,
+        "kd",
+        key,
+        Experiment(scenario, grid=grid, base=kb, **common),
+        {"failure_at": fk, "values": values, "losses": ds},
+        CAPACITY[family],
+    )
+
+
+def attr_variants(family: str, base: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Variant name → the parameters (``max_speed``, ``radius``, ``approach``, ``confidence``,
+    ``eps``) of an attribution cell of ``family`` over the preset's ``base``."""
+    paper = {
+        "max_speed": base["max_speed"],
+        "radius": base["radius"],
+        "approach": base.get("approach", "proportional"),
+        "confidence": base["confidence"],
+        "eps": base["eps"],
+    }
+    art_range = 250.0 if family == "circle" else 350.0
+    return {
+        "paper": paper,
+        "artifact-platform": {**paper, "max_speed": 1.0, "radius": art_range},
+        "reference-controller": {**paper, "approach": "unit", "confidence": 5.0},
+        **{f"eps-{e:g}": {**paper, "eps": e} for e in (2.0, 5.0, 10.0)},
+    }
+
+
+def _attr(
+    family: str,
+    scenario: str,
+    key: str,
+    values: list,
+    base: dict[str, Any],
+    subset: str,
+    common: dict[str, Any],
+) -> Study:
+    """The attribution cells of a formation family (paper preset): the ideal cell and the cells
+    of :data:`ATTR_CELLS` rerun under each of :data:`ATTR_VARIANTS` (``settings["variants"]``:
+    variant → its parameters; every cell names them all, so a variant selects its cells)."""
+    allv = attr_variants(family, {"approach": "proportional", **base})
+    names = list(ATTR_VARIANTS)
+    dp = [(0.0, 0.0), *ATTR_CELLS[family]]
+    if subset == "quick":  # few cells: the platform and the controller on the first named cell
+        names, dp = ["artifact-platform", "reference-controller"], ATTR_CELLS[family][:1]
+    elif subset == "tiny":
+        dp = dp[:2]
+    mid = values[len(values) // 2]
+    grid = [{key: mid, "loss": d, "noise": p, **allv[n]} for n in names for d, p in dp]
+    return Study(
+        f"attr-{family}",
+        family,
+        "attr",
+        key,
+        Experiment(scenario, grid=grid, base=base, **common),
+        {"values": [mid], "variants": {n: allv[n] for n in names}, "cells": dp},
+        "all",
+    )
+
+
+def _rescue_studies(preset: str, subset: str, backend: str) -> list[Study]:
+    """The case study (ideal, D alone, P alone), P in P_ALL (``rescue-p``, D = 0), and the
+    combined high D + P (``rescue-dp``: (0, 0), (0.4, 10), (0.7, 10))."""
+    r = _rescue(preset, subset, backend)
+    e = r.experiment
+    base = {k: v for k, v in e.base.items() if k not in ("loss", "noise")}
+    ps = P_ALL if subset == "full" else ([0.0, 10.0] if subset == "quick" else [0.0, 5.0])
+    dps = [(0.0, 0.0), (0.4, 10.0), (0.7, 10.0)]
+    if subset != "full":
+        dps = dps[:2]
+    settings = {"alarms_until": base["alarms_until"], "separation": base.get("separation", 5.0)}
+    common = {"base": base, "seeds": e.seeds, "duration": e.duration, "backend": backend}
+    p_exp = Experiment("rescue", grid={"loss": [0.0], "noise": ps}, seed=0, **common)
+    dp_exp = Experiment("rescue", grid=[{"loss": d, "noise": p} for d, p in dps], seed=0, **common)
+    return [
+        dataclasses.replace(r, settings={**r.settings, **settings}),
+        Study("rescue-p", "rescue", "rescue-p", None, p_exp, settings, CAPACITY["rescue"]),
+        Study("rescue-dp", "rescue", "rescue-dp", None, dp_exp, settings, CAPACITY["rescue"]),
+    ]
 
 
 def _rescue(preset: str, subset: str, backend: str) -> Study:
@@ -284,4 +404,15 @@ def _rescue(preset: str, subset: str, backend: str) -> Study:
     return Study("rescue", "rescue", "rescue", None, exp, capacity=CAPACITY["rescue"])
 
 
-__all__ = ["CAPACITY", "PAPER", "PRESETS", "SUBSETS", "Study", "studies"]
+__all__ = [
+    "ATTR_CELLS",
+    "ATTR_VARIANTS",
+    "CAPACITY",
+    "KD_LOSS",
+    "PAPER",
+    "PRESETS",
+    "SUBSETS",
+    "Study",
+    "attr_variants",
+    "studies",
+]

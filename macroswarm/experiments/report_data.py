@@ -22,11 +22,13 @@ class MissingError(LookupError):
 
 @dataclass
 class Series:
-    """One cell's metric: ``times`` ``(T,)`` s, ``values`` ``(S, T)`` and the cell's label."""
+    """One cell's metric: ``times`` ``(T,)`` s, ``values`` ``(S, T)``, the cell's label and
+    its ``seeds`` ``(S,)`` (None: not known)."""
 
     times: np.ndarray
     values: np.ndarray
     cell: str
+    seeds: np.ndarray | None = None
 
 
 def _columns(table: Any) -> dict[str, np.ndarray]:
@@ -45,12 +47,42 @@ class Evidence:
     Args:
         tables: study name → a pyarrow Table or a dict of equal-length columns (``seed``,
             ``time``, the grid's keys, the metrics).
+
+    :attr:`used` records every series a claim read (study, cell label) → ``(S,)`` seeds, so
+    the report can write the per-cell tables behind each row.
     """
 
     NAMES = {"loss": "D", "noise": "P", "failure_fraction": "K"}
 
     def __init__(self, tables: Mapping[str, Any]) -> None:
         self.tables = {k: _columns(v) for k, v in tables.items()}
+        self.used: list[tuple[str, str, Series]] = []
+
+    def view(self, study: str, source: str, **where: Any) -> Evidence:
+        """A copy whose ``study`` is the rows of ``source`` matching ``where`` (the other
+        studies kept): an attribution variant read by the claims as if it were ``study``.
+
+        Raises:
+            MissingError: ``source`` absent, or none of its rows match.
+        """
+        cols = self.tables.get(source)
+        if cols is None:
+            raise MissingError(f"study {source} not in this run")
+        m = np.ones(len(cols["time"]), bool)
+        for k, v in where.items():
+            if k not in cols:
+                raise MissingError(f"{source} has no grid key {k}")
+            c = cols[k]
+            m &= (
+                np.isclose(c.astype(float), float(v))
+                if np.issubdtype(c.dtype, np.number)
+                else (c == v)
+            )
+        if not m.any():
+            raise MissingError(f"no cell of {source} matches {where}")
+        out = Evidence({})
+        out.tables = {**self.tables, study: {k: v[m] for k, v in cols.items()}}
+        return out
 
     @classmethod
     def from_folder(cls, out: str | Path, names: list[str]) -> Evidence:
@@ -84,7 +116,7 @@ class Evidence:
         if cols is None:
             raise MissingError(f"study {study} not in this run")
         if metric not in cols:
-            raise MissingError(f"no metric {metric} in {study}")
+            raise MissingError(f"metric {metric} not recorded in {study}")
         m = np.ones(len(cols["time"]), bool)
         for k, v in where.items():
             if k not in cols:
@@ -104,7 +136,9 @@ class Evidence:
         us, ut = np.unique(seeds), np.unique(times)
         grid = np.full((len(us), len(ut)), np.nan)
         grid[np.searchsorted(us, seeds), np.searchsorted(ut, times)] = cols[metric][m].astype(float)
-        return Series(ut, grid, label)
+        out = Series(ut, grid, label, us)
+        self.used.append((study, metric, out))
+        return out
 
 
 def steady(s: Series, until: float | None = None, fraction: float = 0.25) -> np.ndarray:

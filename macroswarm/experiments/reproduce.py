@@ -5,7 +5,10 @@ Layout of ``OUT``::
     OUT/reproduce.json      which reproduction this is (paper, preset, subset): a resume must match
     OUT/<study>/            one sweep dataset per study (see :mod:`.dataset`), each resumable
     OUT/figures/            the figures (PNG + SVG), named by study and kind
-    OUT/report.md           one row per claim (see :mod:`.report`)
+    OUT/report.md           one row per claim (see :mod:`.report`), then the attributions
+    OUT/report.json         per claim: id, paper, metric, cells, per-seed values, verdict, why
+    OUT/tables/             the per-cell CSV tables behind the rows (study-metric.csv)
+    OUT/side-by-side.md     both presets' verdicts, when a sibling folder holds the other one
 
 Every study is a :func:`~.sweep.run_sweep`, so running the same command again skips what is
 done: an interrupted reproduction resumes where it stopped.
@@ -216,6 +219,7 @@ def reproduce(
     }
     rel = {k: str(Path(v).relative_to(out)) for k, v in files.items()}
     findings = write_report(out / "report.md", ev, context_of(sts), header, rel)
+    _side_by_side(out, preset)
     return {
         "out": str(out),
         "studies": summaries,
@@ -226,6 +230,25 @@ def reproduce(
         "wall_s": round(time.perf_counter() - t0, 3),
         "run_s": round(run_s, 3),
     }
+
+
+def _side_by_side(out: Path, preset: str) -> Path | None:
+    """When a sibling folder holds the other preset's reproduction (the folder's name with
+    ``paper`` and ``artifact`` swapped, e.g. ``runs/lmcs2025-paper-quick`` and
+    ``runs/lmcs2025-artifact-quick``), write ``OUT/side-by-side.md``: both presets' verdicts."""
+    from .report import side_by_side
+
+    other = "artifact" if preset == "paper" else "paper"
+    if preset not in out.name:
+        return None
+    sib = out.with_name(out.name.replace(preset, other))
+    if not (sib / "report.json").exists() or not (out / "report.json").exists():
+        return None
+    pair = (out, sib) if preset == "paper" else (sib, out)
+    target = out / "side-by-side.md"
+    with atomic(target) as tmp:
+        Path(tmp).write_text(side_by_side(*pair))
+    return target
 
 
 def check_publish(doc: str | Path, img_dir: str | Path, *, force: bool = False) -> None:

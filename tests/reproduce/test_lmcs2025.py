@@ -34,7 +34,8 @@ def test_paper_preset_is_the_text():
         assert k.grid["failure_fraction"] == [0.1, 0.2, 0.3]
         assert k.base["failure_at"] == 2000.0 and k.base.get("loss", 0) == 0
     for fam in ("v", "line", "circle"):
-        assert s[f"sizes-{fam}"].experiment.grid == {"size": [8, 9]}
+        # the paper's 8×8 and 9×9, and 7×7 so that "larger swarms take longer" is measured
+        assert s[f"sizes-{fam}"].experiment.grid == {"size": [7, 8, 9]}
     assert s["separation-k"].experiment.scenario == "towards-leader"
     c = s["consensus"].experiment
     assert c.grid == {"loss": [0.0, 0.1, 0.2, 0.4]} and c.base["leader"] is True
@@ -84,3 +85,24 @@ def test_quick_has_two_v_angles_in_the_ideal_cell(preset):
     assert sorted(c[key] for c in ideal) == sorted(angles) and len(set(angles)) == 2
     # the other claims still read the one shape value of the (D, P) cells
     assert st.settings["values"] == [angles[1]]
+
+
+def test_new_studies_of_the_contract():
+    s = _by(studies("paper"))
+    for fam in ("v", "line", "circle"):
+        kd = s[f"{fam}-kd"].experiment
+        assert kd.grid["failure_fraction"] == [0.1, 0.2, 0.3] and kd.grid["loss"] == [0, 0.1, 0.4]
+        assert kd.base["failure_at"] == s[f"{fam}-k"].experiment.base["failure_at"]
+        attr = s[f"attr-{fam}"]
+        variants = attr.settings["variants"]
+        assert set(variants) >= {"artifact-platform", "reference-controller", "eps-2", "eps-10"}
+        assert variants["artifact-platform"]["max_speed"] == 1.0
+        assert variants["reference-controller"]["approach"] == "unit"
+        # every attribution cell names every varied parameter: a variant selects its cells
+        for cell in attr.experiment.grid:
+            assert set(variants["paper"]) <= set(cell)
+    assert s["rescue-p"].experiment.grid == {"loss": [0.0], "noise": [0.0, 1.0, 5.0, 10.0]}
+    dp = [(c["loss"], c["noise"]) for c in s["rescue-dp"].experiment.grid]
+    assert dp == [(0.0, 0.0), (0.4, 10.0), (0.7, 10.0)]
+    tiny, quick = _by(studies("paper", "tiny")), _by(studies("paper", "quick"))
+    assert set(s) == set(tiny) and set(s) == set(quick)
