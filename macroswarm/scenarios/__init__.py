@@ -1,4 +1,5 @@
-"""Ready scenarios (the paper's and demos), one small module each; see :mod:`.registry`."""
+"""Ready scenarios (the paper's and demos), one small module each, all built from one template
+(:mod:`._template`: the platform parameters and the builder); see :mod:`.registry`."""
 
 from .registry import (
     ENTRY_POINTS,

@@ -1,8 +1,8 @@
 """What the pattern-formation scenarios (line, circle, V) share: the paper's setup and metrics.
 
 The swarm starts on the paper's 7×7 jittered lattice (150 m step, ±12.5 m jitter; ``size``
-for the paper's 8×8 and 9×9); the centre device (id 24 for 7×7, :func:`leader_of`) is the
-leader; the followers form a shape around it with
+for the paper's 8×8 and 9×9); the centre device (id 24 for 7×7,
+:func:`~._template.centre_id`) is the leader; the followers form a shape around it with
 :func:`macroswarm.swarm.pattern.formation`. The defaults are the paper's text: 200 m range,
 20 km/h (5.5 m/s) top speed; the artifact's values (350 m / 250 m range, ~1 m/s) are a
 ``--set`` away. ``noise_model`` chooses the perception noise: ``pair`` (a draw per neighbour
@@ -24,72 +24,65 @@ Recorded columns: ``offset`` (each device's slot offset from the leader, m; zero
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..core import ZERO, mid, mux, norm, rep, vec
 from ..metrics import formation_metrics, relative_to
-from ..metrics import slot_errors as _slot_errors
-from .registry import Param
+from ._template import build_run, centre_id, lattice, n_devices, platform
+from .registry import Param, Scenario
 
-ROWS = COLS = 7
-LEADER = ROWS * COLS // 2
-"""The leader of the default 7×7 lattice: its centre, id 24."""
-
-
-def leader_of(p: dict[str, Any]) -> int:
-    """The leader of a ``size`` × ``size`` lattice: the device at its centre (row and column
-    ``size // 2``; id 24 for 7×7, 36 for 8×8, 40 for 9×9)."""
-    size = int(p.get("size", ROWS))
-    return (size // 2) * size + size // 2
+FORMATION: dict[str, Param] = {
+    "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
+    "eps": Param(2.0, "in_slot counts followers within eps of their slot, m", float, min=0),
+    "approach": Param(
+        "proportional",
+        "'proportional' (P-controller + leader feed-forward) or 'unit' (the reference)",
+        str,
+        choices=("proportional", "unit"),
+    ),
+    "gain": Param(0.5, "proportional gain, 1/s", float, min=0.0),
+    "allocation": Param(
+        "id", "slot allocation: 'id' (reference) or 'distance'", str, choices=("id", "distance")
+    ),
+    "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),
+    "leader_heading": Param(90.0, "the leader's heading, degrees from +x", float),
+}
+"""The parameters of the formation block and its leader, declared once (the large formations
+pick some of them)."""
 
 
 def common_params(**defaults: Any) -> dict[str, Param]:
-    """The parameters every formation scenario takes; ``defaults`` replaces some defaults
-    (e.g. ``max_speed=3.0``)."""
-    params = {
-        "size": Param(ROWS, "the lattice is size x size drones (paper: 7, 8, 9)", int, min=2),
-        "step": Param(150.0, "lattice step, m", float, min=1.0),
-        "jitter": Param(12.5, "lattice jitter, ± m", float, min=0.0),
-        "radius": Param(200.0, "communication range, m", float, min=1.0),
-        "max_speed": Param(5.5, "drones' top speed, m/s", float, min=0.0),
-        "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
-        "eps": Param(2.0, "in_slot counts followers within eps of their slot, m", float, min=0),
-        "approach": Param(
-            "proportional",
-            "'proportional' (P-controller + leader feed-forward) or 'unit' (the reference)",
-            str,
-            choices=("proportional", "unit"),
-        ),
-        "gain": Param(0.5, "proportional gain, 1/s", float, min=0.0),
-        "allocation": Param(
-            "id", "slot allocation: 'id' (reference) or 'distance'", str, choices=("id", "distance")
-        ),
-        "leader_speed": Param(0.0, "the leader's speed, m/s", float, min=0.0),
-        "leader_heading": Param(90.0, "the leader's heading, degrees from +x", float),
-        "failure_fraction": Param(
-            0.0, "fraction of the devices removed (the leader never)", float, min=0.0, max=0.9
-        ),
-        "failure_at": Param(300.0, "when they are removed, s", float, min=0.0),
-        "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
-        "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
-        "noise_model": Param(
-            "pair",
-            "'pair' (a draw per neighbour vector) or 'position' (the paper's: perceived positions)",
-            str,
-            choices=("pair", "position"),
-        ),
-        "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
-    }
+    """The parameters every formation scenario takes: the platform's at the paper's values
+    (lattice, range, top speed; a step or a range below 1 m refused) and :data:`FORMATION`;
+    ``defaults`` replaces some defaults (e.g. ``max_speed=3.0``)."""
+    params = platform(
+        "size", "step", "jitter", "radius", "max_speed",
+        step=150.0, jitter=12.5, radius=200.0, max_speed=5.5,
+    )  # fmt: skip
+    params.update(FORMATION)
+    params.update(
+        platform(
+            "failure_fraction",
+            "failure_at",
+            "loss",
+            "noise",
+            "noise_model",
+            "record_every",
+            record_every=5.0,
+        )  # fmt: skip
+    )
+    params["step"] = replace(params["step"], min=1.0)
+    params["radius"] = replace(params["radius"], min=1.0)
     unknown = sorted(set(defaults) - set(params))
     if unknown:
         raise KeyError(f"common_params: no parameter(s) {unknown}; known: {sorted(params)}")
     for k, v in defaults.items():
-        params[k] = dataclasses.replace(params[k], default=v)
+        params[k] = replace(params[k], default=v)
     return params
 
 
@@ -101,7 +94,7 @@ def leader_velocity(p: dict[str, Any]) -> np.ndarray:
 
 def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) -> Callable:
     """The aggregate program: ``formation`` of ``shape`` around the centre device
-    (:func:`leader_of`).
+    (:func:`~._template.centre_id`).
 
     Returns ``{"velocity", "offset", "lost", "leader"}``. With ``own_heading`` every device
     orients the slots by its own previous velocity (the reference's ``vShape`` listing).
@@ -109,14 +102,14 @@ def formation_program(p: dict[str, Any], shape: Any, own_heading: bool = False) 
     from ..swarm.pattern import distance_based, formation, id_based
 
     lv = leader_velocity(p)
-    lead_id = leader_of(p)
+    lead_id = centre_id(p)
     options = {
         "allocation": id_based if p["allocation"] == "id" else distance_based,
         "approach": p["approach"],
         "max_speed": p["max_speed"],
         "gain": p["gain"],
         # the id universe is the lattice, not the field's width: on a device N = 1
-        "n_ids": int(p.get("size", ROWS)) ** 2,
+        "n_ids": n_devices(p),
     }
 
     def program() -> dict[str, Any]:
@@ -144,34 +137,17 @@ def held_slot(offset: Any) -> Any:
     last round that had one: the slot a follower keeps steering to through lost messages.
 
     The paper's error compares a drone with its desired position p* ("computed with a perfect
-    communication"); recording zero in a round without news compared the follower with the
-    leader's own position (counted ~radius metres off its slot). Zero until a first slot.
+    communication"): a follower without news this round is still compared with its slot, not
+    with the leader's own position. Zero until a first slot.
     """
     return rep(ZERO, lambda prev: mux(norm(offset) > 0.0, offset, prev))
 
 
-def _leader(frame: Any) -> int:
-    """The leader of the recorded lattice (N = size²)."""
-    size = math.isqrt(frame.positions.shape[1])
-    return (size // 2) * size + size // 2
-
-
 def relative(frame: Any) -> Any:
-    """``(B, N, 3)`` every device's true position relative to the leader, m."""
-    return relative_to(frame, _leader(frame))
-
-
-def slot_errors(frame: Any, xp: Any) -> Any:
-    """``(B, N)`` distance of each device from its slot (leader + recorded offset), m."""
-    return _slot_errors(frame, xp, _leader(frame))
-
-
-def metrics(
-    eps: float, shape_metric: tuple[str, Callable], leader: int = LEADER
-) -> dict[str, Callable]:
-    """The metric functions of a formation scenario (:func:`macroswarm.metrics.formation_metrics`
-    around ``leader``: device 24 on the 7×7 lattice, :func:`leader_of` for other sizes)."""
-    return formation_metrics(leader, eps, shape_metric)
+    """``(B, N, 3)`` every device's true position relative to the leader (the centre of the
+    recorded ``size`` × ``size`` lattice, N = size²), m."""
+    size = math.isqrt(frame.positions.shape[1])
+    return relative_to(frame, centre_id({"size": size}))
 
 
 FORMATION_METRICS = {
@@ -189,39 +165,43 @@ FORMATION_COLUMNS = {
 }
 """What the formation scenarios record in samples.parquet."""
 
+RECORD = ("offset", "lost", "leader")
+"""The outputs every formation scenario records."""
+
 
 def build_formation(
     p: dict[str, Any], shape: Any, shape_metric: tuple[str, Callable], own_heading: bool = False
 ) -> tuple[Any, dict[str, Any]]:
-    """The ``Simulation`` and the run options of a formation scenario."""
-    from ..sim import Failures, Simulation, deployments
-
-    step = p["step"]
-    size = int(p["size"])
-    failures = None
-    if p["failure_fraction"] > 0:
-        failures = Failures(
-            fraction=p["failure_fraction"], at=p["failure_at"], protected=[leader_of(p)]
-        )
-    sim = Simulation(
+    """The ``Simulation`` and the run options of a formation scenario: ``shape`` around the
+    centre device, :func:`~macroswarm.metrics.formation_metrics` with ``shape_metric``."""
+    leader = centre_id(p)
+    return build_run(
+        p,
         formation_program(p, shape, own_heading),
-        deployments.grid(
-            (0.0, 0.0), ((size - 1) * step, (size - 1) * step), step=step, jitter=p["jitter"]
-        ),
-        replicas=p["replicas"],
-        seed=p["seed"],
-        radius=p["radius"],
-        dt=1.0,
-        max_speed=p["max_speed"],
-        loss=p["loss"],
-        noise=p["noise"],
-        noise_model=p["noise_model"],
-        failures=failures,
-        backend=p["backend"],
+        lattice(p),
+        metrics=formation_metrics(leader, p["eps"], shape_metric),
+        record=RECORD,
+        spare=[leader],
     )
-    run = {
-        "record_every": p["record_every"],
-        "record": ("offset", "lost", "leader"),
-        "metrics": metrics(p["eps"], shape_metric, leader_of(p)),
-    }
-    return sim, run
+
+
+def formation_scenario(
+    name: str,
+    summary: str,
+    params: dict[str, Param],
+    build: Callable[[dict[str, Any]], tuple[Any, dict[str, Any]]],
+    shape_metric: tuple[str, str],
+) -> Scenario:
+    """The :class:`~.registry.Scenario` of a formation: :data:`FORMATION_METRICS` and the
+    shape metric (its name and meaning), :data:`FORMATION_COLUMNS`, 600 s, tag ``pattern``."""
+    name_, text = shape_metric
+    return Scenario(
+        name=name,
+        summary=summary,
+        params=params,
+        build=build,
+        metrics={**FORMATION_METRICS, name_: text},
+        columns=FORMATION_COLUMNS,
+        duration=600.0,
+        tags=("pattern",),
+    )

@@ -1,121 +1,12 @@
-"""What the block-library scenarios (movement, flocking, leader, planning, consensus) share.
-
-A lattice deployment, the usual platform parameters, a builder for the
-:class:`~macroswarm.sim.Simulation` and the flocking queries. The metrics live in the public
-:mod:`macroswarm.metrics` (re-exported here for the scenario modules).
-"""
+"""What the block-library scenarios (movement, flocking, leader, planning, consensus) share
+besides the template (:mod:`._template`): what their common metrics mean, and the flocking
+neighbourhood queries."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
-from ..metrics import (  # noqa: F401  (the scenarios' metrics, re-exported for them)
-    angular_velocity,
-    centroid_axis,
-    distance_to,
-    distinct,
-    flock_metrics,
-    inside_box,
-    leader_distance,
-    mean_output,
-    min_distance,
-    nearest,
-    nearest_k,
-    occupied_cells,
-    order,
-    speed,
-    spread,
-    tangential_speed,
-    velocity_error,
-)
 from .registry import Param
-
-
-def lattice_params(
-    rows: int = 6,
-    cols: int = 6,
-    step: float = 10.0,
-    jitter: float = 2.0,
-    radius: float = 40.0,
-    max_speed: float = 1.0,
-    record_every: float = 1.0,
-) -> dict[str, Param]:
-    """Deployment and platform parameters, with scenario-specific defaults."""
-    return {
-        "rows": Param(rows, "lattice rows", int, min=1, max=200),
-        "cols": Param(cols, "lattice columns", int, min=1, max=200),
-        "step": Param(step, "lattice step, m", float, min=0.01),
-        "jitter": Param(jitter, "lattice jitter, ± m", float, min=0.0),
-        "radius": Param(radius, "communication range, m", float, min=0.01),
-        "max_speed": Param(max_speed, "devices' top speed, m/s", float, min=0.0),
-        "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
-        "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
-        "noise_model": Param(
-            "pair",
-            "'pair' (a draw per neighbour vector) or 'position' (the paper's: perceived positions)",
-            str,
-            choices=("pair", "position"),
-        ),
-        "record_every": Param(record_every, "seconds between recorded samples", float, min=0.01),
-    }
-
-
-def n_devices(p: dict[str, Any]) -> int:
-    """Devices of the lattice."""
-    return int(p["rows"]) * int(p["cols"])
-
-
-def centre_id(p: dict[str, Any]) -> int:
-    """The id of the device at (or nearest) the centre of the lattice."""
-    return (int(p["rows"]) // 2) * int(p["cols"]) + int(p["cols"]) // 2
-
-
-def build_simulation(
-    p: dict[str, Any],
-    program: Callable[[], Any],
-    *,
-    sensors: dict[str, Any] | None = None,
-    environment: Any = None,
-    deployment: Any = None,
-    leader: int | None = None,
-    failures: Any = None,
-) -> Any:
-    """The :class:`~macroswarm.sim.Simulation` of a scenario from its resolved parameters.
-
-    ``leader``: the leader's id, given to the simulation as the per-device constant ``leader``
-    (true at that device; the program need not sense it) so that pictures and the viewer mark it.
-    ``failures``: a :class:`~macroswarm.sim.Failures` event (or None), passed on.
-    """
-    from ..sim import Simulation, deployments
-
-    if leader is not None:
-        sensors = {**(sensors or {}), "leader": np.arange(n_devices(p)) == leader}
-
-    if deployment is None:
-        end = ((int(p["cols"]) - 1) * p["step"], (int(p["rows"]) - 1) * p["step"])
-        deployment = deployments.grid((0.0, 0.0), end, p["step"], p["jitter"])
-    return Simulation(
-        program,
-        deployment,
-        replicas=p["replicas"],
-        seed=p["seed"],
-        radius=p["radius"],
-        dt=1.0,
-        max_speed=p["max_speed"],
-        loss=p["loss"],
-        noise=p["noise"],
-        noise_model=p.get("noise_model", "pair"),
-        sensors=sensors,
-        environment=environment,
-        failures=failures,
-        backend=p["backend"],
-    )
-
-
-# -- what the metrics mean (for `macroswarm list -v`) -------------------------------------------
 
 METRIC_TEXT = {
     "order": "alignment: |mean heading| of the moving devices (Vicsek order parameter), 0..1; "
@@ -125,7 +16,8 @@ METRIC_TEXT = {
     "min_distance": "the closest pair of devices, m",
     "speed": "mean speed of the devices, m/s",
 }
-"""One line per common metric: meaning and unit."""
+"""One line per common metric of :mod:`macroswarm.metrics`: meaning and unit (for
+``macroswarm list -v``)."""
 
 
 def describe(*names: str, **more: str) -> dict[str, str]:
@@ -134,10 +26,7 @@ def describe(*names: str, **more: str) -> dict[str, str]:
 
 
 FLOCK = ("order", "spread", "nearest", "min_distance")
-"""The metrics of :func:`flock_metrics`."""
-
-
-# -- flocking ---------------------------------------------------------------------------------
+"""The metrics of :func:`macroswarm.metrics.flock_metrics`."""
 
 
 def query_params(default: str = "one-hop", size: float = 30.0) -> dict[str, Param]:

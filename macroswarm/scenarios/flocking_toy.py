@@ -18,10 +18,14 @@ Metrics:
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from ..core import normalize, random_direction, rep
+from ..metrics import spread
 from ..swarm.flocking import vicsek
+from ._swarm_common import describe
+from ._template import build_run, platform, uniform
 from .registry import Param, Scenario, register
 
 
@@ -42,67 +46,47 @@ def vicsek_program(speed: float, alpha: float, noise: float):
     return program
 
 
-def order(frame: Any, xp: Any) -> Any:
-    """``|mean heading|`` over the alive devices, per replica."""
+def heading_order(frame: Any, xp: Any) -> Any:
+    """Metric: ``|mean heading|`` over the alive devices, per replica (from the recorded
+    ``heading``, so a device standing still counts too)."""
     h = frame.outputs["heading"]
     alive = frame.alive[..., None]
     s = xp.where(alive, h, 0.0).sum(axis=1)
     return xp.sqrt((s**2).sum(axis=-1)) / xp.maximum(frame.alive.sum(axis=-1), 1)
 
 
-def spread(frame: Any, xp: Any) -> Any:
-    """RMS distance from the centroid of the alive devices, per replica (metres)."""
-    alive = frame.alive[..., None]
-    n = xp.maximum(frame.alive.sum(axis=-1), 1)[:, None]
-    c = xp.where(alive, frame.positions, 0.0).sum(axis=1) / n
-    d2 = ((frame.positions - c[:, None, :]) ** 2).sum(axis=-1)
-    return xp.sqrt(xp.where(frame.alive, d2, 0.0).sum(axis=-1) / n[:, 0])
-
-
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Simulation, deployments
-
-    n, box = p["n"], p["box"]
-    sim = Simulation(
+    return build_run(
+        p,
         vicsek_program(p["speed"], p["alpha"], p["noise"]),
-        deployments.uniform_box(n, (0.0, 0.0), (box, box)),
-        replicas=p["replicas"],
-        seed=p["seed"],
-        radius=p["radius"],
-        dt=1.0,
+        uniform(p["n"], p["box"]),
+        metrics={"order": heading_order, "spread": spread},
+        record=("heading",),
         max_speed=p["speed"],
-        loss=p["loss"],
-        backend=p["backend"],
+        noise=0.0,  # p["noise"] perturbs the headings: no perception noise
     )
-    run = {
-        "record_every": p["record_every"],
-        "record": ("heading",),
-        "metrics": {"order": order, "spread": spread},
-    }
-    return sim, run
 
+
+params = platform("n", "box", "radius", n=50, box=50.0, radius=30.0)
+params["n"] = replace(params["n"], max=5000)
+params["radius"] = replace(params["radius"], min=0.1)
+params["speed"] = Param(1.0, "devices' speed, m/s", float, min=0.0)
+params["alpha"] = Param(1.0, "weight of the neighbours' mean heading", float, min=0, max=1)
+params["noise"] = Param(
+    0.1, "random perturbation of the heading per round (2: disorder)", float, min=0
+)
+params.update(platform("loss", "record_every", record_every=2.0))
 
 SCENARIO = register(
     Scenario(
         name="flocking-toy",
         summary="Vicsek's transition in free space: low noise aligns a flock, high noise melts it",
-        params={
-            "n": Param(50, "devices", int, min=1, max=5000),
-            "box": Param(50.0, "side of the starting square, m", float, min=1.0),
-            "radius": Param(30.0, "communication range, m", float, min=0.1),
-            "speed": Param(1.0, "devices' speed, m/s", float, min=0.0),
-            "alpha": Param(1.0, "weight of the neighbours' mean heading", float, min=0, max=1),
-            "noise": Param(
-                0.1, "random perturbation of the heading per round (2: disorder)", float, min=0
-            ),
-            "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
-            "record_every": Param(2.0, "seconds between recorded samples", float, min=0.01),
-        },
+        params=params,
         build=build,
         metrics={
             "order": "alignment: |mean heading| of the devices (Vicsek order parameter), 0..1",
-            "spread": "RMS distance of the devices from their centroid, m",
+            **describe("spread"),
         },
         columns={"heading": "the device's unit heading: heading_x, heading_y, heading_z"},
         duration=150.0,

@@ -23,12 +23,14 @@ Metrics (from the true positions, each sample):
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..core import apply, mid, normalize, random_direction, sense
 from ..lib import gradient
+from ._template import build_run, platform, uniform
 from .registry import Param, Scenario, register
 
 
@@ -76,8 +78,6 @@ def shortest_paths(positions: Any, alive: Any, radius: float, iterations: int, x
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Simulation, deployments
-
     n, box, radius = p["n"], p["box"], p["radius"]
     # enough relaxations for any shortest path that crosses the square a few times
     iterations = int(min(n - 1, math.ceil(4 * math.sqrt(2) * box / radius) + 10))
@@ -115,46 +115,33 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         out = ((d * d).sum(axis=-1) > (box / 2) ** 2) & frame.alive
         return out.sum(axis=-1) / xp.maximum(frame.alive.sum(axis=-1), 1)
 
-    sim = Simulation(
-        wander_program(p["speed"], box, p["turn"]),
-        deployments.uniform_box(n, (0.0, 0.0), (box, box)),
-        replicas=p["replicas"],
-        seed=p["seed"],
-        radius=radius,
-        dt=1.0,
-        max_speed=p["speed"],
-        loss=p["loss"],
-        noise=p["noise"],
-        backend=p["backend"],
-    )
-    run = {
-        "record_every": p["record_every"],
-        "record": ("gradient",),
-        "metrics": {
-            "reached": reached,
-            "error": error,
-            "rel_error": rel_error,
-            "in_square": in_square,
-            "corners": corners,
-        },
+    metrics = {
+        "reached": reached,
+        "error": error,
+        "rel_error": rel_error,
+        "in_square": in_square,
+        "corners": corners,
     }
-    return sim, run
+    program = wander_program(p["speed"], box, p["turn"])
+    return build_run(
+        p, program, uniform(n, box), metrics=metrics, record=("gradient",), max_speed=p["speed"]
+    )
+
+
+params = platform("n", "box", "radius", n=100, box=400.0, radius=80.0)
+params["n"] = replace(params["n"], min=2, max=2000)
+params["box"] = replace(params["box"], help="side of the square the devices wander in, m")
+params["radius"] = replace(params["radius"], min=0.1)
+params["speed"] = Param(1.0, "devices' speed, m/s", float, min=0.0)
+params["turn"] = Param(0.3, "random perturbation of the heading per round", float, min=0.0)
+params.update(platform("loss", "noise", "record_every", record_every=5.0))
 
 
 SCENARIO = register(
     Scenario(
         name="moving-gradient",
         summary="a gradient from device 0 over a swarm doing a random walk in a square",
-        params={
-            "n": Param(100, "devices", int, min=2, max=2000),
-            "box": Param(400.0, "side of the square the devices wander in, m", float, min=1.0),
-            "radius": Param(80.0, "communication range, m", float, min=0.1),
-            "speed": Param(1.0, "devices' speed, m/s", float, min=0.0),
-            "turn": Param(0.3, "random perturbation of the heading per round", float, min=0.0),
-            "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
-            "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
-            "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
-        },
+        params=params,
         build=build,
         metrics={
             "reached": "fraction of the devices with a finite gradient, 0..1",

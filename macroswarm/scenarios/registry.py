@@ -268,12 +268,11 @@ def _load_all() -> None:
     if _LOADED:
         return
     _LOADED = True
-    import macroswarm.scenarios as pkg
-
-    for info in pkgutil.iter_modules(pkg.__path__):
+    package = __name__.rpartition(".")[0]  # its modules, found by path (no import cycle)
+    for info in pkgutil.iter_modules([str(Path(__file__).resolve().parent)]):
         if info.name not in ("registry",) and not info.name.startswith("_"):
             try:
-                importlib.import_module(f"{pkg.__name__}.{info.name}")
+                importlib.import_module(f"{package}.{info.name}")
             except Exception as e:  # one broken module must not hide the others
                 _FAILED[info.name] = e
     for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):

@@ -31,6 +31,7 @@ of the devices whose team is formed). Recorded: ``team`` (the healer's id, −1 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,7 @@ import numpy as np
 from ..core import ZERO, mid, mux, norm, sense
 from ..lib import C, count_in, gradient
 from ..lib.spreading import broadcast
+from ._template import build_run, platform, uniform
 from .registry import Param, Scenario, register
 
 PHASES = ("circle", "explore", "go_to_danger", "heal")
@@ -138,28 +140,12 @@ def _alarms(p: dict[str, Any]) -> Any:
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..metrics import paper
-    from ..sim import Environment, Simulation, deployments
+    from ..metrics import min_distance, paper
+    from ..sim import Environment
 
     n_exp, n_heal = int(p["explorers"]), int(p["healers"])
     healer = np.zeros(n_exp + n_heal, bool)
     healer[n_exp:] = True
-    area = p["area"]
-    sim = Simulation(
-        rescue_program(p),
-        deployments.uniform_box(n_exp + n_heal, (0.0, 0.0), (area, area)),
-        replicas=p["replicas"],
-        seed=p["seed"],
-        radius=p["radius"],
-        dt=1.0,
-        max_speed=p["max_speed"],
-        loss=p["loss"],
-        noise=p["noise"],
-        noise_model=p["noise_model"],
-        environment=Environment(alarms=_alarms(p)),
-        sensors={"healer": healer},
-        backend=p["backend"],
-    )
 
     def formed(frame: Any, xp: Any) -> Any:
         ok = (frame.outputs["team"] >= 0) & frame.alive
@@ -167,26 +153,28 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 
     metrics = {
         "intra_team_distance": paper.make_intra_team_distance("team"),
-        "min_distance": paper.min_distance,
+        "min_distance": min_distance,
         "in_danger": paper.make_nodes_in_danger(p["sense_radius"]),
         "alarms_healed": paper.alarms_healed,
         "alarms_active": paper.alarms_active,
         "formed": formed,
     }
-    run = {
-        "record_every": p["record_every"],
-        "record": ("team", "phase", "heal", "healer"),
-        "metrics": metrics,
-    }
-    return sim, run
+    return build_run(
+        p,
+        rescue_program(p),
+        uniform(n_exp + n_heal, p["area"]),
+        metrics=metrics,
+        record=("team", "phase", "heal", "healer"),
+        sensors={"healer": healer},
+        environment=Environment(alarms=_alarms(p)),
+    )
 
 
 PARAMS = {
     "explorers": Param(50, "explorers (paper: 50)", int, min=0),
     "healers": Param(5, "healers, the teams' leaders (paper: 5)", int, min=1),
     "area": Param(1000.0, "side of the square area, m (paper: 1 km²)", float, min=1.0),
-    "radius": Param(100.0, "communication range, m", float, min=1.0),
-    "max_speed": Param(5.5, "top speed, m/s (paper: 20 km/h)", float, min=0.0),
+    **platform("radius", "max_speed", radius=100.0, max_speed=5.5),
     "leader_share": Param(0.5, "the healer moves at this fraction of max_speed", float, min=0),
     "intra": Param(20.0, "distance kept between forming team members, m", float, min=0.0),
     "separation_weight": Param(2.0, "weight of separation while forming teams", float, min=0),
@@ -199,13 +187,14 @@ PARAMS = {
     "alarms_until": Param(3000.0, "alarms appear until this time, s (paper: 50 min)", float),
     "sense_radius": Param(50.0, "a node senses an alarm within this, m", float, min=0.0),
     "heal_radius": Param(10.0, "a healing healer clears alarms within this, m", float, min=0),
-    "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
-    "noise": Param(0.0, "position perception noise sigma, m", float, min=0.0),
-    "noise_model": Param(
-        "position", "'position' (the paper's) or 'pair'", str, choices=("pair", "position")
+    **platform(
+        "loss", "noise", "noise_model", "record_every", noise_model="position", record_every=10.0
     ),
-    "record_every": Param(10.0, "seconds between recorded samples", float, min=0.01),
 }
+PARAMS["radius"] = replace(PARAMS["radius"], min=1.0)
+PARAMS["max_speed"] = replace(
+    PARAMS["max_speed"], help=PARAMS["max_speed"].help + " (paper: 20 km/h)"
+)
 
 SCENARIO = register(
     Scenario(

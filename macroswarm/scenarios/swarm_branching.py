@@ -23,7 +23,7 @@ import numpy as np
 from ..core import branch, mid, rep
 from ..swarm.leader import align_with_leader
 from ..swarm.movement import brownian
-from ._swarm_common import build_simulation, lattice_params, n_devices
+from ._template import LATTICE, build_run, lattice, n_devices, platform
 from .registry import Scenario, register
 
 
@@ -45,7 +45,6 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     n = n_devices(p)
     half = n // 2
-    sim = build_simulation(p, program_of(half))
     first = np.arange(n) < half
     leader_of = np.where(first, 0, half)
 
@@ -62,14 +61,14 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         return xp.where(frame.alive, e, 0.0).sum(-1) / xp.maximum(frame.alive.sum(-1), 1)
 
     metrics = {"group_distance": group_distance, "velocity_error": velocity_error}
-    return sim, {"record_every": p["record_every"], "metrics": metrics}
+    return build_run(p, program_of(half), lattice(p), metrics=metrics)
 
 
 SCENARIO = register(
     Scenario(
         name="branching",
         summary="the swarm splits in two groups, each following its leader (branch)",
-        params=lattice_params(rows=6, cols=6, step=10.0, radius=25.0),
+        params=platform(*LATTICE, rows=6, cols=6, step=10.0, radius=25.0),
         build=build,
         metrics={
             "group_distance": "distance between the centroids of the two groups, m",

@@ -13,8 +13,10 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import norm, rep, sense
+from ..metrics import mean_output, speed, spread
 from ..swarm.movement import brownian, maintain_trajectory
-from ._swarm_common import build_simulation, describe, lattice_params, mean_output, speed, spread
+from ._swarm_common import describe
+from ._template import LATTICE, build_run, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -32,12 +34,12 @@ def program_of(scale: float, time: float):
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    sim = build_simulation(p, program_of(p["scale"], p["time"]))
     metrics = {"displacement": mean_output("travelled"), "spread": spread, "speed": speed}
-    return sim, {"record_every": p["record_every"], "record": ("travelled",), "metrics": metrics}
+    program = program_of(p["scale"], p["time"])
+    return build_run(p, program, lattice(p), metrics=metrics, record=("travelled",))
 
 
-params = lattice_params(record_every=5.0)
+params = platform(*LATTICE, record_every=5.0)
 params["scale"] = Param(1.0, "speed of each leg, m/s", float, min=0.0)
 params["time"] = Param(10.0, "duration of each straight leg, s", float, min=0.01)
 

@@ -12,20 +12,19 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..metrics import length
 from ._formation import (
-    FORMATION_COLUMNS,
-    FORMATION_METRICS,
     build_formation,
     common_params,
+    formation_scenario,
     relative,
 )
-from .registry import Param, Scenario, register
+from .registry import Param, register
 
 
 def distance(frame: Any, xp: Any) -> Any:
     """Metric: distance of every device from the leader, metres."""
-    r = relative(frame)
-    return xp.sqrt((r * r).sum(axis=-1))
+    return length(relative(frame), xp)
 
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
@@ -39,17 +38,11 @@ params = common_params()
 params["circle_radius"] = Param(60.0, "radius of the circle, m", float, min=0.0)
 
 SCENARIO = register(
-    Scenario(
-        name="circle",
-        summary="followers form a circle around the leader (pattern formation, centeredCircle)",
-        params=params,
-        build=build,
-        metrics={
-            **FORMATION_METRICS,
-            "distance": "mean follower distance from the leader, m (circle_radius once formed)",
-        },
-        columns=FORMATION_COLUMNS,
-        duration=600.0,
-        tags=("pattern",),
+    formation_scenario(
+        "circle",
+        "followers form a circle around the leader (pattern formation, centeredCircle)",
+        params,
+        build,
+        ("distance", "mean follower distance from the leader, m (circle_radius once formed)"),
     )
 )

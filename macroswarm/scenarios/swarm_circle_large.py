@@ -26,14 +26,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ._formation_large import (
-    LARGE_COLUMNS,
-    LARGE_METRICS,
-    build_large,
-    check_large,
-    large_params,
-)
-from .registry import Param, Scenario, register
+from ._formation_large import build_large, large_params, large_scenario
+from .registry import Param, register
 
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
@@ -60,16 +54,11 @@ params = large_params(
 )
 
 SCENARIO = register(
-    Scenario(
-        name="circle-large",
-        summary="n drones (default 1000) form a ring through the leader, O(K) slot allocation "
+    large_scenario(
+        "circle-large",
+        "n drones (default 1000) form a ring through the leader, O(K) slot allocation "
         "(pattern formation)",
-        params=params,
-        build=build,
-        metrics=LARGE_METRICS,
-        columns=LARGE_COLUMNS,
-        check=check_large,
-        duration=600.0,
-        tags=("pattern", "large"),
+        params,
+        build,
     )
 )

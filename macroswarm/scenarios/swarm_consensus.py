@@ -18,8 +18,10 @@ from typing import Any
 import numpy as np
 
 from ..core import from_angle, mid, mux, random_uniform, rep
+from ..metrics import distinct, order
 from ..swarm.consensus import consensus_with_preferences
-from ._swarm_common import build_simulation, centre_id, describe, distinct, lattice_params, order
+from ._swarm_common import describe
+from ._template import LATTICE, build_run, centre_id, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -47,7 +49,6 @@ def program_of(p: dict[str, Any], leader: int):
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     lead = centre_id(p)
-    sim = build_simulation(p, program_of(p, lead), leader=lead if p["leader"] else None)
     fav = int(p["favourite"]) % int(p["choices"])
 
     def on_favourite(frame: Any, xp: Any) -> Any:
@@ -59,10 +60,17 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         "on_favourite": on_favourite,
         "order": order,
     }
-    return sim, {"record_every": p["record_every"], "record": ("choice",), "metrics": metrics}
+    return build_run(
+        p,
+        program_of(p, lead),
+        lattice(p),
+        metrics=metrics,
+        record=("choice",),
+        leader=lead if p["leader"] else None,
+    )
 
 
-params = lattice_params(rows=7, cols=7, step=150.0, jitter=12.5, radius=350.0, record_every=5.0)
+params = platform(*LATTICE, rows=7, cols=7, step=150.0, jitter=12.5, radius=350.0, record_every=5.0)
 params["choices"] = Param(10, "number of options (directions)", int, min=1, max=64)
 params["leader"] = Param(True, "the centre drone leads with a one-hot preference", bool)
 params["favourite"] = Param(3, "the leader's preferred option", int, min=0)

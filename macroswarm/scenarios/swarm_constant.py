@@ -12,7 +12,9 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import vec
-from ._swarm_common import build_simulation, centroid_axis, describe, lattice_params, speed, spread
+from ..metrics import centroid_axis, speed, spread
+from ._swarm_common import describe
+from ._template import LATTICE, build_run, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -28,12 +30,11 @@ def program_of(vx: float, vy: float):
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    sim = build_simulation(p, program_of(p["vx"], p["vy"]))
     metrics = {"speed": speed, "spread": spread, "centroid_x": centroid_axis(0)}
-    return sim, {"record_every": p["record_every"], "metrics": metrics}
+    return build_run(p, program_of(p["vx"], p["vy"]), lattice(p), metrics=metrics)
 
 
-params = lattice_params(max_speed=3.0)
+params = platform(*LATTICE, max_speed=3.0)
 params["vx"] = Param(2.5, "velocity along x, m/s", float)
 params["vy"] = Param(0.0, "velocity along y, m/s", float)
 

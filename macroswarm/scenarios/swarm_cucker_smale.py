@@ -13,17 +13,11 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import normalize, rep
+from ..metrics import flock_metrics
 from ..swarm.flocking import cucker_smale
 from ..swarm.movement import brownian
-from ._swarm_common import (
-    FLOCK,
-    build_simulation,
-    describe,
-    flock_metrics,
-    lattice_params,
-    make_query,
-    query_params,
-)
+from ._swarm_common import FLOCK, describe, make_query, query_params
+from ._template import LATTICE, build_run, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -42,11 +36,11 @@ def program_of(query: Any, strength: float, epsilon: float, speed: float):
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     q = make_query(p["query"], p["query_size"])
-    sim = build_simulation(p, program_of(q, p["strength"], p["epsilon"], p["max_speed"]))
-    return sim, {"record_every": p["record_every"], "metrics": flock_metrics()}
+    program = program_of(q, p["strength"], p["epsilon"], p["max_speed"])
+    return build_run(p, program, lattice(p), metrics=flock_metrics())
 
 
-params = lattice_params(radius=40.0)
+params = platform(*LATTICE, radius=40.0)
 params.update(query_params())
 params["strength"] = Param(0.5, "coupling: a neighbour at d m weighs strength/d", float, min=0.0)
 params["epsilon"] = Param(0.1, "noise: length of the random vector added per round", float, min=0.0)

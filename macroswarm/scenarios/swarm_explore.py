@@ -12,16 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..metrics import inside_box, occupied_cells, speed, spread
 from ..swarm.movement import explore
-from ._swarm_common import (
-    build_simulation,
-    describe,
-    inside_box,
-    lattice_params,
-    occupied_cells,
-    speed,
-    spread,
-)
+from ._swarm_common import describe
+from ._template import LATTICE, build_run, platform
 from .registry import Param, Scenario, register
 
 
@@ -47,7 +41,6 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         p["step"],
         p["jitter"],
     )
-    sim = build_simulation(p, program_of(size, p["max_speed"]), deployment=dep)
     box = ((0.0, 0.0), (size, size))
     metrics = {
         "inside": inside_box(*box),
@@ -55,10 +48,10 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         "spread": spread,
         "speed": speed,
     }
-    return sim, {"record_every": p["record_every"], "metrics": metrics}
+    return build_run(p, program_of(size, p["max_speed"]), dep, metrics=metrics)
 
 
-params = lattice_params(rows=4, cols=5, step=10.0, radius=60.0, max_speed=2.0, record_every=5.0)
+params = platform(*LATTICE, rows=4, cols=5, step=10.0, radius=60.0, max_speed=2.0, record_every=5.0)
 params["size"] = Param(
     200.0, "side of the square to explore (corner at the origin), m", float, min=1.0
 )

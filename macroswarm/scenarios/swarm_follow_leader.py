@@ -13,17 +13,11 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import mid
+from ..metrics import order, spread, velocity_error
 from ..swarm.leader import align_with_leader
 from ..swarm.movement import brownian, maintain_trajectory
-from ._swarm_common import (
-    build_simulation,
-    centre_id,
-    describe,
-    lattice_params,
-    order,
-    spread,
-    velocity_error,
-)
+from ._swarm_common import describe
+from ._template import LATTICE, build_run, centre_id, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -40,12 +34,12 @@ def program_of(leader: int, period: float):
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     leader = centre_id(p)
-    sim = build_simulation(p, program_of(leader, p["period"]), leader=leader)
     metrics = {"velocity_error": velocity_error(leader), "order": order, "spread": spread}
-    return sim, {"record_every": p["record_every"], "metrics": metrics}
+    program = program_of(leader, p["period"])
+    return build_run(p, program, lattice(p), metrics=metrics, leader=leader)
 
 
-params = lattice_params(rows=5, cols=5, step=15.0, radius=40.0)
+params = platform(*LATTICE, rows=5, cols=5, step=15.0, radius=40.0)
 params["period"] = Param(20.0, "the leader keeps each random heading this long, s", float, min=0.01)
 
 SCENARIO = register(

@@ -13,13 +13,12 @@ from __future__ import annotations
 from typing import Any
 
 from ._formation import (
-    FORMATION_COLUMNS,
-    FORMATION_METRICS,
     build_formation,
     common_params,
+    formation_scenario,
     relative,
 )
-from .registry import Param, Scenario, register
+from .registry import Param, register
 
 
 def line_deviation(frame: Any, xp: Any) -> Any:
@@ -38,17 +37,11 @@ params = common_params()
 params["spacing"] = Param(20.0, "distance between neighbours on the line, m", float, min=0.0)
 
 SCENARIO = register(
-    Scenario(
-        name="line",
-        summary="followers line up through the leader (pattern formation, line)",
-        params=params,
-        build=build,
-        metrics={
-            **FORMATION_METRICS,
-            "line_deviation": "mean |y - y_leader| of the followers, m (0 once formed)",
-        },
-        columns=FORMATION_COLUMNS,
-        duration=600.0,
-        tags=("pattern",),
+    formation_scenario(
+        "line",
+        "followers line up through the leader (pattern formation, line)",
+        params,
+        build,
+        ("line_deviation", "mean |y - y_leader| of the followers, m (0 once formed)"),
     )
 )

@@ -9,14 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ._formation_large import (
-    LARGE_COLUMNS,
-    LARGE_METRICS,
-    build_large,
-    check_large,
-    large_params,
-)
-from .registry import Param, Scenario, register
+from ._formation_large import build_large, large_params, large_scenario
+from .registry import Param, register
 
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
@@ -29,15 +23,10 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 params = large_params(spacing=Param(20.0, "distance between neighbours on the line, m", float))
 
 SCENARIO = register(
-    Scenario(
-        name="line-large",
-        summary="n drones (default 1000) line up, O(K) slot allocation (pattern formation)",
-        params=params,
-        build=build,
-        metrics=LARGE_METRICS,
-        columns=LARGE_COLUMNS,
-        check=check_large,
-        duration=600.0,
-        tags=("pattern", "large"),
+    large_scenario(
+        "line-large",
+        "n drones (default 1000) line up, O(K) slot allocation (pattern formation)",
+        params,
+        build,
     )
 )

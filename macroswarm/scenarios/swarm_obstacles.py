@@ -19,7 +19,7 @@ import numpy as np
 
 from ..core import mux, norm, normalize, rep, sense
 from ..swarm.movement import go_to, obstacle_avoidance
-from ._swarm_common import build_simulation, lattice_params
+from ._template import LATTICE, build_run, lattice, platform
 from .registry import Param, Scenario, register
 
 CENTRES = np.array([[60.0, 10.0, 0.0], [100.0, 45.0, 0.0], [140.0, 15.0, 0.0]])
@@ -45,21 +45,11 @@ def program_of(min_distance: float, weight_norm: float, avoid: bool):
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Environment, Obstacles, deployments
+    from ..sim import Environment, Obstacles
 
-    r = p["obstacle_radius"]
-    end = ((p["cols"] - 1) * p["step"], (p["rows"] - 1) * p["step"])
-    dep = deployments.grid((0.0, 0.0), end, p["step"], p["jitter"])
-    env = Environment(obstacles=Obstacles(CENTRES, radii=r))
+    dep = lattice(p)
     # the target of each device: its lattice point moved `distance` m to the right
     target = np.asarray(dep.base, dtype=float) + np.array([p["distance"], 0.0, 0.0])
-    sim = build_simulation(
-        p,
-        program_of(p["min_distance"], p["weight_norm"], p["avoid"]),
-        sensors={"target": target},
-        environment=env,
-        deployment=dep,
-    )
 
     def entered(frame: Any, xp: Any) -> Any:
         return (frame.outputs["entered"] & frame.alive).sum(axis=-1) * 1.0
@@ -72,12 +62,18 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         ok = (xp.sqrt((d * d).sum(axis=-1)) <= 5.0) & frame.alive
         return ok.sum(axis=-1) / xp.maximum(frame.alive.sum(axis=-1), 1)
 
-    metrics = {"entered": entered, "closest": closest, "arrived": arrived}
-    run = {"record_every": p["record_every"], "record": ("entered", "closest"), "metrics": metrics}
-    return sim, run
+    return build_run(
+        p,
+        program_of(p["min_distance"], p["weight_norm"], p["avoid"]),
+        dep,
+        metrics={"entered": entered, "closest": closest, "arrived": arrived},
+        record=("entered", "closest"),
+        sensors={"target": target},
+        environment=Environment(obstacles=Obstacles(CENTRES, radii=p["obstacle_radius"])),
+    )
 
 
-params = lattice_params(rows=6, cols=2, step=10.0, jitter=2.0, radius=30.0)
+params = platform(*LATTICE, rows=6, cols=2, step=10.0, jitter=2.0, radius=30.0)
 params["distance"] = Param(200.0, "how far to the right each device goes, m", float, min=0.0)
 params["obstacle_radius"] = Param(10.0, "radius of the discs, m", float, min=0.0)
 params["min_distance"] = Param(15.0, "obstacles nearer than this push, m", float, min=0.0)

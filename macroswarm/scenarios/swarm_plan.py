@@ -26,10 +26,11 @@ import numpy as np
 from ..core import mid, normalize
 from ..core.vector import ZERO
 from ..lib import broadcast
+from ..metrics import distance_to, mean_output
 from ..swarm.flocking import OneHopNeighbourhoodWithinRange, separation
 from ..swarm.movement import go_to, is_close
 from ..swarm.planning import execute, plan
-from ._swarm_common import build_simulation, centre_id, distance_to, lattice_params, mean_output
+from ._template import LATTICE, build_run, centre_id, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -55,17 +56,17 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     g1 = np.array([p["goal_one_x"], p["goal_one_y"], 0.0])
     g2 = np.array([p["goal_two_x"], p["goal_two_y"], 0.0])
-    prog = program_of(centre_id(p), g1, g2, p["spacing"], p["mode"] == "repeat")
-    sim = build_simulation(p, prog, leader=centre_id(p))
+    leader = centre_id(p)
+    prog = program_of(leader, g1, g2, p["spacing"], p["mode"] == "repeat")
     metrics = {
         "plan": mean_output("plan"),
         "goal_one_distance": distance_to(g1),
         "goal_two_distance": distance_to(g2),
     }
-    return sim, {"record_every": p["record_every"], "record": ("plan",), "metrics": metrics}
+    return build_run(p, prog, lattice(p), metrics=metrics, record=("plan",), leader=leader)
 
 
-params = lattice_params(rows=4, cols=4, step=10.0, radius=30.0, record_every=5.0)
+params = platform(*LATTICE, rows=4, cols=4, step=10.0, radius=30.0, record_every=5.0)
 params["goal_one_x"] = Param(100.0, "goal one, x (m)", float)
 params["goal_one_y"] = Param(0.0, "goal one, y (m)", float)
 params["goal_two_x"] = Param(100.0, "goal two, x (m)", float)

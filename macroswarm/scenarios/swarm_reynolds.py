@@ -5,10 +5,8 @@ with the vision ``OneHopNeighbourhoodWithinRange(vision)`` and the separation qu
 ``OneHopNeighbourhoodWithinRange(separation)``.
 
 Every rule contributes a unit vector, so the weights say which rule wins. The defaults (alignment
-2, separation 1, cohesion 0.1) make a flock: the 36 random headings align (``order`` from ~0.1
-to above 0.9 within 50 s) while no two boids come much closer than the separation range. With
-separation dominant (the earlier defaults 3 / 1 / 0.3) the boids jitter in a lattice and
-never align (``order`` ≈ 0.55 after 600 s).
+2, separation 1, cohesion 0.1) make a flock: the random headings align while no two boids come
+much closer than the separation range (what was measured: docs/scenarios-notes.md).
 
 Metrics: ``order`` (``|mean heading|``: above 0.9 once flocking), ``min_distance`` (the closest
 pair, m: stays near the separation range), ``nearest`` (m: settles about the separation range),
@@ -20,9 +18,11 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import normalize, rep
+from ..metrics import flock_metrics
 from ..swarm.flocking import OneHopNeighbourhoodWithinRange, reynolds
 from ..swarm.movement import brownian
-from ._swarm_common import FLOCK, build_simulation, describe, flock_metrics, lattice_params
+from ._swarm_common import FLOCK, describe
+from ._template import LATTICE, build_run, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -44,11 +44,10 @@ def program_of(p: dict[str, Any]):
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    sim = build_simulation(p, program_of(p))
-    return sim, {"record_every": p["record_every"], "metrics": flock_metrics()}
+    return build_run(p, program_of(p), lattice(p), metrics=flock_metrics())
 
 
-params = lattice_params(step=15.0, radius=60.0)
+params = platform(*LATTICE, step=15.0, radius=60.0)
 params["vision"] = Param(40.0, "range of alignment and cohesion, m", float, min=0.0)
 params["separation"] = Param(10.0, "range of separation, m", float, min=0.0)
 params["separation_weight"] = Param(1.0, "weight of separation", float)

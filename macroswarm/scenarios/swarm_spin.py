@@ -13,15 +13,9 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import mid, normalize
+from ..metrics import angular_velocity, leader_distance, tangential_speed
 from ..swarm.leader import sink_at, spin_around
-from ._swarm_common import (
-    angular_velocity,
-    build_simulation,
-    centre_id,
-    lattice_params,
-    leader_distance,
-    tangential_speed,
-)
+from ._template import LATTICE, build_run, centre_id, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -38,16 +32,15 @@ def program_of(leader: int, pull: float):
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     leader = centre_id(p)
-    sim = build_simulation(p, program_of(leader, p["pull"]), leader=leader)
     metrics = {
         "angular_velocity": angular_velocity(leader),
         "tangential_speed": tangential_speed(leader),
         "leader_distance": leader_distance(leader),
     }
-    return sim, {"record_every": p["record_every"], "metrics": metrics}
+    return build_run(p, program_of(leader, p["pull"]), lattice(p), metrics=metrics, leader=leader)
 
 
-params = lattice_params(rows=5, cols=5, step=15.0, radius=40.0)
+params = platform(*LATTICE, rows=5, cols=5, step=15.0, radius=40.0)
 params["pull"] = Param(0.1, "weight of sink_at, keeps the radius", float, min=0.0)
 
 SCENARIO = register(

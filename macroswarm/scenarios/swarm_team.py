@@ -19,11 +19,14 @@ Metrics:
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..core import mid, sense
+from ..metrics import mean_output
+from ._template import build_run, platform
 from .registry import Param, Scenario, register
 
 
@@ -79,11 +82,6 @@ def _formed(frame: Any, xp: Any) -> Any:
     return frame.alive & frame.outputs["formed"]
 
 
-def formed(frame: Any, xp: Any) -> Any:
-    """Metric: fraction of the alive devices whose team is formed."""
-    return _formed(frame, xp).sum(axis=-1) / xp.maximum(frame.alive.sum(axis=-1), 1)
-
-
 def _team_ids(frame: Any, xp: Any) -> Any:
     n = frame.positions.shape[1]
     hot = frame.outputs["leader"][..., None] == xp.arange(n)
@@ -113,53 +111,37 @@ def team_radius(frame: Any, xp: Any) -> Any:
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Simulation
-
     pos, healer = rescue_positions()
-    sim = Simulation(
-        team_program(p),
-        pos,
-        replicas=p["replicas"],
-        seed=p["seed"],
-        radius=p["radius"],
-        dt=1.0,
-        max_speed=p["max_speed"],
-        loss=p["loss"],
-        sensors={"healer": healer},
-        backend=p["backend"],
-    )
-    run = {
-        "record_every": p["record_every"],
-        "record": ("leader", "formed"),
-        "metrics": {
-            "formed": formed,
-            "teams": teams,
-            "leaderless": leaderless,
-            "team_radius": team_radius,
-        },
+    metrics = {
+        "formed": mean_output("formed"),
+        "teams": teams,
+        "leaderless": leaderless,
+        "team_radius": team_radius,
     }
-    return sim, run
+    program = team_program(p)
+    record = ("leader", "formed")
+    return build_run(p, program, pos, metrics=metrics, record=record, sensors={"healer": healer})
 
+
+params = {
+    "leaders": Param(
+        "given", "'given' (the healers) or 'elected' (S)", str, choices=("given", "elected")
+    ),
+    "target_intra": Param(20.0, "distance kept between team members, m", float, min=0),
+    "target_extra": Param(200.0, "S grain (elected leaders' spacing), m", float, min=1),
+    "separation_weight": Param(2.0, "weight of separation vs. the pull", float, min=0),
+    "confidence": Param(5.0, "tolerance of is_team_formed and the circle, m", float),
+    "min_members": Param(3, "a team needs more members than this", int, min=0),
+    "circle_radius": Param(50.0, "radius of each team's circle, m", float, min=0.0),
+    **platform("radius", "max_speed", "loss", "record_every", radius=100.0, record_every=5.0),
+}
+params["radius"] = replace(params["radius"], min=1.0)
 
 SCENARIO = register(
     Scenario(
         name="team-formation",
         summary="the swarm splits into teams around healers, each forms a circle (teamFormation)",
-        params={
-            "leaders": Param(
-                "given", "'given' (the healers) or 'elected' (S)", str, choices=("given", "elected")
-            ),
-            "target_intra": Param(20.0, "distance kept between team members, m", float, min=0),
-            "target_extra": Param(200.0, "S grain (elected leaders' spacing), m", float, min=1),
-            "separation_weight": Param(2.0, "weight of separation vs. the pull", float, min=0),
-            "confidence": Param(5.0, "tolerance of is_team_formed and the circle, m", float),
-            "min_members": Param(3, "a team needs more members than this", int, min=0),
-            "circle_radius": Param(50.0, "radius of each team's circle, m", float, min=0.0),
-            "radius": Param(100.0, "communication range, m", float, min=1.0),
-            "max_speed": Param(1.0, "top speed, m/s", float, min=0.0),
-            "loss": Param(0.0, "probability that a message is lost", float, min=0.0, max=1.0),
-            "record_every": Param(5.0, "seconds between recorded samples", float, min=0.01),
-        },
+        params=params,
         build=build,
         metrics={
             "formed": "fraction of the devices whose team is formed, 0..1",

@@ -11,7 +11,7 @@ of each other.
 Metrics: ``nearest`` (mean distance to the nearest neighbour, m: settles near ``distance``),
 ``rho`` (the paper's metric, mean distance to the 3 nearest, m), ``min_distance`` (m: stays
 well above 0 with ``inverse_distance``), ``leader_distance`` (mean follower–leader distance, m:
-halves, from ~105 m to ~55 m within 100 s, then holds).
+halves, then holds; docs/scenarios-notes.md).
 
 Failures (the paper's K at T_k, as in the formation scenarios): ``failure_fraction`` of the
 devices are removed at ``failure_at`` s, the leader never; the metrics then count the alive
@@ -23,18 +23,11 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import ZERO, mid, normalize, rep
+from ..metrics import leader_distance, min_distance, nearest, nearest_k
 from ..swarm.flocking import OneHopNeighbourhoodWithinRange, separation
 from ..swarm.leader import sink_at
-from ._swarm_common import (
-    build_simulation,
-    centre_id,
-    describe,
-    lattice_params,
-    leader_distance,
-    min_distance,
-    nearest,
-    nearest_k,
-)
+from ._swarm_common import describe
+from ._template import LATTICE, build_run, centre_id, lattice, platform
 from .registry import Param, Scenario, register
 
 
@@ -55,28 +48,18 @@ def program_of(leader: int, distance: float, weight: float, weighting: str):
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import Failures
-
     leader = centre_id(p)
-    failures = None
-    if p["failure_fraction"] > 0:
-        failures = Failures(fraction=p["failure_fraction"], at=p["failure_at"], protected=[leader])
-    sim = build_simulation(
-        p,
-        program_of(leader, p["distance"], p["sink_weight"], p["weighting"]),
-        leader=leader,
-        failures=failures,
-    )
     metrics = {
         "nearest": nearest,
         "rho": nearest_k(3),
         "min_distance": min_distance,
         "leader_distance": leader_distance(leader),
     }
-    return sim, {"record_every": p["record_every"], "metrics": metrics}
+    program = program_of(leader, p["distance"], p["sink_weight"], p["weighting"])
+    return build_run(p, program, lattice(p), metrics=metrics, leader=leader, spare=[leader])
 
 
-params = lattice_params(rows=7, cols=7, step=40.0, jitter=2.0, radius=60.0, record_every=5.0)
+params = platform(*LATTICE, rows=7, cols=7, step=40.0, jitter=2.0, radius=60.0, record_every=5.0)
 params["distance"] = Param(20.0, "separation distance, m", float, min=0.0)
 params["sink_weight"] = Param(0.05, "weight of sink_at against separation", float, min=0.0)
 params["weighting"] = Param(
@@ -85,10 +68,7 @@ params["weighting"] = Param(
     str,
     choices=("inverse_distance", "reference"),
 )
-params["failure_fraction"] = Param(
-    0.0, "fraction of the devices removed (the leader never)", float, min=0.0, max=0.9
-)
-params["failure_at"] = Param(300.0, "when they are removed, s", float, min=0.0)
+params.update(platform("failure_fraction", "failure_at"))
 
 SCENARIO = register(
     Scenario(

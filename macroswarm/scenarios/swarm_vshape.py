@@ -22,15 +22,15 @@ from typing import Any
 
 import numpy as np
 
+from ..metrics import length
 from ._formation import (
-    FORMATION_COLUMNS,
-    FORMATION_METRICS,
     build_formation,
     common_params,
+    formation_scenario,
     leader_velocity,
     relative,
 )
-from .registry import Param, Scenario, register
+from .registry import Param, register
 
 
 def arm_angle(heading: np.ndarray):
@@ -39,7 +39,7 @@ def arm_angle(heading: np.ndarray):
 
     def fn(frame: Any, xp: Any) -> Any:
         r = relative(frame)
-        n = xp.sqrt((r * r).sum(axis=-1))
+        n = length(r, xp)
         c = (r * xp.asarray(back)).sum(axis=-1) / xp.maximum(n, 1e-9)
         return xp.degrees(xp.arccos(xp.clip(c, -1.0, 1.0)))
 
@@ -100,18 +100,15 @@ params["orient"] = Param(
 )
 
 SCENARIO = register(
-    Scenario(
-        name="v-shape",
-        summary="followers form a V behind the leader (pattern formation, vShape)",
-        params=params,
-        build=build,
-        metrics={
-            **FORMATION_METRICS,
-            "arm_angle": "mean angle between a follower's offset from the leader and the leader's "
+    formation_scenario(
+        "v-shape",
+        "followers form a V behind the leader (pattern formation, vShape)",
+        params,
+        build,
+        (
+            "arm_angle",
+            "mean angle between a follower's offset from the leader and the leader's "
             "backward heading, degrees (half the opening once formed)",
-        },
-        columns=FORMATION_COLUMNS,
-        duration=600.0,
-        tags=("pattern",),
+        ),
     )
 )
