@@ -8,7 +8,9 @@ self-stabilising and self-healing: remove followers and the survivors re-form th
 
 Modules: :mod:`.shapes` (where the slots are: :class:`Line`, :class:`Circle`, :class:`VShape`),
 :mod:`.allocation` (who takes which slot: :data:`id_based`, :data:`distance_based`),
-:mod:`.formation` (``formShape`` as sub-blocks, composed by :func:`formation`) and
+:mod:`.formation` (``formShape`` as sub-blocks, composed by :func:`formation`),
+:mod:`.ranking` (:func:`tree_ranked`: slots by a tree over the swarm, kept stable), its state
+:mod:`.ranking_state` (:class:`RankingState`) and order rules :mod:`.ranking_order`, and
 :mod:`.blocks` (the paper's named blocks).
 
 Paper / ScaFi name → Python:
@@ -68,20 +70,19 @@ from .formation import (
     slot_of,
 )
 from .ranking import (
-    ORDERS,
     TreeRanked,
-    along_halves,
-    compact_ranks,
-    halves_of,
     permutation_check,
     stable_ranks,
     tree_ranked,
     tree_ranks,
 )
+from .ranking_order import ORDERS, along_halves, compact_ranks, halves_of
+from .ranking_state import RankingState
 from .shapes import ANCHORS, ARMS, DEFAULT_ARMS, Circle, Line, Shape, VShape
 
 __all__ = [
     "APPROACHES",
+    "RankingState",
     "ANCHORS",
     "ARMS",
     "DEFAULT_ARMS",
