@@ -40,7 +40,7 @@ ARGS = [
 
 def synthetic_run(folder: Path, n: int, t: int, seed: int = 0) -> Path:
     """A run folder of N devices × T samples (one replica), written like a real run."""
-    from macroswarm.sim.recording import SimulationResult
+    from macroswarm.sim import SimulationResult
 
     rng = np.random.default_rng(seed)
     side = int(np.ceil(np.sqrt(n)))

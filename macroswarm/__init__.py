@@ -7,8 +7,9 @@ Layers, each importing only those below it (``tests/test_layering.py`` checks th
 - ``swarm``: the MacroSwarm blocks (movement, flocking, leader, team, pattern, planning,
   consensus);
 - ``engine``: the one round runtime every platform shares (environment, inboxes, commit);
+- ``metrics``: ``Frame`` (what a metric sees of a recorded sample) and the metrics of a frame
+  (the paper's in ``metrics.paper``);
 - ``sim``: the simulator (``Network``, ``Simulation``, world models, neighbour search, recording);
-- ``metrics``: the metrics of a recorded frame (the paper's in ``metrics.paper``);
 - ``scenarios``: the registry and the ready scenarios;
 - ``experiments`` (runs, sweeps, the paper's reproduction), ``runtime`` (real devices over
   Zenoh) and ``viz`` (pictures, the browser viewer, animations);

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..sim.recording import chunk_plan
 from ..viz.viewer.live import LiveFeed
 from ..viz.viewer.run import ViewerError
 from ..viz.viewer.server import ViewerServer
@@ -36,16 +37,25 @@ POLL_S = 0.25
 """While paused, the run checks this often (so Ctrl-C and SIGTERM still stop it)."""
 
 
-def live_chunk(dt: float, record_every: float | None, samples: int) -> int:
-    """Samples per chunk of a live run: at most :data:`LIVE_CHUNK_TICKS` ticks, at least 1.
+def live_chunk(dt: float, record_every: float | None, samples: int, per_sample: int = 0) -> int:
+    """Samples per chunk of a live run (:func:`~macroswarm.sim.recording.chunk_plan`): at most
+    :data:`LIVE_CHUNK_TICKS` ticks, at least 1.
 
     Args:
         dt: the tick, s.
         record_every: seconds between samples (None: every tick).
         samples: the run's number of samples.
+        per_sample: bytes of a sample (:func:`~macroswarm.sim.recording.sample_bytes`; 0:
+            unknown, no bound by size).
     """
     every = max(1, round(float(record_every or dt) / dt)) if dt > 0 else 1
-    return max(1, min(max(1, int(samples)), LIVE_CHUNK_TICKS // every))
+    return chunk_plan(
+        max(1, int(samples)),
+        per_sample,
+        ticks_per_sample=every,
+        chunks=None,
+        max_ticks=LIVE_CHUNK_TICKS,
+    )
 
 
 class LiveRun:

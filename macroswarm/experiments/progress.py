@@ -18,6 +18,8 @@ import threading
 import time
 from typing import TYPE_CHECKING, Any, TextIO
 
+from ..sim.recording import CHUNK_TICKS, chunk_plan, sample_bytes
+
 if TYPE_CHECKING:
     from .live import LiveRun
 
@@ -34,15 +36,6 @@ ESTIMATE_AFTER = 1.0
 """A first chunk that took less wall time than this (a live run's 20 ticks) is mostly the run's
 start-up (the first evaluation, JAX's compilation): the estimate then waits until this long has
 passed and uses the rate since that first chunk."""
-
-CHUNKS = 20
-"""A run reports progress after each of about this many chunks (fewer for short runs)."""
-
-CHUNK_BYTES = 8 * 2**20
-"""...each chunk's samples below about this many bytes (memory bounded whatever the duration)..."""
-
-CHUNK_TICKS = 1000
-"""...and at most this many ticks (so that the first report, and the estimate, come early)."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -201,24 +194,26 @@ def _accepts_progress(run: Any) -> bool:
     return accepts(run, "progress")
 
 
-def _chunk(sim: Any, duration: float, run_kwargs: dict[str, Any]) -> int | None:
-    """Samples per chunk: about :data:`CHUNKS` chunks, each below :data:`CHUNK_BYTES` and
-    :data:`CHUNK_TICKS`."""
+def _chunk(sim: Any, duration: float, run_kwargs: dict[str, Any], live: bool = False) -> int | None:
+    """Samples per chunk (:func:`~macroswarm.sim.recording.chunk_plan`): about 20 chunks of at
+    most :data:`~macroswarm.sim.recording.CHUNK_TICKS` ticks, or with ``live`` chunks of at most
+    :data:`~.live.LIVE_CHUNK_TICKS`; None where ``run_kwargs`` gives ``chunk`` or ``sim.run``
+    takes none. Every recorded value counts as a vector (only the run knows their shapes)."""
     if run_kwargs.get("chunk") is not None or not accepts(sim.run, "chunk"):
         return None
     dt = float(getattr(sim, "dt", 0.0) or 0.0)
-    every = float(run_kwargs.get("record_every") or dt or 0.0)
+    every = float(run_kwargs.get("record_every") or dt or (1.0 if live else 0.0))
     if every <= 0:
         return None
     samples = max(1, round(duration / every))
-    per_sample = (
-        int(getattr(sim, "replicas", 1))
-        * int(getattr(sim, "n", 1))
-        * (48 + 24 * len(tuple(run_kwargs.get("record", ()))))
-    )
-    cap = max(1, CHUNK_BYTES // max(1, per_sample))
+    b, n = int(getattr(sim, "replicas", 1)), int(getattr(sim, "n", 1))
+    per_sample = sample_bytes(b, n, 3 * len(tuple(run_kwargs.get("record", ()))))
+    if live:
+        from .live import live_chunk
+
+        return live_chunk(dt, every, samples, per_sample)
     ticks = max(1, round(every / dt)) if dt > 0 else 1
-    return max(1, min(math.ceil(samples / CHUNKS), cap, CHUNK_TICKS // ticks))
+    return chunk_plan(samples, per_sample, ticks_per_sample=ticks, max_ticks=CHUNK_TICKS)
 
 
 def run_with_progress(
@@ -248,19 +243,13 @@ def run_with_progress(
     if accepts(sim.run, "on_event"):
         kwargs["on_event"] = line.event
     if live is not None:
-        from .live import live_chunk
-
         kwargs["on_chunk"] = live.on_chunk
-        if kwargs.get("chunk") is None:
-            dt = float(getattr(sim, "dt", 0.0) or 0.0)
-            every = float(kwargs.get("record_every") or dt or 1.0)
-            kwargs["chunk"] = live_chunk(dt, every, max(1, round(duration / every)))
+    chunk = _chunk(sim, duration, kwargs, live=live is not None)
+    if chunk is not None and (live is not None or _accepts_progress(sim.run)):
+        kwargs["chunk"] = chunk
     try:
         line.begin()
         if _accepts_progress(sim.run):
-            chunk = _chunk(sim, duration, kwargs)
-            if chunk is not None:
-                kwargs["chunk"] = chunk
             result = sim.run(
                 duration=duration, **kwargs, progress=lambda done, total: line.update(done)
             )

@@ -42,7 +42,7 @@ from .. import __version__
 from ..files import OutputError, Staging, check_target, symlink_loop, write_json
 from ..scenarios import RUN_SETTINGS, Scenario, find, source
 from ..sim.metric_file import last_values
-from ..sim.recording import chunk_plan
+from ..sim.recording import chunk_plan, sample_bytes
 from .jax_cache import use_jax_cache
 from .progress import run_with_progress
 
@@ -264,8 +264,8 @@ def estimate_memory(
     base = (650 if backend == "jax" else 150) * 1e6
     state = b * n * (2_000 + k * 400.0)
     pairs = 64.0 * b * n * n if pair_metrics else 0.0
-    per_sample = b * n * max(1, int(columns)) * 8
-    chunk = chunk_plan(max(1, int(samples)), per_sample, True, None)
+    per_sample = sample_bytes(b, n, max(0, int(columns) - 7))
+    chunk = chunk_plan(max(1, int(samples)), per_sample)
     recording = 3.0 * chunk * per_sample
     shown = min(max(1, int(samples)), 201)
     drawn = 40e6 + shown * n * 100.0 if picture else 0.0

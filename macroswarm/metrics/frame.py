@@ -12,9 +12,33 @@ gradient adds up.)
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from ..sim.recording import Frame
+from ..core.types import Array
+
+
+@dataclass
+class Frame:
+    """What a metric function sees at a sample: the true state of every device.
+
+    Attributes:
+        positions: ``(B, N, 3)`` true positions, m.
+        velocity: ``(B, N, 3)`` applied velocities, m/s.
+        alive: ``(B, N)`` bool, devices not removed.
+        outputs: the recorded values by name, ``(B, N, ...)``.
+        env: the environment's state by name (see :mod:`macroswarm.sim.environment`), e.g.
+            ``alarms_active``.
+        time: the simulated time, s (a scalar).
+    """
+
+    positions: Array
+    velocity: Array
+    alive: Array
+    outputs: dict[str, Array]
+    env: dict[str, Array]
+    time: Array
+
 
 FrameMetric = Callable[[Frame, Any], Any]
 """``fn(frame, xp) -> (B,)``: one value per replica at a sample."""

@@ -13,7 +13,7 @@ message sent) and ``cpu`` (process CPU seconds so far). The swarm key is never w
 :func:`merge` samples the logs of a swarm every ``record_every`` seconds (each device's last
 round at or before the sample time) into ``samples.parquet``, ``metrics.parquet``,
 ``initial.parquet`` and ``config.json``: the layout of a simulation result, so
-:class:`~macroswarm.sim.recording.SimulationResult.load` and the viewers read it.
+:meth:`~macroswarm.sim.SimulationResult.load` and the viewers read it.
 """
 
 from __future__ import annotations
@@ -292,7 +292,8 @@ def merge(
         metrics: name → ``fn(frame, xp) -> (B,)`` (a scenario's metrics), evaluated per sample.
         stale: seconds after its last round a device counts as no longer alive.
     """
-    from ..sim.recording import Frame, Samples, SimulationResult
+    from ..metrics.frame import Frame
+    from ..sim import Samples, SimulationResult
 
     steps = max(1, int(math.floor(duration / record_every + 1e-9)))
     times = np.arange(1, steps + 1) * record_every

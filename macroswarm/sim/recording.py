@@ -1,4 +1,4 @@
-"""Recording: samples every Δt kept in memory or streamed to Parquet, and the run's result.
+"""Recording: samples every Δt kept in memory or streamed to Parquet, and the chunk plan.
 
 A *sample* (taken at the end of every ``record_every`` seconds) holds the true positions, the
 alive mask, the chosen outputs/sensors and the metric values. In memory, the samples of a run
@@ -17,6 +17,10 @@ Files of a result folder:
   ``name_y``, ``name_z``; other shapes flattened as ``name[i]``, ``name[i,j]``, ...);
 * ``metrics.parquet`` — one row per (time, replica): ``time``, ``replica`` and each metric;
 * ``initial.parquet`` — the initial positions: ``replica``, ``device``, ``x``, ``y``, ``z``.
+
+A run advances and records chunk by chunk; :func:`chunk_plan` sizes the chunks for every caller
+(:meth:`~macroswarm.sim.Simulation.run`, progress, the live view). :mod:`.result` reads and
+writes the folder as a whole.
 """
 
 from __future__ import annotations
@@ -29,30 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from ..files import atomic
+from ..metrics.frame import Frame  # noqa: F401  (merge bridge: sim/tick.py imports it from here)
 from .metric_file import FILE, MetricsFile, MetricSink, PartialParquet
-
-
-@dataclass
-class Frame:
-    """What a metric function sees at a sample.
-
-    Attributes:
-        positions: ``(B, N, 3)`` true positions, m.
-        velocity: ``(B, N, 3)`` applied velocities, m/s.
-        alive: ``(B, N)`` devices not removed.
-        outputs: the recorded values by name, ``(B, N, ...)``.
-        env: the environment's state (see :mod:`.environment`), e.g. ``alarms_active``.
-        time: the simulated time, s (a scalar).
-    """
-
-    positions: Any
-    velocity: Any
-    alive: Any
-    outputs: dict[str, Any]
-    env: dict[str, Any]
-    time: Any
-
 
 # -- columns ----------------------------------------------------------------------------------
 
@@ -66,17 +48,12 @@ def columns_of(name: str, shape: tuple[int, ...]) -> list[str]:
     return [f"{name}[{','.join(map(str, ix))}]" for ix in np.ndindex(*shape)]
 
 
-def _write_table(path: Path, cols: dict[str, np.ndarray]) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    with atomic(path) as tmp:
-        pq.write_table(pa.table({k: np.ascontiguousarray(v) for k, v in cols.items()}), tmp)
-
-
-def _sample_columns(
+def sample_columns(
     chunk: dict[str, Any], shapes: dict[str, tuple[int, ...]]
 ) -> dict[str, np.ndarray]:
+    """The columns of ``samples.parquet`` for a chunk of ``S`` samples (time-major, then replica,
+    then device): ``chunk`` holds ``times`` ``(S,)`` s, ``positions`` ``(S, B, N, 3)`` m,
+    ``alive`` ``(S, B, N)`` and ``outputs`` name → ``(S, B, N, *shapes[name])``."""
     times = np.asarray(chunk["times"])
     pos = np.asarray(chunk["positions"])
     s, b, n = pos.shape[:3]
@@ -96,29 +73,63 @@ def _sample_columns(
     return cols
 
 
-CHUNK_BYTES = 4 * 2**20
-"""Streamed runs: samples per chunk so that a chunk stays below this many bytes."""
 CHUNKS = 20
-"""Default chunks per run (progress is reported after each; JAX compiles one scan per size)."""
+"""Chunks per run, about (progress is reported after each; JAX compiles one scan per size)."""
+
+CHUNK_BYTES = 4 * 2**20
+"""A streamed run's chunk holds at most about this many bytes of samples (:func:`sample_bytes`),
+so that its memory stays bounded whatever the duration."""
+
+CHUNK_TICKS = 1000
+"""A run reported on as it goes (:func:`macroswarm.experiments.progress.run_with_progress`) spans
+at most this many ticks per chunk, so that the first report and the estimate come early."""
 
 
-def chunk_plan(n_samples: int, per_sample: int, streamed: bool, chunk: int | None) -> int:
-    """Samples per chunk: ``chunk`` if given, else about ``n_samples / CHUNKS`` (a divisor of
-    ``n_samples`` when one is near, so that every chunk has the same size and JAX compiles one
-    scan), at most ``CHUNK_BYTES`` of samples when streamed.
+def sample_bytes(b: int, n: int, values: int) -> int:
+    """Bytes one sample takes in a chunk: ``B·N·(48 + 8·values)``.
 
-    The plan depends on the run only — never on whether progress is reported — so a run gives
-    the same results with and without a progress callback.
+    Every device of every replica has 48 bytes (its position, ``alive``, and the ``time``,
+    ``replica`` and ``device`` columns of ``samples.parquet``), and 8 more (float64) per number
+    recorded for it: ``values`` is the count of numbers recorded per device (1 for a scalar,
+    3 for a vector, ``∏ shape`` for an array).
     """
-    if n_samples <= 0:
+    return int(b) * int(n) * (48 + 8 * int(values))
+
+
+def chunk_plan(
+    samples: int,
+    per_sample: int,
+    streamed: bool = True,
+    chunk: int | None = None,
+    *,
+    ticks_per_sample: int = 1,
+    chunks: int | None = CHUNKS,
+    max_ticks: int | None = None,
+) -> int:
+    """Samples per chunk of a run of ``samples`` samples: the one chunk planner of every run.
+
+    ``chunk`` if given (at most ``samples``); else the largest size within every bound:
+
+    * about ``samples / chunks`` (``chunks`` None: no bound by count);
+    * ``CHUNK_BYTES // per_sample`` when ``streamed`` (``per_sample``: :func:`sample_bytes`;
+      a run kept in memory holds every sample anyway);
+    * ``max_ticks // ticks_per_sample`` when ``max_ticks`` is given;
+
+    at least one sample, lowered to a divisor of ``samples`` when one lies within half of it
+    (then every chunk has the same size and JAX compiles one scan). The plan depends on these
+    arguments only, never on where a run's progress goes (a terminal or a log).
+    """
+    if samples <= 0:
         return 1
     if chunk is not None:
-        return max(1, min(int(chunk), n_samples))
-    target = max(1, math.ceil(n_samples / CHUNKS))
+        return max(1, min(int(chunk), samples))
+    target = samples if chunks is None else max(1, math.ceil(samples / chunks))
     if streamed:
         target = min(target, max(1, CHUNK_BYTES // max(1, per_sample)))
+    if max_ticks is not None:
+        target = min(target, max(1, max_ticks // max(1, ticks_per_sample)))
     for c in range(target, max(1, target // 2) - 1, -1):  # a divisor close below the target
-        if n_samples % c == 0:
+        if samples % c == 0:
             return c
     return target
 
@@ -223,7 +234,7 @@ class ParquetSink(PartialParquet):
     def write(self, chunk: dict[str, Any]) -> None:
         import pyarrow as pa
 
-        table = pa.table(_sample_columns(chunk, self.shapes))
+        table = pa.table(sample_columns(chunk, self.shapes))
         self.append(table)
         self.rows += table.num_rows
 
@@ -257,17 +268,15 @@ class Samples:
     outputs: dict[str, np.ndarray]
 
 
-from .result import ResultError, SimulationResult, write_side_files  # noqa: E402  (re-exported)
-
 __all__ = [
+    "CHUNKS",
     "CHUNK_BYTES",
-    "Frame",
+    "CHUNK_TICKS",
     "ParquetSink",
     "Recorder",
-    "ResultError",
     "Samples",
-    "SimulationResult",
     "chunk_plan",
     "columns_of",
-    "write_side_files",
+    "sample_bytes",
+    "sample_columns",
 ]

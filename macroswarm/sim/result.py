@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from ..files import write_json
+from ..files import atomic, write_json
 from .metric_file import FILE as METRICS_FILE
 from .metric_file import MetricsFile, metric_columns
-from .recording import Samples, _sample_columns, _write_table, columns_of
+from .recording import Samples, columns_of, sample_columns
 
 
 class ResultError(ValueError):
@@ -118,7 +118,7 @@ class SimulationResult:
                 "alive": self.alive,
                 "outputs": self.outputs,
             }
-            _write_table(folder / "samples.parquet", _sample_columns(chunk, self._shapes()))
+            _write_table(folder / "samples.parquet", sample_columns(chunk, self._shapes()))
         write_side_files(folder, self)
 
     def save(self, folder: str | Path, *, overwrite: bool = False) -> Path:
@@ -220,6 +220,15 @@ class SimulationResult:
         names = [c for c in mmeta.schema.names if c not in ("time", "replica")]
         metrics = MetricsFile(mpath, len(times), b, names)
         return cls(times, metrics, config, ini, outcome, folder)
+
+
+def _write_table(path: Path, cols: dict[str, np.ndarray]) -> None:
+    """Write the columns ``cols`` as one Parquet table at ``path`` (atomically)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    with atomic(path) as tmp:
+        pq.write_table(pa.table({k: np.ascontiguousarray(v) for k, v in cols.items()}), tmp)
 
 
 def _read_json(path: Path, *, required: bool) -> dict[str, Any]:
@@ -327,3 +336,6 @@ def prepare_folder(out: str | Path) -> Path:
     if not os.access(folder, os.W_OK):
         raise ValueError(f"the output folder {str(folder)!r} is not a writable folder")
     return folder
+
+
+__all__ = ["ResultError", "SimulationResult", "prepare_folder", "write_side_files"]

@@ -61,7 +61,7 @@ from .diagnostics import warn_nonfinite, warn_resolution
 from .environment import Environment
 from .faults import Failures
 from .initial import Structure, discover_structure, initial_state, record_names
-from .recording import CHUNK_BYTES, Recorder, chunk_plan
+from .recording import CHUNK_BYTES, Recorder, chunk_plan, sample_bytes
 from .result import SimulationResult, prepare_folder, write_side_files
 from .state import SimState, World
 
@@ -576,7 +576,7 @@ class Simulation:
                 ``rounds`` (rounds run so far), ``neighbours`` (devices in range), ``alive``,
                 and any sensor (``position`` as perceived, environment sensors, constants).
             metrics: name → ``fn(frame, xp) -> (B,)``, evaluated at each sample (see
-                :class:`~macroswarm.sim.recording.Frame`; must be jnp-traceable on JAX).
+                :class:`~macroswarm.metrics.Frame`; must be jnp-traceable on JAX).
             out: an empty (or new) folder: stream the samples to Parquet there (memory bounded
                 independently of the duration) and write the configuration, outcome, metrics
                 and initial positions next to them.
@@ -660,8 +660,8 @@ class Simulation:
             ensure_registered()
             worlds, states = jax.device_put((worlds, states))
 
-        per_sample = b * n * (48 + sum(8 * max(1, math.prod(s)) for s, _ in shapes.values()))
-        size_of = chunk_plan(n_samples, per_sample, folder is not None, chunk)
+        per_sample = sample_bytes(b, n, sum(max(1, math.prod(s)) for s, _ in shapes.values()))
+        size_of = chunk_plan(n_samples, per_sample, streamed=folder is not None, chunk=chunk)
         kept = {k2: s for k2, (s, _) in shapes.items()}
         recorder = Recorder(folder, kept, b, n, list(metrics), on_chunk)
         reallocs: list[dict] = []

@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from macroswarm.metrics import paper
-from macroswarm.sim.recording import Frame
+from macroswarm.metrics import Frame, paper
 from macroswarm.swarm.pattern import Line, VShape
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from macroswarm import metrics as M  # noqa: N812
-from macroswarm.sim import Frame
+from macroswarm.metrics import Frame
 
 B, N = 3, 9
 

@@ -215,7 +215,7 @@ def _ours(marker: str) -> list[int]:
 
 def test_swarm_local_forms_a_line_and_records_it(tmp_path):
     from macroswarm.runtime.local import swarm_local
-    from macroswarm.sim.recording import SimulationResult
+    from macroswarm.sim import SimulationResult
 
     out = tmp_path / "line"
     rc = swarm_local(6, "macroswarm.runtime.demo:LINE", {}, duration=7.0, period=0.2, out=out)

@@ -431,7 +431,7 @@ def test_cells_plan_grows_what_overflowed() -> None:
 
 def _group_needs(pos, alive, radius, plan):
     """What each group of ``plan`` must hold at ``pos`` (ascending, without headroom)."""
-    from macroswarm.sim.search.cells_jax import candidate_counts, capacities_for
+    from macroswarm.sim.search.cells_grid import candidate_counts, capacities_for
 
     counts = candidate_counts(pos, alive, radius, plan)
     return capacities_for(counts, len(plan.candidates), pos.shape[1])
@@ -488,7 +488,7 @@ def test_cells_groups_follow_the_density_and_stay_exact() -> None:
     """A sparse swarm with a dense core: the devices are grouped by their candidates, so the
     sparse groups scan far fewer than the core's; the result is the unit disk all the same, and
     a last group one candidate short of the core's largest count overflows."""
-    from macroswarm.sim.search.cells_jax import candidate_counts
+    from macroswarm.sim.search.cells_grid import candidate_counts
 
     rng = np.random.default_rng(11)
     pos = rng.uniform(0.0, 400.0, (2, 600, 3)) * [1, 1, 0]

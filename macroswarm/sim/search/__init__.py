@@ -23,8 +23,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from . import cells_jax, dense_jax
-from .cells_numpy import unit_disk_neighbours
+from .cells_numpy import cell_list_neighbours, check_capacity
 from .plan import DENSE_MAX_N, METHODS, SearchPlan, initial_plan
+from .ranges import settled_ranges
 from .slots import pad_slots
 
 
@@ -48,11 +49,38 @@ class Search(Protocol):
         ...
 
 
+def unit_disk_neighbours(
+    positions: np.ndarray,
+    radius: float | np.ndarray,
+    *,
+    capacity: int | None = None,
+    active: np.ndarray | None = None,
+    adapt: int | None = None,
+    ranges: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact neighbours on numpy: ``(idx, valid)`` ``(B, N, K)``, ``K = 1 + max degree`` unless
+    ``capacity`` is given (the cell list of :func:`.cells_numpy.cell_list_neighbours`, whose
+    other arguments these are).
+
+    Args:
+        adapt: a device with more devices in range lowers its range toward this many (the
+            first tick's ranges at these positions, :func:`.ranges.settled_ranges`); None:
+            the unit disk.
+        ranges: ``(B, N)`` every device's squared range, m² (links need both within range;
+            overrides ``adapt``).
+    """
+    if capacity is not None:
+        check_capacity(capacity)
+    if ranges is None and adapt is not None:
+        ranges = settled_ranges(positions, radius, check_capacity(adapt, "adapt"), active)
+    return cell_list_neighbours(positions, radius, capacity=capacity, active=active, ranges=ranges)
+
+
 def exact(
     pos: np.ndarray, radius: np.ndarray, alive: np.ndarray, plan: SearchPlan, ranges: Any = None
 ) -> tuple:
     """The ``"exact"`` method: the numpy cell list, padded to at least ``plan.capacity``."""
-    idx, valid = unit_disk_neighbours(pos, radius, active=alive, ranges=ranges)
+    idx, valid = cell_list_neighbours(pos, radius, active=alive, ranges=ranges)
     idx, valid = pad_slots(np, idx, valid, plan.capacity)
     degree = int(valid.sum(axis=2).max()) - 1 if valid.size else 0
     return idx, valid, np.zeros(pos.shape[0], bool), degree

@@ -21,94 +21,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
+from .cells_grid import DEAD, WIDTH, cell_keys, group_ends, in_reach, reach, windows
 from .dense_jax import lowest_ids
 from .plan import SearchPlan
-
-WIDTH = 5
-"""Columns of a device's window (``±2`` cells of half the cell size)."""
-
-
-_LIMIT = 2**29  # cell coordinates are clipped to ±this (positions beyond 5e8 cell sides)
-_BIAS = 2**30  # added to the coordinates: keys are non-negative, a window's never borrows
-_DEAD = np.int64(2**62)  # the key of a device that takes no part (after every live key)
-
-
-def _side(plan: SearchPlan) -> float:
-    """The cells' side, m: half ``cell_size``, widened by 1e-6 (a link within half the cell
-    size then never spans more than one cell boundary, rounding included)."""
-    return 0.5 * plan.cell_size * (1.0 + 1e-6)
-
-
-def _cells(xp: Any, pos: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any]:
-    """``(key, cx, cy)`` ``(B, N)`` int64: every device's cell coordinates (biased) and its
-    sort key ``cx · 2³¹ + cy`` (:data:`_DEAD` where not alive)."""
-    side = _side(plan)
-
-    def coord(x: Any, origin: float) -> Any:
-        u = xp.floor((x - origin) / side)
-        u = xp.where(xp.isfinite(u), u, 0.0)
-        return xp.clip(u, -_LIMIT, _LIMIT).astype(np.int64) + _BIAS
-
-    cx, cy = coord(pos[..., 0], plan.origin[0]), coord(pos[..., 1], plan.origin[1])
-    return xp.where(alive, (cx << 31) | cy, _DEAD), cx, cy
-
-
-def _reach(xp: Any, radius: Any, ranges: Any, plan: SearchPlan, shape: tuple) -> Any:
-    """Every device's window half-width in cells, ``(B, N)``: 1 where its range is at most
-    half the cell size (then every link is within one cell of half that size), else 2."""
-    r2 = (radius * radius)[:, None] if ranges is None else ranges
-    near = 4.0 * r2 <= plan.cell_size * plan.cell_size
-    return xp.broadcast_to(xp.where(near, 1, 2), shape)
-
-
-def _windows(xp: Any, cx: Any, cy: Any, h: Any) -> tuple[Any, Any]:
-    """The keys bounding every device's window, ``(lo, hi)`` ``(B, N, WIDTH)``: column ``dx``
-    holds the cells ``(cx + dx, cy − h .. cy + h)``, keys ``lo <= key < hi``."""
-    dx = xp.arange(-(WIDTH // 2), WIDTH // 2 + 1)
-    col = (cx[..., None] + dx) << 31
-    return col | (cy - h)[..., None], col | (cy + h + 1)[..., None]
-
-
-def _in_reach(xp: Any, ok: Any, h: Any) -> Any:
-    """``(B, N, WIDTH)``: the columns a device's window has (``|dx| <= h``; none if dead)."""
-    dx = xp.arange(-(WIDTH // 2), WIDTH // 2 + 1)
-    return ok[..., None] & (xp.abs(dx) <= h[..., None])
-
-
-def group_ends(n: int, groups: int) -> list[int]:
-    """End (exclusive) of each of ``groups`` equal groups of ``n`` devices sorted by ``T``."""
-    return [int(round(n * (g + 1) / groups)) for g in range(groups)]
-
-
-def candidate_counts(
-    positions: np.ndarray,
-    alive: np.ndarray | None,
-    radius: np.ndarray,
-    plan: SearchPlan,
-    ranges: np.ndarray | None = None,
-) -> np.ndarray:
-    """``(B, N)`` candidates ``T`` of every device (numpy; what the capacities
-    ``plan.candidates`` must hold, group by group, once sorted)."""
-    b, n, _ = positions.shape
-    ok = np.ones((b, n), bool) if alive is None else np.asarray(alive, bool)
-    key, cx, cy = _cells(np, positions, ok, plan)
-    h = _reach(np, np.asarray(radius, float).reshape(b), ranges, plan, (b, n))
-    lo, hi = _windows(np, cx, cy, h)
-    skey = np.sort(key, axis=1)
-    length = np.stack(
-        [np.searchsorted(k, e, side="left") - np.searchsorted(k, s_, side="left")
-         for k, s_, e in zip(skey, lo, hi, strict=True)]
-    )  # fmt: skip
-    return np.where(_in_reach(np, ok, h), length, 0).sum(axis=2)
-
-
-def capacities_for(counts: np.ndarray, groups: int, n: int) -> tuple[int, ...]:
-    """The smallest ascending capacities of ``groups`` groups for the counts ``(B, N)``."""
-    t = np.sort(counts, axis=1)
-    need = [int(t[:, e - 1].max()) if t.size else 0 for e in group_ends(t.shape[1], groups)]
-    return tuple(min(n, int(c)) for c in np.maximum.accumulate(need))
 
 
 def search(
@@ -128,7 +43,7 @@ def search(
     import jax.numpy as jnp
 
     b, n, _ = pos.shape
-    key, cx, cy = _cells(jnp, pos, alive, plan)
+    key, cx, cy = cell_keys(jnp, pos, alive, plan)
     order = jnp.argsort(key, axis=1, stable=True)  # cell-sorted position -> device id
     bi = jnp.arange(b)[:, None]
 
@@ -137,15 +52,15 @@ def search(
 
     skey, spos = by_cell(key), by_cell(pos)
     rs = None if ranges is None else by_cell(ranges)
-    h = _reach(jnp, radius, rs, plan, (b, n))
+    h = reach(jnp, radius, rs, plan, (b, n))
     # the candidates' positions and ranges side by side: one gather per candidate, not two
     spack = spos if rs is None else jnp.concatenate([spos, rs[..., None]], axis=2)
-    lo, hi = _windows(jnp, by_cell(cx), by_cell(cy), h)
+    lo, hi = windows(jnp, by_cell(cx), by_cell(cy), h)
     find = jax.vmap(lambda k, q: jnp.searchsorted(k, q, side="left", method="scan"))
     ends = find(skey, jnp.concatenate([lo, hi], axis=2).reshape(b, -1)).reshape(b, n, -1)
-    reach = _in_reach(jnp, skey != _DEAD, h)  # alive, in cell-sorted order
-    first = jnp.where(reach, ends[..., :WIDTH], 0)
-    length = jnp.where(reach, ends[..., WIDTH:] - ends[..., :WIDTH], 0)
+    scans = in_reach(jnp, skey != DEAD, h)  # alive, in cell-sorted order
+    first = jnp.where(scans, ends[..., :WIDTH], 0)
+    length = jnp.where(scans, ends[..., WIDTH:] - ends[..., :WIDTH], 0)
     total = length.sum(axis=2)
     tord = jnp.argsort(total, axis=1, stable=True)  # T-sorted position -> cell-sorted one
     ttot = jnp.take_along_axis(total, tord, axis=1)

@@ -8,14 +8,12 @@ capacity), never truncated.
 
 from __future__ import annotations
 
-import math
 import operator
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["unit_disk_neighbours"]
+__all__ = ["cell_list_neighbours", "check_capacity"]
 
 # Cells are made slightly larger than the radius so that two points within ``radius`` of each
 # other can never land two cells apart because of floating-point rounding in the cell computation.
@@ -29,29 +27,8 @@ _MAX_KEY = 2**62
 # --------------------------------------------------------------------------------------------
 
 
-def _non_negative_int(value: Any, name: str) -> int:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    try:
-        out = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name} must be an integer, got {value!r}") from None
-    if out < 0:
-        raise ValueError(f"{name} must be >= 0, got {out}")
-    return out
-
-
-def _float_pair(value: Sequence[float], name: str) -> tuple[float, float]:
-    try:
-        vals = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair of floats, got {value!r}") from None
-    if len(vals) != 2 or not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"{name} must be a pair of finite floats, got {value!r}")
-    return vals[0], vals[1]
-
-
-def _check_capacity(capacity: Any, name: str = "capacity") -> int:
+def check_capacity(capacity: Any, name: str = "capacity") -> int:
+    """``capacity`` as an int ``>= 1`` (a ValueError naming ``name`` otherwise)."""
     if isinstance(capacity, bool):
         raise ValueError(f"{name} must be an integer >= 1, got {capacity!r}")
     try:
@@ -290,13 +267,12 @@ def _pack(
     return idx.reshape(n_rep, n_dev, k), valid.reshape(n_rep, n_dev, k)
 
 
-def unit_disk_neighbours(
+def cell_list_neighbours(
     positions: np.ndarray,
     radius: float | np.ndarray,
     *,
     capacity: int | None = None,
     active: np.ndarray | None = None,
-    adapt: int | None = None,
     ranges: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact unit-disk neighbour lists with a vectorised cell list.
@@ -318,11 +294,8 @@ def unit_disk_neighbours(
         active: Optional ``(B, N)`` bool mask (``(N,)`` allowed for ``(N, 3)`` positions).
             Inactive devices have no neighbours and are nobody's neighbour; they still get slot
             0 = self. Their positions are ignored (they may be non-finite).
-        adapt: a device with more devices in range lowers its range toward this many (the
-            first tick's ranges at these positions, :func:`.ranges.settled_ranges`); None:
-            the unit disk.
-        ranges: ``(B, N)`` every device's squared range, m² (links need both within range;
-            overrides ``adapt``).
+        ranges: ``(B, N)`` every device's squared range, m² (links need both within range,
+            :mod:`.ranges`), or None (the unit disk of ``radius``).
 
     Returns:
         ``(idx, valid)``: ``idx`` is ``(B, N, K)`` int64 and ``valid`` is ``(B, N, K)`` bool.
@@ -336,15 +309,21 @@ def unit_disk_neighbours(
             or has the wrong shape, if ``active`` has the wrong shape or dtype, or if some
             device has more than ``capacity - 1`` neighbours.
     """
-    cap = None if capacity is None else _check_capacity(capacity)
+    cap = None if capacity is None else check_capacity(capacity)
     pos, r, act = _validate_inputs(positions, radius, active)
     n_rep, n_dev, _ = pos.shape
-    if ranges is not None or adapt is not None:  # (this module also loads on its own)
-        from .ranges import prune_pairs, settled_ranges
-    if ranges is None and adapt is not None:
-        ranges = settled_ranges(pos, r, _check_capacity(adapt, "adapt"), act)
     gi, j, d2 = _cell_list_pairs(pos, r, act)
     if ranges is not None:
         rho2 = np.broadcast_to(np.asarray(ranges, float), (n_rep, n_dev)).reshape(-1)
-        gi, j = prune_pairs(gi, j, d2, rho2, n_dev)
+        gi, j = _within_both_ranges(gi, j, d2, rho2, n_dev)
     return _pack(gi, j, n_rep, n_dev, cap)
+
+
+def _within_both_ranges(
+    gi: np.ndarray, j: np.ndarray, d2: np.ndarray, rho2: np.ndarray, n_dev: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Keep the ordered pairs ``(gi, j)`` (global ``gi = b·N + i``, squared distance ``d2``)
+    within both devices' squared ranges ``rho2`` ``(B·N,)``."""
+    gj = (gi // n_dev) * n_dev + j
+    keep = d2 <= np.minimum(rho2[gi], rho2[gj])
+    return gi[keep], j[keep]

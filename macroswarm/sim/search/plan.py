@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from .cells_numpy import unit_disk_neighbours
+from .cells_grid import candidate_counts, capacities_for
+from .cells_numpy import cell_list_neighbours
+from .ranges import settled_ranges
 
 METHODS = ("exact", "dense", "cells")
 DENSE_MAX_N = 512  # JAX: all-pairs search up to this many devices per replica
@@ -28,7 +30,7 @@ class SearchPlan:
         method: ``"exact"`` (numpy), ``"dense"`` or ``"cells"`` (JAX).
         candidates: ``"cells"``: the candidates each device scans, for each of
             ``len(candidates)`` equal groups of the devices sorted by how many they have
-            (ascending; :mod:`.cells_jax`).
+            (ascending; :mod:`.cells_jax`, sized by :mod:`.cells_grid`).
         origin: ``(x, y)`` a corner of one of the cells, m (``"cells"``; the cells tile the
             whole plane: a swarm never leaves the grid).
         cell_size: the largest range the cells serve, m (``>=`` every replica's radius; the
@@ -64,11 +66,10 @@ class SearchPlan:
         need = needed or 0
         fit: tuple[int, ...] = ()
         if seen is not None:  # what the end of the chunk needs
-            from .cells_jax import candidate_counts, capacities_for
-
             pos, alive, radius = (np.asarray(a) for a in seen[:3])
             ranges = np.asarray(seen[3]) if len(seen) > 3 and seen[3] is not None else None
-            _, valid = unit_disk_neighbours(pos, radius, active=alive, adapt=self.adapt or None)
+            settled = settled_ranges(pos, radius, self.adapt, alive) if self.adapt else None
+            _, valid = cell_list_neighbours(pos, radius, active=alive, ranges=settled)
             need = max(need, int(valid.sum(axis=2).max()) if valid.size else 0)
             counts = candidate_counts(pos, alive, radius, self, ranges if self.adapt else None)
             fit = capacities_for(counts, len(self.candidates), n)
@@ -110,10 +111,8 @@ def initial_plan(
     """
     b, n, _ = positions.shape
     if adapt and ranges is None:
-        from .ranges import settled_ranges
-
         ranges = settled_ranges(positions, radius, adapt)
-    idx, valid = unit_disk_neighbours(positions, radius, ranges=ranges if adapt else None)
+    idx, valid = cell_list_neighbours(positions, radius, ranges=ranges if adapt else None)
     need = int(valid.sum(axis=2).max())  # max degree + 1
     if capacity is None:
         k = min(n, max(need + 4, int(np.ceil(need * 1.5))))
@@ -130,8 +129,6 @@ def initial_plan(
     cell = float(radius.max())
     lo = positions.reshape(-1, 3).min(axis=0)
     plan = SearchPlan(k, "cells", (), (float(lo[0]), float(lo[1])), cell, adapt)
-    from .cells_jax import candidate_counts, capacities_for
-
     counts = candidate_counts(positions, None, radius, plan, ranges if adapt else None)
     fit = capacities_for(counts, min(GROUPS, n), n)
     return replace(plan, candidates=_roomy(tuple(max(8, f) for f in fit), n)), need

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from .cells_numpy import cell_list_neighbours
+
 
 def initial_ranges(xp: Any, count: Any, r2: Any, m: int) -> Any:
     """``ρ²`` from the number of devices within range: ``r2 · m / count`` where ``count > m``,
@@ -40,17 +42,18 @@ than the average within ``R``)."""
 
 
 def settled_ranges(
-    positions: np.ndarray, radius: np.ndarray, m: int, active: np.ndarray | None = None
+    positions: np.ndarray,
+    radius: float | np.ndarray,
+    m: int,
+    active: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(B, N)`` squared ranges for the first tick at ``positions`` ``(B, N, 3)`` (numpy):
     the initial estimate, then :data:`SETTLE` updates (as ticks would do without moving)."""
-    from .cells_numpy import unit_disk_neighbours
-
     r2 = (np.asarray(radius, float) ** 2).reshape(-1, 1)
-    _, valid = unit_disk_neighbours(positions, radius, active=active)
+    _, valid = cell_list_neighbours(positions, radius, active=active)
     rho2 = initial_ranges(np, valid.sum(axis=2) - 1, r2, m)
     for _ in range(SETTLE):
-        _, valid = unit_disk_neighbours(positions, radius, active=active, ranges=rho2)
+        _, valid = cell_list_neighbours(positions, radius, active=active, ranges=rho2)
         rho2 = next_ranges(np, rho2, valid.sum(axis=2) - 1, r2, m)
     return rho2
 
@@ -59,13 +62,3 @@ def next_ranges(xp: Any, rho2: Any, degree: Any, r2: Any, m: int) -> Any:
     """``ρ²`` for the next tick from this tick's ``rho2`` and ``degree`` ``(B, N)``; ``r2``
     ``(B, 1)`` the radio's squared range."""
     return xp.minimum(r2, (rho2 * m) / xp.maximum(degree, 1))
-
-
-def prune_pairs(
-    gi: np.ndarray, j: np.ndarray, d2: np.ndarray, rho2: np.ndarray, n_dev: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Keep the ordered pairs ``(gi, j)`` (global ``gi = b·N + i``) within both ranges
-    (numpy); ``rho2`` ``(B·N,)``."""
-    gj = (gi // n_dev) * n_dev + j
-    keep = d2 <= np.minimum(rho2[gi], rho2[gj])
-    return gi[keep], j[keep]
