@@ -165,8 +165,8 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
                 {key: a, "loss": 0.0, "noise": 0.0} for a in settings["angles"] if a not in values
             ]
         mid = values[len(values) // 2]
-        traces = [  # the paper's trajectory figures: ideal, with P, with D + P
-            {key: mid, "loss": 0.0, "noise": 0.0},
+        traces = [  # the paper's trajectory figures: ideal (each shape value), with P, with D + P
+            *({key: v, "loss": 0.0, "noise": 0.0} for v in values),
             {key: mid, "loss": 0.0, "noise": p_vals[-1]},
             {key: mid, "loss": d_vals[-1], "noise": p_vals[-1]},
         ]

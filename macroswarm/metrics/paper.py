@@ -2,7 +2,7 @@
 
 Each ``make_*`` returns a metric ``fn(frame, xp) -> (B,)`` for ``Simulation.run(metrics=...)``
 (jnp-traceable), evaluated on the recorded frame of every sample (see
-:class:`~macroswarm.sim.recording.Frame`: true positions ``(B, N, 3)``, applied velocities,
+:class:`~macroswarm.metrics.Frame`: true positions ``(B, N, 3)``, applied velocities,
 ``alive`` ``(B, N)``, recorded outputs, environment state). Removed devices never count.
 Functions over a whole series (:func:`time_to_formation`, :func:`time_to_heal`) take the
 sampled values.
@@ -56,15 +56,18 @@ def leader_heading(frame: Any, leader: int, xp: Any, default: Any = NORTH) -> An
     return xp.where(s > 1e-12, v / xp.where(s > 1e-12, s, 1.0), d)
 
 
-def desired_positions(frame: Any, shape: Any, leader: int, xp: Any, heading: Any = None) -> Any:
+def desired_positions(
+    frame: Any, shape: Any, leader: int, xp: Any, heading: Any = None, default: Any = NORTH
+) -> Any:
     """``(B, N, 3)`` p*ᵢ with perfect information, m: the leader's true position + the slot of
     follower i's rank among the **alive** followers in id order (id-based allocation), the
-    slots oriented by the leader's true heading (or the fixed ``heading``)."""
+    slots oriented by the leader's true heading (its velocity; ``default`` while it stands
+    still) or by the fixed ``heading``."""
     f = _followers(frame, leader, xp)
     rank = xp.cumsum(f.astype(np.int64), axis=-1) - 1
     count = f.sum(axis=-1, keepdims=True)
     h = (
-        leader_heading(frame, leader, xp)
+        leader_heading(frame, leader, xp, default)
         if heading is None
         else xp.broadcast_to(xp.asarray(np.asarray(heading, float)), (frame.positions.shape[0], 3))
     )
@@ -78,26 +81,59 @@ def make_formation_error(
     eps: float = 2.0,
     *,
     heading: Any = None,
+    default_heading: Any = NORTH,
     artifact: bool = False,
 ) -> Metric:
     """error(t) = Σᵢ 𝕀(‖pᵢ(t) − p*ᵢ‖ > ε) over the alive followers: drones out of formation.
 
-    Unit: drones (a count). p*ᵢ from :func:`desired_positions` (perfect information).
+    The paper (Sect. 6.1, "Metrics"): "error(t) = Σ_{i=1}^N 𝕀(‖p_i(t) − p_i^*‖ > ε) where
+    [...] p_i^* is the desired position of drone i (computed with a perfect communication)".
+    Unit: drones (a count), ``(B,)``. p*ᵢ from :func:`desired_positions`: the leader's true
+    position and heading, the slots re-allocated among the alive followers, never what a
+    follower heard (a follower steering to a stale slot counts).
 
     Args:
         shape: the formation's :class:`~macroswarm.swarm.pattern.Shape` (VShape, Line, Circle).
         leader: the leader's id.
         eps: ε, m.
         heading: a fixed heading of the formation (default: the leader's true velocity).
+        default_heading: the heading while the leader stands still (the blocks': north).
         artifact: ε = 5 m whatever ``eps`` says (the artifact's hard-coded value).
     """
     e = ARTIFACT_EPS if artifact else float(eps)
 
     def error(frame: Any, xp: Any) -> Any:
-        d = _norm(frame.positions - desired_positions(frame, shape, leader, xp, heading), xp)
+        p_star = desired_positions(frame, shape, leader, xp, heading, default_heading)
+        d = _norm(frame.positions - p_star, xp)
         return ((d > e) & _followers(frame, leader, xp)).sum(axis=-1) * 1.0
 
     return error
+
+
+def make_error_fraction(
+    shape: Any,
+    leader: int,
+    eps: float = 2.0,
+    *,
+    heading: Any = None,
+    default_heading: Any = NORTH,
+    artifact: bool = False,
+) -> Metric:
+    """error(t) / (alive followers): the paper's error count as a fraction, 0..1 ``(B,)``.
+
+    The paper's "error rate" ("with D=0.1 and P=5, the error rate reaches 20%"): the count of
+    :func:`make_formation_error` (same arguments) over the number of alive followers (0 when
+    there is none).
+    """
+    count = make_formation_error(
+        shape, leader, eps, heading=heading, default_heading=default_heading, artifact=artifact
+    )
+
+    def fraction(frame: Any, xp: Any) -> Any:
+        n = _followers(frame, leader, xp).sum(axis=-1)
+        return count(frame, xp) / xp.maximum(n, 1)
+
+    return fraction
 
 
 def make_slot_distance(shape: Any, leader: int, *, heading: Any = None) -> Metric:
@@ -112,6 +148,11 @@ def make_slot_distance(shape: Any, leader: int, *, heading: Any = None) -> Metri
 
 def make_v_angle(leader: int, *, heading: Any = None, artifact: bool = False) -> Metric:
     """α(t) = 1/(n−1) Σᵢ φᵢ(t): mean angle of the followers seen from the leader, degrees.
+
+    The paper (Sect. 6.1): "φ_t = arctan((y_i(t) − y_1(t)) / (x_i(t) − x_1(t))) [...]
+    α(t) = 1/(n−1) Σ_{i=2}^n φ_t", d_1 the leader. Read literally, the two arms of a V behind
+    a leader heading north give +r/2 and −r/2 and α averages to about 0; the artifact folds
+    one arm (below), this function folds both with |·|. ``(B,)``, degrees.
 
     φᵢ = |atan(Δfᵢ / Δsᵢ)|, with (Δs, Δf) the follower's offset from the leader along the
     side and the forward axis of the leader's heading: the paper's
@@ -149,6 +190,11 @@ def make_v_angle(leader: int, *, heading: Any = None, artifact: bool = False) ->
 def make_nearest_distance(k: int = 4, *, artifact: bool = False) -> Metric:
     """δ(t) = 1/n Σᵢ (1/k Σ_{j ∈ Nᵢ} ‖pᵢ − pⱼ‖): mean distance to the k nearest drones, m.
 
+    The paper (Sect. 6.1, separation): "we find the four nearest drones excluding itself,
+    denoted by N_i(t) [...] δ̄^N_i(t) = 1/4 Σ_{d_j ∈ N_i(t)} ρ(p_i(t), p_j(t)) [...]
+    δ̄(t) = 1/n Σ_{i=1}^n δ̄^N_i(t)" (k = 4; the mean runs over every alive drone, the leader
+    included). ``(B,)``, m.
+
     Nᵢ: the k nearest alive drones other than i (fewer if fewer are alive). ``artifact=True``:
     the drone counts among its own k nearest (distance 0), as in the artifact, so the mean
     runs over 0 and the k − 1 nearest others.
@@ -170,7 +216,12 @@ def make_nearest_distance(k: int = 4, *, artifact: bool = False) -> Metric:
 
 
 def make_vertical_variation(leader: int) -> Metric:
-    """v̄(t) = 1/(n−1) Σᵢ |yᵢ(t) − y₁(t)| over the alive followers, m (line formation)."""
+    """v̄(t) = 1/(n−1) Σᵢ |yᵢ(t) − y₁(t)| over the alive followers, m (line formation).
+
+    The paper (Sect. 6.1): "the average of the vertical distance between the lead drone and
+    the other drones [...] v̄(t) = 1/(n−1) Σ_{i=2}^n |y_i(t) − y_1(t)|" (0 once the line along
+    x is formed). ``(B,)``, m.
+    """
 
     def v(frame: Any, xp: Any) -> Any:
         dy = xp.abs(frame.positions[..., 1] - frame.positions[:, leader : leader + 1, 1])
@@ -180,7 +231,11 @@ def make_vertical_variation(leader: int) -> Metric:
 
 
 def make_leader_distance(leader: int) -> Metric:
-    """ρ̄(t) = 1/(n−1) Σᵢ ‖pᵢ(t) − p₁(t)‖ over the alive followers, m (circle formation)."""
+    """ρ̄(t) = 1/(n−1) Σᵢ ‖pᵢ(t) − p₁(t)‖ over the alive followers, m (circle formation).
+
+    The paper (Sect. 6.1): "we compute the distance between the lead drone and the drone d_i
+    [...] ρ̄(t) = 1/(n−1) Σ_{i=2}^n ρ(p_1(t), p_i(t))" (the radius once formed). ``(B,)``, m.
+    """
 
     def rho(frame: Any, xp: Any) -> Any:
         d = _norm(frame.positions - frame.positions[:, leader : leader + 1], xp)
@@ -235,6 +290,23 @@ def make_leader_choice_won(leader: int, output: str = "choice") -> Metric:
     return won
 
 
+def make_on_leader(leader: int, output: str = "choice") -> Metric:
+    """Fraction of the alive devices holding the leader's choice, 0..1 ``(B,)`` (consensus).
+
+    The paper (Sect. 6.1, "Consensus"): "the system always converges to a single choice (the
+    one of the leader)"; "with D=0.4 the drones do not converge to the leader's preference".
+    The leader's choice is its current ``output`` (the leader itself counts, so a lone leader
+    reads 1); 1 when every alive device agrees with it.
+    """
+
+    def on_leader(frame: Any, xp: Any) -> Any:
+        v = frame.outputs[output]
+        same = (v == v[:, leader : leader + 1]) & frame.alive
+        return same.sum(axis=-1) / xp.maximum(frame.alive.sum(axis=-1), 1)
+
+    return on_leader
+
+
 def make_intra_team_distance(team_output: str = "team") -> Metric:
     """Mean distance of the alive team members from their team's leader (the healer), m.
 
@@ -274,6 +346,17 @@ def make_nodes_in_danger(radius: float) -> Metric:
     return danger
 
 
+def danger_nodes(frame: Any, xp: Any) -> Any:
+    """The paper's "number of nodes in danger" (Sect. 6.2): the active alarms, ``(B,)``.
+
+    "we expect the nodes in danger to increase up to S_k minutes and then decrease tending
+    towards zero [...] since danger nodes stop to be spawn after S_k minutes and therefore the
+    healer nodes can heal all the remaining nodes": a danger node is an alarm spawned and not
+    yet healed, whether or not a drone has found it. Unit: alarms (a count).
+    """
+    return frame.env["alarms_active"].sum(axis=-1) * 1.0
+
+
 def alarms_healed(frame: Any, xp: Any) -> Any:
     """Alarms healed so far (rescue). Unit: alarms."""
     return (frame.env["alarms_healed_at"] <= frame.time).sum(axis=-1) * 1.0
@@ -299,15 +382,18 @@ __all__ = [
     "ARTIFACT_EPS",
     "alarms_active",
     "alarms_healed",
+    "danger_nodes",
     "desired_positions",
     "leader_heading",
     "make_distinct_choices",
+    "make_error_fraction",
     "make_formation_error",
     "make_intra_team_distance",
     "make_leader_choice_won",
     "make_leader_distance",
     "make_nearest_distance",
     "make_nodes_in_danger",
+    "make_on_leader",
     "make_slot_distance",
     "make_v_angle",
     "make_vertical_variation",

@@ -9,14 +9,22 @@ for the paper's 8×8 and 9×9); the centre device (id 24 for 7×7,
 vector, the default) or ``position`` (the paper's: perceived positions; see
 :mod:`macroswarm.sim.perception`).
 
-Metrics (:func:`macroswarm.metrics.formation_metrics`: from the true positions and the slot each
-follower was assigned, recorded as the program's ``offset``; the paper's error metric with
-``p* = leader position + offset``):
+Metrics. The paper's (Sect. 6.1, :mod:`macroswarm.metrics.paper`), from the true positions:
 
-- ``in_slot``: fraction of the alive followers within ``eps`` of their slot;
-- ``slot_error``: mean distance of the alive followers from their slot, metres;
+- ``errors``: the paper's error(t), the number of alive followers farther than ``eps`` from
+  p*, the slot the block assigns with *perfect* communication (the leader's true position and
+  heading, the slots re-allocated in id order among the alive followers);
+- ``error_fraction``: ``errors`` over the alive followers, 0..1 (the paper's "error rate");
+- one paper shape metric per scenario (V: ``alpha``, line: ``v_bar``, circle: ``rho_bar``).
+
+Diagnostics (:func:`macroswarm.metrics.formation_metrics`, from the slot each follower holds,
+recorded as the program's ``offset``: what the follower steers to, stale through lost
+messages):
+
+- ``in_slot``: fraction of the alive followers within ``eps`` of their held slot;
+- ``slot_error``: mean distance of the alive followers from their held slot, metres;
 - ``lost``: number of followers cut off from the leader (dead-reckoning);
-- one shape metric per scenario (arm angle, line deviation, radius).
+- one shape measure per scenario (arm angle, line deviation, radius).
 
 Recorded columns: ``offset`` (each device's slot offset from the leader, m; zero at the leader),
 ``lost`` (bool, dead-reckoning) and ``leader`` (bool, true at the leader device).
@@ -32,13 +40,18 @@ from typing import Any
 import numpy as np
 
 from ..core import ZERO, mid, mux, norm, rep, vec
-from ..metrics import formation_metrics, relative_to
+from ..metrics import formation_metrics, paper, relative_to
 from ._template import build_run, centre_id, lattice, n_devices, platform
 from .registry import Param, Scenario
 
 FORMATION: dict[str, Param] = {
     "confidence": Param(1.0, "a follower stops this close to its slot, m", float, min=0.0),
-    "eps": Param(2.0, "in_slot counts followers within eps of their slot, m", float, min=0),
+    "eps": Param(
+        2.0,
+        "errors (and in_slot) count followers farther than (within) eps of their slot, m",
+        float,
+        min=0,
+    ),  # fmt: skip
     "approach": Param(
         "proportional",
         "'proportional' (P-controller + leader feed-forward) or 'unit' (the reference)",
@@ -151,11 +164,20 @@ def relative(frame: Any) -> Any:
 
 
 FORMATION_METRICS = {
-    "in_slot": "fraction of the followers within eps of their slot, 0..1",
-    "slot_error": "mean distance of the followers from their slot (leader position + offset), m",
+    "in_slot": "diagnostic: fraction of the followers within eps of the slot they hold "
+    "(leader position + recorded offset), 0..1",
+    "slot_error": "diagnostic: mean distance of the followers from the slot they hold "
+    "(leader position + recorded offset), m",
     "lost": "number of devices cut off from the leader (moving by dead reckoning)",
 }
 """What the formation metrics mean (for ``macroswarm list -v``)."""
+
+PAPER_METRICS = {
+    "errors": "the paper's error(t): alive followers farther than eps from p*, the slot "
+    "assigned with perfect communication from the leader's true position and heading",
+    "error_fraction": "errors / alive followers, 0..1 (the paper's error rate)",
+}
+"""What the paper's error metrics mean (the ready formation scenarios, not the large ones)."""
 
 FORMATION_COLUMNS = {
     "offset": "the device's slot relative to the leader (device 24), m: offset_x, offset_y, "
@@ -169,17 +191,43 @@ RECORD = ("offset", "lost", "leader")
 """The outputs every formation scenario records."""
 
 
+def paper_metrics(
+    p: dict[str, Any], shape: Any, leader: int, paper_metric: tuple[str, Callable] | None = None
+) -> dict[str, Callable]:
+    """The paper's metrics of a formation of ``shape`` around ``leader``: ``errors`` and
+    ``error_fraction`` (ε = ``eps`` m; p* oriented by the leader's true velocity, or while it
+    stands still by the heading its block uses: ``leader_velocity``'s, north when zero) and
+    ``paper_metric = (name, fn)`` if given."""
+    v = leader_velocity(p)
+    speed = float(np.linalg.norm(v))
+    still = np.asarray(v / speed if speed > 0 else (0.0, 1.0, 0.0), float)
+    out: dict[str, Callable] = {
+        "errors": paper.make_formation_error(shape, leader, p["eps"], default_heading=still),
+        "error_fraction": paper.make_error_fraction(shape, leader, p["eps"], default_heading=still),
+    }
+    if paper_metric is not None:
+        out[paper_metric[0]] = paper_metric[1]
+    return out
+
+
 def build_formation(
-    p: dict[str, Any], shape: Any, shape_metric: tuple[str, Callable], own_heading: bool = False
+    p: dict[str, Any],
+    shape: Any,
+    shape_metric: tuple[str, Callable],
+    own_heading: bool = False,
+    paper_metric: tuple[str, Callable] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """The ``Simulation`` and the run options of a formation scenario: ``shape`` around the
-    centre device, :func:`~macroswarm.metrics.formation_metrics` with ``shape_metric``."""
+    centre device, :func:`~macroswarm.metrics.formation_metrics` with ``shape_metric`` (the
+    held-slot diagnostics) and :func:`paper_metrics` with ``paper_metric``."""
     leader = centre_id(p)
+    metrics = formation_metrics(leader, p["eps"], shape_metric)
+    metrics.update(paper_metrics(p, shape, leader, paper_metric))
     return build_run(
         p,
         formation_program(p, shape, own_heading),
         lattice(p),
-        metrics=formation_metrics(leader, p["eps"], shape_metric),
+        metrics=metrics,
         record=RECORD,
         spare=[leader],
     )
@@ -191,16 +239,19 @@ def formation_scenario(
     params: dict[str, Param],
     build: Callable[[dict[str, Any]], tuple[Any, dict[str, Any]]],
     shape_metric: tuple[str, str],
+    paper_metric: tuple[str, str] | None = None,
 ) -> Scenario:
     """The :class:`~.registry.Scenario` of a formation: :data:`FORMATION_METRICS` and the
-    shape metric (its name and meaning), :data:`FORMATION_COLUMNS`, 600 s, tag ``pattern``."""
+    shape metric (its name and meaning), :data:`PAPER_METRICS` and the paper's shape metric
+    (its name and meaning), :data:`FORMATION_COLUMNS`, 600 s, tag ``pattern``."""
     name_, text = shape_metric
+    extra = dict([paper_metric]) if paper_metric is not None else {}
     return Scenario(
         name=name,
         summary=summary,
         params=params,
         build=build,
-        metrics={**FORMATION_METRICS, name_: text},
+        metrics={**FORMATION_METRICS, name_: text, **PAPER_METRICS, **extra},
         columns=FORMATION_COLUMNS,
         duration=600.0,
         tags=("pattern",),

@@ -23,9 +23,11 @@ Alarms: ``alarms`` of them, at uniform random places in the area and times in
 ``[0, alarms_until]`` s (a fresh draw per seed), sensed within ``sense_radius`` m.
 
 Metrics: ``intra_team_distance`` (mean distance of the team members from their healer, m: →
-``circle_radius``), ``min_distance`` (min over pairs, m: > 0), ``in_danger`` (devices within
-``sense_radius`` of an active alarm), ``alarms_healed``, ``alarms_active``, ``formed`` (fraction
-of the devices whose team is formed). Recorded: ``team`` (the healer's id, −1 while forming),
+``circle_radius``), ``min_distance`` (min over pairs, m: > 0), ``danger_nodes`` (the paper's
+"number of nodes in danger": the active alarms, found or not; → 0 after ``alarms_until``),
+``in_danger`` (a diagnostic: devices within ``sense_radius`` of an active alarm),
+``alarms_healed``, ``alarms_active``, ``formed`` (fraction of the devices whose team is
+formed). Recorded: ``team`` (the healer's id, −1 while forming),
 ``phase`` (the plan index, −1 while forming), ``heal``, ``healer``.
 """
 
@@ -154,6 +156,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     metrics = {
         "intra_team_distance": paper.make_intra_team_distance("team"),
         "min_distance": min_distance,
+        "danger_nodes": paper.danger_nodes,
         "in_danger": paper.make_nodes_in_danger(p["sense_radius"]),
         "alarms_healed": paper.alarms_healed,
         "alarms_active": paper.alarms_active,
@@ -206,7 +209,9 @@ SCENARIO = register(
             "intra_team_distance": "mean distance of the team members from their healer, m "
             "(the paper: tends to the circle's radius, 50 m)",
             "min_distance": "the closest pair of devices, m (the paper: > 0 always)",
-            "in_danger": "number of devices within sense_radius of an active alarm",
+            "danger_nodes": "the paper's nodes in danger: alarms spawned and not yet healed, "
+            "found or not (tends to 0 once alarms stop)",
+            "in_danger": "diagnostic: number of devices within sense_radius of an active alarm",
             "alarms_healed": "number of alarms healed so far",
             "alarms_active": "number of alarms spawned and not yet healed",
             "formed": "fraction of the devices whose team is formed, 0..1",

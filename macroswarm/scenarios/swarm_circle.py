@@ -3,8 +3,10 @@
 The paper's block-verification setup (see :mod:`._formation`): follower ``i`` of ``n`` sits at
 angle ``2π·i/n`` on a circle of ``circle_radius`` metres centred on the leader.
 
-Metrics: ``in_slot``, ``slot_error``, ``lost`` (see :mod:`._formation`) and ``distance``, the
-paper's mean distance of the followers from the leader (metres; the radius once formed). Recorded:
+Metrics (see :mod:`._formation`): the paper's ``errors``, ``error_fraction`` and ``rho_bar``
+(its ρ̄(t), the mean distance of the alive followers from the leader, metres; the radius once
+formed); the diagnostics ``in_slot``, ``slot_error``, ``lost`` and ``distance`` (the same mean,
+kept under its old name). Recorded:
 ``offset`` (slot offset, m), ``lost`` and ``leader`` (true at the leader device).
 """
 
@@ -12,13 +14,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..metrics import length
+from ..metrics import length, paper
 from ._formation import (
     build_formation,
     common_params,
     formation_scenario,
     relative,
 )
+from ._template import centre_id
 from .registry import Param, register
 
 
@@ -31,7 +34,10 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
     from ..swarm.pattern import Circle
 
-    return build_formation(p, Circle(p["circle_radius"]), ("distance", distance))
+    rho_bar = ("rho_bar", paper.make_leader_distance(centre_id(p)))
+    return build_formation(
+        p, Circle(p["circle_radius"]), ("distance", distance), paper_metric=rho_bar
+    )
 
 
 params = common_params()
@@ -44,5 +50,10 @@ SCENARIO = register(
         params,
         build,
         ("distance", "mean follower distance from the leader, m (circle_radius once formed)"),
+        (
+            "rho_bar",
+            "the paper's rho_bar(t): mean follower distance from the leader, m "
+            "(circle_radius once formed)",
+        ),
     )
 )

@@ -6,8 +6,11 @@ The paper's consensus experiment: every drone starts from random preferences ove
 others. Each drone flies the direction it currently prefers at ``speed``:
 ``from_angle(2π · consensus(...) / choices) · speed``.
 
-Metrics: ``options`` (number of distinct choices in the swarm: 1 once agreed), ``on_favourite``
-(fraction of the drones whose choice is ``favourite``: 1 when the leader wins), ``order``.
+Metrics: ``options`` (number of distinct choices in the swarm: 1 once agreed), ``on_leader``
+(the fraction of the drones holding the leader's current choice, 0..1: 1 when the swarm agrees
+with the leader, the paper's "converges to [...] the one of the leader"; with ``leader=false``
+the centre drone's), ``on_favourite`` (fraction of the drones whose choice is ``favourite``: 1
+when the leader wins), ``order``.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..core import from_angle, mid, mux, random_uniform, rep
-from ..metrics import distinct, order
+from ..metrics import distinct, order, paper
 from ..swarm.consensus import consensus_with_preferences
 from ._swarm_common import describe
 from ._template import LATTICE, build_run, centre_id, lattice, platform
@@ -58,6 +61,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     metrics = {
         "options": distinct("choice", int(p["choices"])),
         "on_favourite": on_favourite,
+        "on_leader": paper.make_on_leader(lead, "choice"),
         "order": order,
     }
     return build_run(
@@ -98,6 +102,8 @@ SCENARIO = register(
             "order",
             options="number of distinct options the drones hold (1 once agreed)",
             on_favourite="fraction of the drones whose choice is favourite, 0..1",
+            on_leader="fraction of the drones holding the leader's (centre drone's) current "
+            "choice, 0..1",
         ),
         columns={
             "choice": "the option the drone prefers now, 0..choices-1 (heading 360°·choice/choices)"

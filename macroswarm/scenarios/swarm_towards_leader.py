@@ -8,8 +8,11 @@ here) pushes hardest from the nearest neighbour so the spacing settles at ``dist
 ``"reference"`` is the reference's plain mean, with which devices in a crowd can end up on top
 of each other.
 
-Metrics: ``nearest`` (mean distance to the nearest neighbour, m: settles near ``distance``),
-``rho`` (the paper's metric, mean distance to the 3 nearest, m), ``min_distance`` (m: stays
+Metrics: ``delta`` (the paper's δ(t), Sect. 6.1: the mean over the alive drones of each one's
+mean distance to its 4 nearest others, m; :func:`macroswarm.metrics.paper.make_nearest_distance`),
+``nearest`` (mean distance to the nearest neighbour, m: settles near ``distance``), ``rho`` (a
+diagnostic: mean distance to the 3 nearest, m, what the artifact computed as its "nearest 4"
+with the drone itself among them), ``min_distance`` (m: stays
 well above 0 with ``inverse_distance``), ``leader_distance`` (mean follower–leader distance, m:
 halves, then holds; docs/scenarios-notes.md).
 
@@ -23,7 +26,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..core import ZERO, mid, normalize, rep
-from ..metrics import leader_distance, min_distance, nearest, nearest_k
+from ..metrics import leader_distance, min_distance, nearest, nearest_k, paper
 from ..swarm.flocking import OneHopNeighbourhoodWithinRange, separation
 from ..swarm.leader import sink_at
 from ._swarm_common import describe
@@ -54,6 +57,7 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         "rho": nearest_k(3),
         "min_distance": min_distance,
         "leader_distance": leader_distance(leader),
+        "delta": paper.make_nearest_distance(4),
     }
     program = program_of(leader, p["distance"], p["sink_weight"], p["weighting"])
     return build_run(p, program, lattice(p), metrics=metrics, leader=leader, spare=[leader])
@@ -79,11 +83,14 @@ SCENARIO = register(
         metrics=describe(
             "nearest",
             "min_distance",
-            rho="mean distance to the 3 nearest devices (the paper's rho), m",
+            rho="diagnostic: mean distance to the 3 nearest devices, m (the artifact's "
+            "'nearest 4' with the drone itself counted)",
+            delta="the paper's delta(t): mean distance of each drone to its 4 nearest "
+            "others, averaged over the drones, m",
             leader_distance="mean distance of the followers from the leader, m",
         ),
         duration=300.0,
         tags=("leader", "flocking"),
-        pair_metrics=True,  # nearest, rho, min_distance
+        pair_metrics=True,  # nearest, rho, delta, min_distance
     )
 )

@@ -10,9 +10,13 @@ followers go on the arms (the reference's ``halves``, default, or ``alternating`
 ``orient=own`` reproduces the paper's listing, where every follower orients the V by its own
 previous velocity (it never forms).
 
-Metrics: ``in_slot``, ``slot_error``, ``lost`` (see :mod:`._formation`) and ``arm_angle``, the
-mean angle (degrees) between a follower's offset from the leader and the leader's backward
-heading: half the opening once formed. Recorded: ``offset``, ``lost``, ``leader``.
+Metrics (see :mod:`._formation`): the paper's ``errors``, ``error_fraction`` and ``alpha``
+(its α(t), degrees: the mean angle of the followers seen from the leader, from the line
+perpendicular to its heading, both arms folded alike: ``sweep / 2`` once formed,
+:func:`macroswarm.metrics.paper.make_v_angle`); the diagnostics ``in_slot``, ``slot_error``,
+``lost`` and ``arm_angle``, the mean angle (degrees) between a follower's offset from the
+leader and the leader's backward heading: half the opening once formed. Recorded: ``offset``,
+``lost``, ``leader``.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..metrics import length
+from ..metrics import length, paper
 from ._formation import (
     build_formation,
     common_params,
@@ -30,6 +34,7 @@ from ._formation import (
     leader_velocity,
     relative,
 )
+from ._template import centre_id
 from .registry import Param, register
 
 
@@ -88,7 +93,10 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     v = leader_velocity(p)
     speed = float(np.linalg.norm(v))
     heading = v / speed if speed > 0 else np.array([0.0, 1.0, 0.0])
-    return build_formation(p, v_of(p), ("arm_angle", arm_angle(heading)), p["orient"] == "own")
+    alpha = ("alpha", paper.make_v_angle(centre_id(p)))
+    return build_formation(
+        p, v_of(p), ("arm_angle", arm_angle(heading)), p["orient"] == "own", alpha
+    )
 
 
 params = vshape_params()
@@ -109,6 +117,11 @@ SCENARIO = register(
             "arm_angle",
             "mean angle between a follower's offset from the leader and the leader's "
             "backward heading, degrees (half the opening once formed)",
+        ),
+        (
+            "alpha",
+            "the paper's alpha(t): mean angle of the followers seen from the leader, measured "
+            "from the perpendicular to its heading, degrees (sweep / 2 once formed)",
         ),
     )
 )

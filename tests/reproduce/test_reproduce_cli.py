@@ -22,7 +22,7 @@ def test_tiny_end_to_end_then_resume(tmp_path, capsys):
     assert (out / "figures" / "rescue-panels.png").exists()
     assert (out / "figures" / "v-dp-trajectories-0.png").exists()
     # the separation's failure figure plots what its recovery claim reads: rho
-    assert "<!-- rho (m) -->" in (out / "figures" / "separation-k-error.svg").read_text()
+    assert "<!-- delta (m) -->" in (out / "figures" / "separation-k-error.svg").read_text()
     assert all(s["done"] == s["cells"] for s in first["studies"].values())
     # the wall time is the elapsed one (studies overlap on threads: their walls add up to more)
     wall = re.search(r"simulation wall time\*\*: (\d+) s elapsed this run", report)
