@@ -416,30 +416,45 @@ def test_jax_runs_share_a_compilation_cache(tmp_path: Path) -> None:
     cache = tmp_path / "cache"
     argv = ["run", "moving-gradient", "--duration", "5", "--backend", "jax", "--json"]
 
-    def run(env_value: str, out: str) -> str:
+    def start(env_value: str, out: str) -> tuple[subprocess.Popen, Path]:
         env = {
             **os.environ,
             "MACROSWARM_JAX_CACHE": env_value,
             "XDG_CACHE_HOME": str(tmp_path),
             "JAX_LOG_COMPILES": "1",  # JAX then logs persistent-cache hits as warnings
         }
-        done = subprocess.run(
-            [sys.executable, "-m", "macroswarm.cli", *argv, "--out", str(tmp_path / out)],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, done.stderr
-        return done.stderr
+        log = tmp_path / f"{out}.stderr"
+        with log.open("w") as err:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "macroswarm.cli", *argv, "--out", str(tmp_path / out)],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=err,
+            )
+        return proc, log
+
+    def finish(run: tuple[subprocess.Popen, Path]) -> str:
+        proc, log = run
+        try:
+            proc.wait(timeout=300)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        assert proc.returncode == 0, log.read_text()
+        return log.read_text()
 
     hit = "Persistent compilation cache hit for 'jit_chunk'"
-    assert hit not in run(str(cache), "a")
-    first = sorted(p.name for p in cache.iterdir())
-    assert first, "nothing was cached"
-    assert hit in run(str(cache), "b")  # the second run reuses the compiled chunk
-    assert sorted(p.name for p in cache.iterdir()) == first
-    assert hit not in run("off", "c")
+    off = start("off", "c")  # independent of the other two: it runs beside them
+    try:
+        assert hit not in finish(start(str(cache), "a"))
+        first = sorted(p.name for p in cache.iterdir())
+        assert first, "nothing was cached"
+        assert hit in finish(start(str(cache), "b"))  # the second run reuses the compiled chunk
+        assert sorted(p.name for p in cache.iterdir()) == first
+    finally:
+        off_log = finish(off)
+    assert hit not in off_log
     assert not (tmp_path / "macroswarm").exists()  # the default folder was never made
 
 

@@ -101,10 +101,11 @@ def test_capture(sw: dict) -> None:
 
 
 @SETTINGS
-@given(swarms())
+@given(swarms(max_n=16))
 def test_blocks(sw: dict) -> None:
     """summarize, average, channel, goes_up/goes_down, delay, once, stable_for, any_hood /
-    every_hood (with and without self)."""
+    every_hood (with and without self). Up to 16 devices: the interpreter's rounds of these
+    blocks are the costliest of the file (a run grows with N²)."""
     check_both_schedules("blocks", itp.p_blocks, itp.e_blocks, sw)
 
 

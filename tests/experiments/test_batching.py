@@ -213,10 +213,11 @@ def test_models_switched_on_at_zero_give_the_same_numbers(backend):
     runs = []
     for models in ((), ("noise", "loss")):
         params = get("v-shape").resolve({"record_every": 5.0})
-        sim, run, _ = build_cell("v-shape", params, (3, 4), backend, 30.0)
+        # 20 s: before the neighbour capacity grows (tick 25), whose recompile JAX would redo
+        sim, run, _ = build_cell("v-shape", params, (3, 4), backend, 20.0)
         sim.always_on = models
         assert sim.switches[:2] == (bool(models), bool(models))
-        runs.append(sim.run(duration=30.0, **run))
+        runs.append(sim.run(duration=20.0, **run))
     for m, v in runs[0].metrics.items():
         np.testing.assert_array_equal(np.asarray(v), np.asarray(runs[1].metrics[m]), err_msg=m)
     np.testing.assert_array_equal(np.asarray(runs[0].positions), np.asarray(runs[1].positions))

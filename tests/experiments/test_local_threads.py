@@ -98,14 +98,17 @@ def test_a_second_batch_of_a_program_waits_for_the_first_to_compile(monkeypatch)
 
 def test_worker_processes_give_the_numbers_of_threads(tmp_path):
     # batches in two spawned worker processes (pinned to a core each when there are two):
-    # the same datasets as in threads, and each batch reports its own compilation time
+    # the same datasets as in threads, and each batch reports its own compilation time. A
+    # Vicsek flock of 9 (the program is incidental, and compiles in about half the V's time):
+    # alpha is captured by the program (two programs), noise is per replica (each program's
+    # noise-free batch joins its noisy one)
     pytest.importorskip("jax")
     exp = Experiment(
-        "v-shape",
-        grid={"opening": [60.0, 90.0], "noise": [0.0, 2.0]},
+        "vicsek",
+        grid={"alpha": [0.3, 0.6], "noise": [0.0, 2.0]},
         seeds=2,
         duration=6.0,
-        base=BASE,
+        base={"rows": 3, "cols": 3, "record_every": 2.0},
         backend="jax",
     )
     seen = []
@@ -124,7 +127,7 @@ def test_worker_processes_give_the_numbers_of_threads(tmp_path):
     assert [e for _, _, e in seen] == [None] * 4
     assert all(c > 0 for p, c, _ in seen if [q for q, _, _ in seen].count(p) == 1)
     a, b = _sorted(tmp_path / "procs"), _sorted(tmp_path / "threads")
-    for col in ("slot_error", "in_slot", "arm_angle"):
+    for col in ("order", "spread", "nearest", "min_distance"):
         np.testing.assert_array_equal(a[col].to_numpy(), b[col].to_numpy())
 
 

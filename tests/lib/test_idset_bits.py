@@ -78,7 +78,9 @@ def test_bits_numpy_and_jax_agree():
 def test_first_true_numpy_and_jax(c, count, seed):
     import pytest
 
-    jnp = pytest.importorskip("jax.numpy")
+    jax = pytest.importorskip("jax")
+    import jax.numpy as jnp
+
     from macroswarm.core.backend import get
 
     get("jax")  # 64-bit mode
@@ -87,7 +89,9 @@ def test_first_true_numpy_and_jax(c, count, seed):
         [[(list(np.nonzero(r)[0][:count]) + [c] * count)[:count] for r in row] for row in mask]
     ).reshape(2, 3, count)
     np.testing.assert_array_equal(first_true(mask, count, np), want)
-    np.testing.assert_array_equal(np.asarray(first_true(jnp.asarray(mask), count, jnp)), want)
+    # jitted, as inside a compiled round (one compilation per example, not one per operation)
+    on_jax = jax.jit(first_true, static_argnums=(1, 2))
+    np.testing.assert_array_equal(np.asarray(on_jax(jnp.asarray(mask), count, jnp)), want)
 
 
 @pytest.mark.parametrize("m", [0, 1, 31, 32, 33, 63, 64, 65, 100, 129, 1000])

@@ -74,7 +74,7 @@ def test_jax_events_say_compiling_and_capacity_growth() -> None:
         capacity=3,
         backend="jax",
     )
-    r = sim.run(20.0, on_event=events.append)
+    r = sim.run(5.0, on_event=events.append)  # (one growth, in the first seconds)
     assert events[0].startswith("compiling")
     grew = [e for e in events if e.startswith("neighbour capacity")]
     assert grew and all(e.endswith(", recompiling") for e in grew)

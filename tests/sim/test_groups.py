@@ -57,18 +57,24 @@ def same(a, b) -> None:
         assert a.stats[k] == b.stats[k], k
 
 
-@pytest.mark.parametrize("threads", [2, 3])
-def test_groups_give_the_bits_of_one_batch(threads: int) -> None:
+def failures_happened_and_were_undone(want) -> None:
+    alive = np.asarray(want.outputs["alive"])
+    assert alive.all(axis=2).any()  # failures happened ...
+    assert not alive.all()  # ... and were undone
+
+
+def test_groups_give_the_bits_of_one_batch() -> None:
+    # three groups of two (a middle group between two others); two groups of three, of the
+    # same schedule, are the capacity test's below, and with an explicit schedule the next one
     one = build(1)
     assert len(one._group_bounds()) == 1
     want = one.run(20.0, record=RECORD, metrics=METRICS, record_every=1.0)
-    sim = build(threads)
-    assert len(sim._group_bounds()) == threads
+    sim = build(3)
+    assert len(sim._group_bounds()) == 3
     got = sim.run(20.0, record=RECORD, metrics=METRICS, record_every=1.0)
     same(want, got)
-    assert np.asarray(want.outputs["alive"]).all(axis=2).any()  # failures happened ...
-    assert not np.asarray(want.outputs["alive"]).all()  # ... and were undone
-    assert got.config["threads"] == threads
+    failures_happened_and_were_undone(want)
+    assert got.config["threads"] == 3
 
 
 def test_an_explicit_schedule_and_a_streamed_run(tmp_path) -> None:
@@ -82,11 +88,15 @@ def test_an_explicit_schedule_and_a_streamed_run(tmp_path) -> None:
 
 
 def test_a_capacity_grown_in_one_group_serves_all() -> None:
-    # replicas 0-2 stay within 12 m; 3-5 get 19 m and more neighbours than 6 slots hold
+    # two groups of three: replicas 0-2 stay within 12 m; 3-5 get 19 m and more neighbours
+    # than 6 slots hold
     want = build(1, capacity=6).run(15.0, record=RECORD, metrics=METRICS)
     sim = build(2, capacity=6)
+    assert len(sim._group_bounds()) == 2
     got = sim.run(15.0, record=RECORD, metrics=METRICS)
     same(want, got)
+    failures_happened_and_were_undone(want)
+    assert got.config["threads"] == 2
     grown = got.outcome["stats"]["reallocations"]
     assert grown and {tuple(r["replicas"]) for r in grown} <= {(0, 3), (3, 6)}
     assert got.outcome["neighbours"]["capacity"] == want.outcome["neighbours"]["capacity"]

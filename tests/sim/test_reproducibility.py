@@ -94,12 +94,13 @@ def test_jax_overflow_grows_the_capacity_and_matches_numpy(method: str) -> None:
 
     kw = dict(replicas=2, radius=15.0, max_speed=3.0)
     dep = deployments.uniform_box(60, (0, 0), (60, 60))
-    ref = Simulation(gather, dep, **kw).run(15.0, record=("d", "neighbours"))
+    ref = Simulation(gather, dep, **kw).run(5.0, record=("d", "neighbours"))
     # capacity=2: no headroom over the initial topology (the capacity is at least the initial
     # max degree + 1); the swarm contracts, the degree outgrows it inside the scan
-    # (dense: the slots kept while the topology holds, the padded ring indices with them)
+    # (dense: the slots kept while the topology holds, the padded ring indices with them).
+    # 5 s: one growth (in the first second; each growth is a compilation)
     jx = Simulation(gather, dep, backend="jax", neighbour_search=method, capacity=2, **kw).run(
-        15.0, record=("d", "neighbours")
+        5.0, record=("d", "neighbours")
     )
     realloc = jx.stats["reallocations"]
     assert realloc, "expected the neighbour capacity to overflow and be re-allocated"

@@ -157,53 +157,57 @@ def _ranks_of(offsets: np.ndarray, shape, n: int) -> np.ndarray:
 
 @pytest.mark.parametrize("scenario", ["v-shape-large", "line-large"])
 def test_reforms_after_30_percent_failures_keeping_the_order(scenario: str) -> None:
-    """49 drones, 30 % removed once formed: the survivors take exactly the shape's slots for
-    their number, each arm's in its old order (``keep_order``: each arm compacted on its own,
-    the longer arm's surplus at the other's tip), and move less than when the new tree is
-    ranked afresh."""
+    """25 drones (formed by about 160 s), 30 % removed at 250 s once formed: the survivors
+    take exactly the shape's slots for their number, each arm's in its old order
+    (``keep_order``: each arm compacted on its own, the longer arm's surplus at the other's
+    tip), and move less than when the new tree is ranked afresh."""
     from macroswarm.swarm.pattern import Line
+
+    n, fail_at = 25, 250.0
+    k = n - 1  # followers
 
     def run(keep_order: bool):
         sc = get(scenario)
-        p = sc.resolve({"n": 49, "record_every": 10.0, "settle": 20.0, "keep_order": keep_order})
-        p.update(seed=0, replicas=1, backend="numpy", failure_fraction=0.3, failure_at=500.0)
+        p = sc.resolve({"n": n, "record_every": 10.0, "settle": 20.0, "keep_order": keep_order})
+        p.update(seed=0, replicas=1, backend="numpy", failure_fraction=0.3, failure_at=fail_at)
         sim, run = sc.build(p)
-        return p, sim.run(1200.0, **run)
+        return p, sim.run(fail_at + 170.0, **run)
 
     p, res = run(True)
     in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
     times = np.asarray(res.times)
-    assert in_slot[times == 490.0][0] >= 0.95  # formed before the failures
+    formed = times == fail_at - 10.0
+    assert in_slot[formed][0] >= 0.95  # formed before the failures
     assert in_slot[-1] >= 0.95  # re-formed after
     # `placed`: nobody has a slot before the first go, everyone once formed, and a follower
     # in its slot has one
     placed = np.asarray(res.metrics["placed"])[:, 0]
-    assert placed[0] == 0.0 and placed[times == 490.0][0] == 1.0 and placed[-1] == 1.0
+    assert placed[0] == 0.0 and placed[formed][0] == 1.0 and placed[-1] == 1.0
     assert (in_slot <= placed).all()
     # the slots are those of the shape for the number of alive followers
     alive = np.asarray(res.alive)[-1, 0]
     lead = np.asarray(res.outputs["leader"])[-1, 0]
     survivors = alive & ~lead
     offsets = np.asarray(res.outputs["offset"])[:, 0]
-    off, before = offsets[-1][survivors], offsets[times == 490.0][0][survivors]
+    off, before = offsets[-1][survivors], offsets[formed][0][survivors]
     m = off.shape[0]
-    assert abs(m - 0.7 * 48) <= 1
+    assert abs(m - 0.7 * k) <= 1
     if scenario == "v-shape-large":
         shape = VShape(p["spacing"], math.radians(p["opening"]), p["arms"])
     else:
         shape = Line(p["spacing"])
-    new, old = _ranks_of(off, shape, m), _ranks_of(before, shape, 48)
+    new, old = _ranks_of(off, shape, m), _ranks_of(before, shape, k)
     assert sorted(new.tolist()) == list(range(m))
     # in their old order along the chain from one tip through the leader to the other,
     # cut in halves again for their number: only beside the leader does anyone change arms
     from macroswarm.swarm.pattern import along_halves, halves_of
 
-    place = along_halves(old, 48)
+    place = along_halves(old, k)
     np.testing.assert_array_equal(new, halves_of(np.argsort(np.argsort(place)), m))
     moved = np.linalg.norm(off - before, axis=-1)
     _, fresh = run(False)
     f_off = np.asarray(fresh.outputs["offset"])[:, 0]
-    f_moved = np.linalg.norm(f_off[-1][survivors] - f_off[times == 490.0][0][survivors], axis=-1)
+    f_moved = np.linalg.norm(f_off[-1][survivors] - f_off[formed][0][survivors], axis=-1)
     assert np.median(moved) < 0.7 * np.median(f_moved), (np.median(moved), np.median(f_moved))
 
 
@@ -216,18 +220,21 @@ def _large_run(scenario: str, duration: float, **over):
 
 
 def test_ring_wider_than_the_range_stays_in_reach_and_reforms_after_failures() -> None:
-    """``circle-large`` at 49 drones: a radius of 234 m, wider than the 200 m range. With the
-    leader on the ring (the default) nobody is cut off, and after 30 % of the drones fail the
-    survivors take exactly the ring's slots for their number; with the leader at the centre the
-    formed circle is out of its reach and every follower ends ``lost``."""
+    """``circle-large`` at 49 drones (the fewest whose 30-m-spaced ring, 234 m in radius, is
+    wider than the 200 m range; formed by about 220 s): with the leader on the ring (the
+    default) nobody is cut off, and after 30 % of the drones fail (at 300 s; re-formed within
+    about 50 s) the survivors take exactly the ring's slots for their number; with the leader
+    at the centre the formed circle is out of its reach and every follower ends ``lost``."""
     from macroswarm.swarm.pattern import Circle
 
-    p, res = _large_run("circle-large", 1400.0, failure_fraction=0.3, failure_at=700.0)
+    fail_at = 300.0
+    p, res = _large_run("circle-large", fail_at + 120.0, failure_fraction=0.3, failure_at=fail_at)
     assert p["n"] * p["spacing"] / (2 * math.pi) > 200.0
     times = np.asarray(res.times)
+    formed = times == fail_at - 10.0
     in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
     lost = np.asarray(res.metrics["lost"])[:, 0]
-    assert in_slot[times == 690.0][0] >= 0.95 and lost[times == 690.0][0] == 0
+    assert in_slot[formed][0] >= 0.95 and lost[formed][0] == 0
     assert in_slot[-1] >= 0.95 and lost[-1] == 0
     alive = np.asarray(res.alive)[-1, 0]
     lead = np.asarray(res.outputs["leader"])[-1, 0]
@@ -240,11 +247,11 @@ def test_ring_wider_than_the_range_stays_in_reach_and_reforms_after_failures() -
     np.testing.assert_allclose(off[key(off)], want[key(want)], atol=1e-6)
     # the survivors kept their order around the ring (TreeRanked(keep_order=True)): each
     # moved at most a few slots, not across the 468-m-wide ring (fresh tree ranks: up to 434 m)
-    before = np.asarray(res.outputs["offset"])[times == 690.0][0, 0][alive & ~lead]
+    before = np.asarray(res.outputs["offset"])[formed][0, 0][alive & ~lead]
     moved = np.linalg.norm(off - before, axis=-1)
     assert moved.max() < 100.0, moved.max()
 
-    _, centred = _large_run("circle-large", 700.0, anchor="centre")
+    _, centred = _large_run("circle-large", 300.0, anchor="centre")
     alive = np.asarray(centred.alive)[-1, 0]
     assert np.asarray(centred.metrics["lost"])[-1, 0] == alive.sum() - 1  # every follower
 
@@ -384,8 +391,9 @@ def test_compact_ranks_are_not_a_permutation_where_the_order_leaves_the_range() 
 def test_large_v_keeps_up_with_a_moving_leader() -> None:
     """``v-shape-large`` with its leader flying at 2 m/s: every follower within ε of its slot
     over the last 200 s (``leader − me`` advanced by the leader's velocity too; without it the
-    followers lagged a round's flight a hop behind: in_slot 0.04, slot error 5.2 m)."""
-    p, res = _large_run("v-shape-large", 900.0, leader_speed=2.0)
+    followers lagged a round's flight a hop behind: in_slot 0.04, slot error 5.2 m at 49
+    drones). 25 drones, formed by about 180 s: arms of 360 m, two hops of the 200 m range."""
+    p, res = _large_run("v-shape-large", 450.0, n=25, leader_speed=2.0)
     in_slot = np.asarray(res.metrics["in_slot"])[:, 0]
     assert in_slot[-20:].min() >= 0.95
     assert np.asarray(res.metrics["slot_error"])[-1, 0] < 1.0
@@ -402,8 +410,8 @@ def _slot_changes(rank: np.ndarray) -> np.ndarray:
 
 
 def test_ranks_settle_on_a_moving_swarm() -> None:
-    """The leader flies at 2 m/s while the V forms: count every follower's slot changes once
-    it has its first slot."""
+    """The leader flies at 2 m/s while the V forms (by about 275 s; then it flies formed):
+    count every follower's slot changes once it has its first slot."""
     from macroswarm.scenarios._formation_large import lattice
 
     pos, lid = lattice(49, 150.0, 12.5, 0)
@@ -417,7 +425,7 @@ def test_ranks_settle_on_a_moving_swarm() -> None:
         return {"velocity": s.velocity, "rank": s.rank, "offset": s.offset, "leader": lead}
 
     sim = Simulation(program, pos, radius=200.0, max_speed=5.5)
-    res = sim.run(900.0, record_every=1.0, record=("rank", "offset", "leader"))
+    res = sim.run(450.0, record_every=1.0, record=("rank", "offset", "leader"))
     rank = np.asarray(res.outputs["rank"])[:, 0]  # (T, N)
     followers = np.arange(49) != lid
     r = rank[:, followers]
@@ -515,13 +523,18 @@ def test_tree_allocation_runs_on_a_lone_leader_without_neighbour_slots(backend: 
     np.testing.assert_array_equal(np.asarray(vel), np.zeros((1, 1, 3)))
 
 
+KEEP_N, KEEP_FAIL_AT = 25, 200.0
+"""The re-ranking tests' swarm: 25 drones, ranked by about 35 s and formed by about 180 s;
+failures at 200 s, re-ranked within about 45 s."""
+
+
 def _keep_order_sim(replicas: int, seed: int, fractions: list[float]) -> Simulation:
     from macroswarm.scenarios._formation_large import lattice
     from macroswarm.sim import Failures
 
     sc = get("v-shape-large")
-    p = sc.resolve({"n": 49})
-    pos, leader = lattice(49, p["step"], p["jitter"], 0)
+    p = sc.resolve({"n": KEEP_N})
+    pos, leader = lattice(KEEP_N, p["step"], p["jitter"], 0)
     v = VShape(30.0, math.pi / 2)
     alloc = TreeRanked(10.0, keep_order=True)
 
@@ -537,7 +550,7 @@ def _keep_order_sim(replicas: int, seed: int, fractions: list[float]) -> Simulat
         radius=200.0,
         dt=1.0,
         max_speed=5.5,
-        failures=Failures(fraction=fractions, at=400.0, protected=[leader]),
+        failures=Failures(fraction=fractions, at=KEEP_FAIL_AT, protected=[leader]),
     )
 
 
@@ -547,15 +560,17 @@ def test_a_replica_re_ranking_alone_or_beside_others_is_bit_identical() -> None:
     while a replica beside it re-ranks, and a replica re-ranking while the others rest; each
     must give what it gives alone."""
     fractions = [0.3, 0.0, 0.3]
-    batch = _keep_order_sim(3, 100, fractions).run(700.0, record=("rank", "size"))
-    # the failing replicas re-ranked for their survivors, the other kept its 48
+    duration = KEEP_FAIL_AT + 100.0
+    batch = _keep_order_sim(3, 100, fractions).run(duration, record=("rank", "size"))
+    # the failing replicas re-ranked for their survivors, the other kept all its followers
     placed = batch.alive[-1] & (batch.outputs["rank"][-1] >= 0)
     size = batch.outputs["size"][-1]
-    assert set(size[0][placed[0]]) == {placed[0].sum()} and placed[0].sum() < 40
-    assert set(size[1][placed[1]]) == {48}
+    followers = KEEP_N - 1
+    assert set(size[0][placed[0]]) == {placed[0].sum()} and placed[0].sum() < 0.8 * followers
+    assert set(size[1][placed[1]]) == {followers}
     for b in (0, 1):
         alone = _keep_order_sim(1, 100 + b, fractions[b : b + 1]).run(
-            700.0, record=("rank", "size")
+            duration, record=("rank", "size")
         )
         assert np.array_equal(batch.positions[:, b], alone.positions[:, 0])
         for k in ("rank", "size"):
