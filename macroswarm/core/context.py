@@ -9,6 +9,7 @@ on every backend, because the program's structure does not depend on data.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -35,6 +36,18 @@ class Inbox(Protocol):
         """
         ...
 
+    def read_root(self, path: str, leaves: list[Array]) -> tuple[list[Array], Array]:
+        """:meth:`read` of a path outside every ``branch`` / ``align``: the same values, and a
+        mask within the in-range slots (``nbr_valid[:, :, 1:]``; the context does not restrict
+        it again). An inbox may return the same mask array for every root path."""
+        ...
+
+    def pickers(self, path: str, leaves: list[Array]) -> list[Callable[[Array], Array] | None]:
+        """Per leaf, ``pick(slot (B, N)) -> (B, N, ...)``: the value at one slot (0: the
+        device's own) read from what was received, or None where the inbox has no such
+        reader (a selection then reads the neighbour field)."""
+        ...
+
 
 class EmptyInbox:
     """Nothing received yet: every neighbour slot is masked out."""
@@ -49,6 +62,12 @@ class EmptyInbox:
             for v in leaves
         ]
         return vals, xp.zeros(leaves[0].shape[:2] + (self.k - 1,), dtype=bool)
+
+    def read_root(self, path: str, leaves: list[Array]) -> tuple[list[Array], Array]:
+        return self.read(path, leaves)
+
+    def pickers(self, path: str, leaves: list[Array]) -> list[Callable[[Array], Array] | None]:
+        return [None] * len(leaves)
 
 
 @dataclass
@@ -174,11 +193,10 @@ class Context:
         """Neighbour fields of the values exported at ``path``; slot 0 holds ``own``."""
         xp = self.xp
         inbox = self.env.inbox
-        read_root = getattr(inbox, "read_root", None) if self.scope is self.root else None
-        if read_root is not None:
+        if self.scope is self.root:
             # outside every branch an inbox may know the domain mask without reading it; its
             # mask lies within the in-range slots (the root's), and is often the same array
-            vals, mask = read_root(path, [f.data for f in own])
+            vals, mask = inbox.read_root(path, [f.data for f in own])
             if self._root_read is None or self._root_read[0] is not mask:
                 ones = xp.ones(self.shape + (1,), dtype=bool)
                 self._root_read = (mask, xp.concatenate([ones, mask], axis=2))
@@ -188,8 +206,7 @@ class Context:
             full = xp.concatenate(
                 [xp.ones(self.shape + (1,), dtype=bool), mask & self.scope.nbr_mask], axis=2
             )
-        pickers = getattr(inbox, "pickers", None)
-        picks = pickers(path, [f.data for f in own]) if pickers else [None] * len(own)
+        picks = inbox.pickers(path, [f.data for f in own])
         return [
             NbrField(
                 xp.concatenate([f.data[:, :, None], _cast(v, f.data.dtype)], axis=2),

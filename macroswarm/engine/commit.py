@@ -1,14 +1,17 @@
 """Committing a round: the devices that fire take the new state, export and outputs.
 
 A tick evaluates the program for every device; only the devices that fire keep the results
-(the others keep theirs, as a device that did not run a round). :func:`tree_where` selects per
-device; :func:`tree_replace` is the same when everyone fires, without the selection (the
-all-fire shortcut of synchronous runs).
+(the others keep theirs, as a device that did not run a round). :func:`commit` is that step of
+the platform round (:mod:`.platform`): :func:`tree_where` selects per device;
+:func:`tree_replace` is the same when everyone fires, without the selection (the all-fire
+shortcut of synchronous runs).
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+import numpy as np
 
 from ..core.context import ContextError
 
@@ -30,6 +33,24 @@ def check_structure(new: dict, old: dict) -> None:
             f"the program's structure changed between rounds (paths {extra[:4]}). A program "
             "must call the same constructs in every round; use mux/branch to choose values."
         )
+
+
+def commit(xp: Any, fire: Any, new: Any, old: Any) -> Any:
+    """``new`` for the devices in ``fire`` ``(B, N)``, ``old`` for the others, leaf by leaf
+    (:func:`tree_where`).
+
+    ``fire=None``: every device fired, and ``new`` takes the place of ``old`` without a
+    selection. On numpy that is ``new`` itself, its paths checked (a round's leaves have the
+    first round's dtypes and shapes); on JAX :func:`tree_replace`, so that a scan's carry keeps
+    ``old``'s dtypes and shapes exactly.
+    """
+    if fire is not None:
+        return tree_where(xp, fire, new, old)
+    if xp is not np:
+        return tree_replace(xp, new, old)
+    if isinstance(new, dict):
+        check_structure(new, old)
+    return new
 
 
 def tree_where(xp: Any, cond: Any, new: Any, old: Any) -> Any:

@@ -1,5 +1,9 @@
 """The inboxes a round reads its neighbours' exports from (:class:`core.context.Inbox`).
 
+Each implements the whole protocol: ``read`` (a path's values and mask), ``read_root`` (the
+same outside every ``branch`` / ``align``, the mask within the in-range slots) and
+``pickers`` (readers of one slot per leaf).
+
 * :class:`~macroswarm.core.context.EmptyInbox`: nothing received (the first round, discovery);
 * :class:`GatherInbox`: every neighbour's last committed export, gathered through a fixed
   neighbour table (a static network, no loss);
@@ -60,11 +64,13 @@ class GatherInbox:
     Args:
         export: path → (value leaves ``(B, N, ...)``, domain mask ``(B, N)``) of every device.
         flat: ``(B, N, K-1)`` flat indices ``b * N + j`` of the neighbour in each slot.
+        valid: ``(B, N, K)`` the real neighbours (slot 0, self, true): the in-range slots.
     """
 
-    def __init__(self, export: dict[str, Any], flat: Any) -> None:
+    def __init__(self, export: dict[str, Any], flat: Any, valid: Any) -> None:
         self.export = export
         self.flat = flat
+        self.in_range = valid[:, :, 1:]
         self.xp = namespace_of(flat)
 
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
@@ -75,6 +81,12 @@ class GatherInbox:
         b, n = mask.shape
         out = [take_rows(self.xp, v.reshape((b * n,) + v.shape[2:]), self.flat) for v in vals]
         return out, take_rows(self.xp, mask.reshape(b * n), self.flat)
+
+    def read_root(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        """:meth:`read` of a path outside every ``branch`` / ``align``, its mask restricted to
+        the in-range slots (the context does not restrict it again)."""
+        out, mask = self.read(path, leaves)
+        return out, mask & self.in_range
 
     def pickers(self, path: str, leaves: list[Any]) -> list[Any]:
         """Per leaf, ``pick(slot)``: the value at one slot ``(B, N)`` (0: ``leaves``' own),

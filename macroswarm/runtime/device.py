@@ -7,8 +7,9 @@ Each round (:meth:`Device.step`):
 2. forget the senders not heard for ``retention`` seconds; the neighbourhood is the senders
    heard whose reported position is within ``radius`` of the body's position (or every sender
    heard, ``radius=None``: a radio-defined neighbourhood);
-3. evaluate the program with the core (:func:`macroswarm.core.round.evaluate`, B = N = 1,
-   K = neighbours + 1): the same program object that runs in the simulator;
+3. the platform round of every runner (:func:`macroswarm.engine.platform.aggregate`: evaluate,
+   check the structure, split the outputs, commit; B = N = 1, K = neighbours + 1): the same
+   program object, and the same round, as in the simulator;
 4. publish the export (signed) and apply the velocity goal and the actuators to the body.
 
 :meth:`Device.run` repeats rounds every ``period`` seconds of the device's own clock until
@@ -27,11 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from ..core.context import ContextError, RoundEnv
-from ..core.round import evaluate, initial
+from ..core.context import RoundEnv
+from ..core.round import initial
 from ..core.tree import flatten
 from ..engine import round_env
-from ..sim.kinematics import split_outputs
+from ..engine.platform import aggregate
 from .body import Body
 from .codec import Layout
 from .inbox import DeviceInbox
@@ -176,19 +177,15 @@ class Device:
         vec[0, 0, 1:] = self.table.position[rows] - self._p
         inbox = DeviceInbox(self.layout, self.table.records[rows])
         dt = 0.0 if self.last_time is None else now - self.last_time
-        out, export, state = evaluate(self.program, self._env(now, vec, inbox, dt), self.state)
-        if state.keys() != self.state.keys():
-            raise ContextError(
-                "the program's structure changed between rounds; a program must call the same "
-                "constructs in every round (use mux/branch to choose values)"
-            )
-        self.state = state
+        # the platform round of every runner (a device fires in each of its rounds)
+        r = aggregate(self.program, self._env(now, vec, inbox, dt), self.state)
+        self.state = r.state
         head = Header(self.id, self.epoch, self.rounds, now, self.program_hash, tuple(self._p))
-        message = seal(self.key, head, self.layout.encode(export))
+        message = seal(self.key, head, self.layout.encode(r.export))
         self.transport.publish(message)
         self.message_bytes = len(message)
-        velocity, actuators, _ = split_outputs(out)
-        if velocity is not None and (isinstance(out, dict) or is_velocity(velocity)):
+        velocity = r.velocity
+        if velocity is not None and (isinstance(r.outputs, dict) or is_velocity(velocity)):
             v = np.asarray(velocity)
             if not is_velocity(v):
                 raise ValueError(
@@ -196,15 +193,15 @@ class Device:
                     f"device, got shape {v.shape} dtype {v.dtype}"
                 )
             self.body.set_velocity(v[0, 0], hold=self.period)
-        for name, value in actuators.items():
+        for name, value in r.actuators.items():
             self.body.actuate(name, np.asarray(value)[0, 0])
         self.rounds += 1
         self.last_time = now
         self.neighbours = int(rows.size)
-        self.outputs, self.export = out, export
+        self.outputs, self.export = r.outputs, r.export
         if self.on_round is not None:
-            self.on_round(self, out)
-        return out
+            self.on_round(self, r.outputs)
+        return r.outputs
 
     # -- the loop --------------------------------------------------------------------------------
     def run(

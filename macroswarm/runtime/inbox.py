@@ -1,9 +1,10 @@
 """The device's inbox: the neighbours' exports for the core's round (B = N = 1).
 
 This is the one module of the runtime that couples to the round runtime's inbox protocol
-(:class:`macroswarm.core.context.Inbox`: ``read(path, own leaves) -> (values, mask)``, the
-protocol the simulator's inboxes implement): values ``(1, 1, K-1, ...)`` per leaf and the mask
-``(1, 1, K-1)`` of the neighbours that exported ``path`` in their last round.
+(:class:`macroswarm.core.context.Inbox`, the protocol the simulator's inboxes implement):
+``read`` and ``read_root`` give values ``(1, 1, K-1, ...)`` per leaf and the mask
+``(1, 1, K-1)`` of the neighbours that exported ``path`` in their last round; ``pickers`` has
+no one-slot readers to offer.
 """
 
 from __future__ import annotations
@@ -37,3 +38,12 @@ class DeviceInbox:
         k1 = self.records.shape[0]
         out = [np.asarray(v).reshape((1, 1, k1) + v.shape[1:]) for v in vals]
         return out, np.asarray(mask).reshape(1, 1, k1)
+
+    def read_root(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
+        """:meth:`read` of a path outside every ``branch`` / ``align``: the same (every slot
+        holds a neighbour in range)."""
+        return self.read(path, leaves)
+
+    def pickers(self, path: str, leaves: list[Any]) -> list[Any]:
+        """No one-slot readers (None per leaf): a selection reads the neighbour field."""
+        return [None] * len(leaves)

@@ -20,6 +20,7 @@ import numpy as np
 from ..core.round import discover
 from ..core.tree import tree_map
 from ..engine import inbox
+from ..engine.platform import split_outputs
 from ..engine.pytree import replace
 from . import kinematics, search, tick
 from .search.ranges import settled_ranges
@@ -110,7 +111,7 @@ def discover_structure(
         return tick.make_env(spec, xp, w, s, xp.ones((b, n), bool), idx, valid, box)
 
     state, export, out, sensors = discover(program, xp, make, world, env_state0)
-    vel, acts, others = kinematics.split_outputs(out)
+    vel, acts, others = split_outputs(out)
     if vel is not None:
         kinematics.check_velocity(vel, b, n)
     for name, leaf in [*acts.items(), *others.items()]:

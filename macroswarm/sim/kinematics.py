@@ -21,24 +21,6 @@ import numpy as np
 MODES = ("round", "long")
 
 
-def split_outputs(out: Any) -> tuple[Any, dict[str, Any], dict[str, Any]]:
-    """``(velocity or None, actuators, other outputs)`` of a program's result.
-
-    A program returns a velocity field ``(B, N, 3)``, or a dict with ``"velocity"``, optionally
-    ``"actuators"`` (a dict of fields) and any other named outputs.
-    """
-    if isinstance(out, dict):
-        acts = out.get("actuators", {})
-        if not isinstance(acts, dict):
-            raise ValueError(
-                "the program's 'actuators' output must be a dict of named fields, e.g. "
-                "{'heal': field}; got " + type(acts).__name__
-            )
-        others = {k: v for k, v in out.items() if k not in ("velocity", "actuators")}
-        return out.get("velocity"), dict(acts), others
-    return out, {}, {}
-
-
 def check_velocity(v: Any, b: int, n: int) -> None:
     """Raise a ValueError unless ``v`` (an array or a shape struct) is ``(B, N, 3)``."""
     shape = tuple(getattr(v, "shape", ()))

@@ -2,11 +2,11 @@
 
 Like ScaFi's ``gridLike`` simulator: devices at given positions, unit-disk neighbours within a
 communication radius, no movement, no loss. It runs on the round runtime of
-:mod:`macroswarm.engine` — the same environment builder, inbox protocol, commit, schedules,
-structure discovery, jit cache and input checks as :class:`~macroswarm.sim.Simulation` — with
-a :class:`~macroswarm.engine.GatherInbox` (every neighbour's last committed export). On numpy
-the rounds are a Python loop over whole-network array operations; on JAX the whole run is one
-jitted ``lax.scan``.
+:mod:`macroswarm.engine` — the same platform round (:func:`~macroswarm.engine.aggregate`),
+environment builder, inbox protocol, schedules, structure discovery, jit cache and input checks
+as :class:`~macroswarm.sim.Simulation` — with a :class:`~macroswarm.engine.GatherInbox` (every
+neighbour's last committed export). On numpy the rounds are a Python loop over whole-network
+array operations; on JAX the whole run is one jitted ``lax.scan``.
 
 Example:
     >>> from macroswarm.sim import Network
@@ -25,15 +25,16 @@ from typing import Any
 import numpy as np
 
 from ..core import backend as _backend
-from ..core.round import discover, evaluate
+from ..core.round import discover
 from ..core.tree import tree_map
 from ..engine import schedule as _schedule
 from ..engine.checks import device_sensors, positive_dt, positive_int, replica_seeds
-from ..engine.commit import check_structure, tree_where
+from ..engine.commit import commit
 from ..engine.env import round_env
 from ..engine.inbox import EmptyInbox, GatherInbox
 from ..engine.jit import JitCache
-from ..engine.pytree import ensure_registered, pytree, replace
+from ..engine.platform import aggregate
+from ..engine.pytree import ensure_registered, pytree
 from ..engine.schedule import Schedule
 from .deployments import box_sides, grid_positions, uniform_box
 from .search import unit_disk_neighbours
@@ -366,7 +367,9 @@ def _as_schedule(schedule: Any, dt: float, p: float, rounds: int, shape: tuple) 
 def make_step(
     program: Callable[[], Any], xp: Any, kind: str, p: float, dt: float, all_fire: bool
 ) -> Callable[[NetworkInputs, NetworkState, Any], tuple[NetworkState, Any]]:
-    """``step(inputs, state, index) -> (state', outputs)``: one tick of a :class:`Network`.
+    """``step(inputs, state, index) -> (state', outputs)``: one tick of a :class:`Network`: who
+    fires, then the platform round (:func:`~macroswarm.engine.aggregate`), whose export and
+    outputs are committed where fired.
 
     ``index`` counts the ticks of this run (it indexes an explicit schedule). With
     ``all_fire`` (synchronous rounds at the tick rate) every device commits without selection
@@ -375,13 +378,21 @@ def make_step(
 
     def step(inp: NetworkInputs, c: NetworkState, index: Any) -> tuple[NetworkState, Any]:
         i = c.tick
-        t = i * dt
+        fire, nxt = None, c.next_time  # None: every device fires (no selections)
+        if not all_fire:
+            first, _ = _schedule.first_round(xp, kind, inp.seeds, inp.ids, inp.period)
+            nxt0 = xp.where(c.next_time > -np.inf, c.next_time, first)
+            due, nxt = _schedule.advance(
+                xp, kind, nxt0, inp.phase, i, dt, inp.seeds, inp.ids, inp.period,
+                p=p, mask=inp.mask, index=index,
+            )  # fmt: skip
+            fire = due & (nxt0 < inp.until)
         env = round_env(
             xp,
             ids=inp.ids,
             seeds=inp.seeds,
             tick=i,
-            time=t,
+            time=i * dt,
             # synchronous rounds are exactly dt apart (time - last would add rounding error)
             dt=dt if all_fire else None,
             last_round=c.last_time,
@@ -390,29 +401,15 @@ def make_step(
             nbr_vector=inp.nbr_vector,
             nbr_valid=inp.nbr_valid,
             nbr_distance=inp.nbr_distance,
-            inbox=GatherInbox(c.export, inp.flat),
+            inbox=GatherInbox(c.export, inp.flat, inp.nbr_valid),
         )
-        out, ex2, st2 = evaluate(program, env, c.state)
-        if all_fire:
-            check_structure(st2, c.state)
-            check_structure(ex2, c.export)
-            new = replace(c, state=st2, export=ex2, outputs=out, last_time=env.time, tick=i + 1)
-            return new, out
-        first, _ = _schedule.first_round(xp, kind, inp.seeds, inp.ids, inp.period)
-        nxt0 = xp.where(c.next_time > -np.inf, c.next_time, first)
-        due, nxt = _schedule.advance(
-            xp, kind, nxt0, inp.phase, i, dt, inp.seeds, inp.ids, inp.period,
-            p=p, mask=inp.mask, index=index,
-        )  # fmt: skip
-        fire = due & (nxt0 < inp.until)
-        state = tree_where(xp, fire, st2, c.state)
-        export = tree_where(xp, fire, ex2, c.export)
-        outs = tree_where(xp, fire, out, c.outputs)
+        r = aggregate(program, env, c.state, fire=fire, export=c.export)
+        outs = commit(xp, fire, r.outputs, c.outputs)
         new = NetworkState(
-            state=state,
-            export=export,
+            state=r.state,
+            export=commit(xp, fire, r.export, c.export),
             outputs=outs,
-            last_time=xp.where(fire, env.time, c.last_time),
+            last_time=commit(xp, fire, env.time, c.last_time),
             tick=i + 1,
             next_time=nxt,
         )

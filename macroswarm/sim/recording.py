@@ -33,7 +33,6 @@ from typing import Any
 
 import numpy as np
 
-from ..metrics.frame import Frame  # noqa: F401  (merge bridge: sim/tick.py imports it from here)
 from .metric_file import FILE, MetricsFile, MetricSink, PartialParquet
 
 # -- columns ----------------------------------------------------------------------------------

@@ -8,8 +8,9 @@ Order of a tick ``i`` at time ``t = i · dt``:
    previous topology;
 2. rounds: who fires in ``[t, t + dt)`` (:mod:`macroswarm.engine.schedule`);
 3. perception: sensed position and neighbour vectors (with noise), environment sensors;
-4. the program is evaluated for every device; the devices that fire commit their state,
-   export, outputs and actuation goals; the others keep theirs (:mod:`macroswarm.engine.commit`);
+4. the platform round (:func:`macroswarm.engine.platform.aggregate`): the program is
+   evaluated for every device; the devices that fire commit their state, export, outputs and
+   actuation goals; the others keep theirs;
 5. network: this tick's exports enter the ring; every fired sender's export is delivered to
    each neighbour unless lost (read from tick ``i + 1`` on);
 6. actuation: valid goals are applied (clamped), the environment reacts to the actuators, and
@@ -28,15 +29,15 @@ from dataclasses import replace as _replace
 from typing import Any
 
 from ..core.context import RoundEnv
-from ..core.round import evaluate
 from ..engine import inbox
 from ..engine import schedule as _schedule
-from ..engine.commit import tree_replace, tree_where
+from ..engine.commit import commit
 from ..engine.env import round_env
+from ..engine.platform import aggregate
 from ..engine.pytree import replace
+from ..metrics.frame import Frame
 from . import faults, kinematics, perception
 from .environment import Environment
-from .recording import Frame
 from .search import SearchPlan, dense_jax, search
 from .search.ranges import next_ranges
 from .state import SimState, World
@@ -232,48 +233,37 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
     )  # fmt: skip
     fire = due & alive & (s.next < w.until)
 
-    # 3.-4. perception and the program
+    # 3.-4. perception and the platform round (evaluate, check, split, commit where fired)
     env, sensors = make_env(spec, xp, w, s, alive, idx, valid, box)
     pos = s.pos
-    out, ex2, st2 = evaluate(spec.program, env, state)
-    vel, acts, others = kinematics.split_outputs(out)
+    fired = None if spec.all_fire else fire  # None: fire is all true (no (B, N) selections)
+    r = aggregate(spec.program, env, state, fire=fired)
+    vel = r.velocity
     goal = s.goal
     nonfinite, bad_tick, bad = s.nonfinite, s.bad_tick, s.bad
     if vel is not None:
         clamped, broken = kinematics.clamp_checked(xp, vel, w.max_speed)
-        if not spec.all_fire:
-            broken = broken & fire
+        if fired is not None:
+            broken = broken & fired
         n_bad = broken.sum(axis=1)
         first = (bad_tick < 0) & (n_bad > 0)
         nonfinite = nonfinite + n_bad
         bad_tick = xp.where(first, i, bad_tick)
         bad = xp.where(first[:, None], broken, bad)
-    if spec.all_fire:  # fire is all true: commit everything (no (B, N) selections)
-        state = tree_replace(xp, st2, state)
-        outs = tree_replace(xp, others, s.out) if others else s.out
-        if vel is not None:
-            goal = tree_replace(xp, clamped, goal)
-        held = {k: tree_replace(xp, acts[k], a) for k, a in s.acts.items()}
-        last = xp.full(s.last.shape, t)
-    else:
-        state = tree_where(xp, fire, st2, state)
-        outs = tree_where(xp, fire, others, s.out) if others else s.out
-        if vel is not None:
-            goal = xp.where(fire[..., None], clamped, goal)
-        held = {
-            k: xp.where(fire.reshape(fire.shape + (1,) * (a.ndim - 2)), acts[k].astype(a.dtype), a)
-            for k, a in s.acts.items()
-        }
-        last = xp.where(fire, t, s.last)
+        goal = commit(xp, fired, clamped, goal)
+    state = r.state
+    outs = commit(xp, fired, r.others, s.out) if r.others else s.out
+    held = {
+        k: commit(xp, fired, xp.asarray(r.actuators[k], dtype=a.dtype), a)
+        for k, a in s.acts.items()
+    }
+    last = commit(xp, fired, env.time, s.last)
 
     # 5. network
     lossless = spec.h == 1 and not spec.loss
-    ring = inbox.write_ring(
-        xp, s.ring, ex2, i % spec.h, fire if lossless and not spec.all_fire else None
-    )
-    sender = None if spec.all_fire else fire  # all fired: no gather of the senders' flags
-    edge, sent, delivered = inbox.deliver(
-        xp, s.edge, idx, valid, sender, i, w.seeds, w.ids, w.loss if spec.loss else None
+    ring = inbox.write_ring(xp, s.ring, r.export, i % spec.h, fired if lossless else None)
+    edge, sent, delivered = inbox.deliver(  # fired None: no gather of the senders' flags
+        xp, s.edge, idx, valid, fired, i, w.seeds, w.ids, w.loss if spec.loss else None
     )
 
     # 6. actuation, and the next tick's network
