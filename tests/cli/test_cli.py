@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import call
 
 from macroswarm import cli
 from macroswarm.experiments import progress
@@ -23,18 +24,6 @@ from macroswarm.viz import trace
 
 ALL = sorted(scenarios())
 SHORT = "flocking-toy"  # a cheap scenario for the error cases
-
-
-@pytest.fixture(autouse=True)
-def _no_jax_cache(monkeypatch: pytest.MonkeyPatch) -> None:
-    """In-process runs keep nothing under the user's cache (tested in a subprocess below)."""
-    monkeypatch.setenv("MACROSWARM_JAX_CACHE", "off")
-
-
-def call(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def leftovers(folder: Path) -> list[str]:

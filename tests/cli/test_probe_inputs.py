@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from cli_helpers import call
 
-from macroswarm import cli
 from macroswarm.core import vec
 from macroswarm.experiments import RunConfigError, run_scenario
 from macroswarm.experiments import run as runmod
@@ -20,17 +20,6 @@ from macroswarm.sim import Simulation, deployments
 
 TINY = ["--set", "n=5", "--duration", "2"]
 """flocking-toy at 5 devices for 2 s: a run of a fraction of a second."""
-
-
-@pytest.fixture(autouse=True)
-def _no_jax_cache(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("MACROSWARM_JAX_CACHE", "off")
-
-
-def call(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def grid_build(n: int, metrics: dict[str, Any]) -> Any:

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_helpers import call
 
 from macroswarm import cli
 from macroswarm.experiments.grid import ExperimentError
@@ -23,17 +24,6 @@ from macroswarm.experiments.reproduce_cli import run as reproduce
 from macroswarm.files import OutputError, Staging, check_target, stale_stagings
 
 SHORT = "flocking-toy"  # a cheap scenario
-
-
-@pytest.fixture(autouse=True)
-def _no_jax_cache(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("MACROSWARM_JAX_CACHE", "off")
-
-
-def call(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # -- reproduce --publish and --out ----------------------------------------------------------

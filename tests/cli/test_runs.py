@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from cli_helpers import call
 
 from macroswarm import cli
 from macroswarm.experiments import RunConfigError, run_scenario
@@ -47,17 +48,6 @@ patrol = Scenario(
 )
 drift = Scenario(name="drift", summary="another", params=patrol.params, build=build)
 """
-
-
-@pytest.fixture(autouse=True)
-def _no_jax_cache(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("MACROSWARM_JAX_CACHE", "off")
-
-
-def call(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def tables(folder: Path) -> dict[str, object]:
