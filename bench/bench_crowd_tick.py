@@ -72,8 +72,8 @@ def search_alone(sim, snap: np.ndarray) -> None:
     import jax
     import jax.numpy as jnp
 
-    from macroswarm.sim.search import initial_plan, search
-    from macroswarm.sim.search.ranges import settled_ranges
+    from macroswarm.sim.world.search import initial_plan, search
+    from macroswarm.sim.world.search.ranges import settled_ranges
 
     pos = snap[None]
     r = np.asarray(sim.radius, float).reshape(1)

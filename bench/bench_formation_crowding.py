@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from macroswarm.scenarios._formation_large import lattice  # noqa: E402
-from macroswarm.sim.search import unit_disk_neighbours  # noqa: E402
+from macroswarm.sim.world.search import unit_disk_neighbours
 from macroswarm.swarm.pattern import VShape  # noqa: E402
 
 RANGE, SPEED, GAIN = 200.0, 5.5, 0.5

@@ -31,7 +31,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 def devices(scenario: str, params: dict) -> int:
     """Devices of one replica of a cell."""
-    from macroswarm.experiments.batching import build_cell
+    from macroswarm.experiments.sweeps.batching import build_cell
 
     sim, _, _ = build_cell(scenario, params, [0], "numpy", 1.0)
     return sim.n
@@ -69,8 +69,8 @@ class BatchClock:
 
 def full_plan(preset: str, backend: str) -> list[dict]:
     """The full preset's batches (planned on numpy probes, not run): family, B, N, duration."""
-    from macroswarm.experiments.batching import plan_jobs
-    from macroswarm.experiments.lmcs2025 import studies
+    from macroswarm.experiments.reproduce.lmcs2025.studies import studies
+    from macroswarm.experiments.sweeps.batching import plan_jobs
 
     sts = studies(preset, "full", backend)
     planned, _ = plan_jobs([(s.experiment, s.experiment.cells(), s.capacity) for s in sts])
@@ -135,9 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     warm = bool(a.warm) and Path(a.warm).is_dir() and any(Path(a.warm).iterdir())
     os.environ["MACROSWARM_JAX_CACHE"] = a.warm or tempfile.mkdtemp(prefix="bench-jax-cache-")
-    from macroswarm.experiments import runners
-    from macroswarm.experiments.lmcs2025 import studies
-    from macroswarm.experiments.reproduce import reproduce
+    from macroswarm.experiments.reproduce.driver import reproduce
+    from macroswarm.experiments.reproduce.lmcs2025.studies import studies
+    from macroswarm.experiments.sweeps import runners
 
     clock = BatchClock()
     runners.LocalRunner.results = clock.wrap(runners.LocalRunner.results)

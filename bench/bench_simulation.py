@@ -35,7 +35,8 @@ import numpy as np
 
 from macroswarm.core import ZERO, Field, mid, mux, nbr_vector, norm, random_direction, sense
 from macroswarm.lib import C, G_along, IdMap, broadcast, gradient
-from macroswarm.sim import Network, Simulation, deployments
+from macroswarm.sim import Network, Simulation
+from macroswarm.sim.world import deployments
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

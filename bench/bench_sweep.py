@@ -2,7 +2,8 @@
 
 The paper's V-shape block (49 drones, 7×7 jittered lattice, 200 m range, 5.5 m/s) over
 D ∈ {0, 0.1, 0.2, 0.4, 0.7} × P ∈ {0, 1, 5, 10} m (20 cells) × S seeds, ``--duration``
-simulated seconds, samples every 10 s, through :func:`macroswarm.experiments.sweep.run_sweep`:
+simulated seconds, samples every 10 s, through
+:func:`macroswarm.experiments.sweeps.sweep.run_sweep`:
 
 * **shared**: the default planning — the 20 cells differ only in per-replica values, so they
   run as ONE Simulation of B = 20·S replicas (one JAX compilation);
@@ -29,8 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from macroswarm.experiments.grid import Experiment
-from macroswarm.experiments.sweep import run_sweep
+from macroswarm.experiments.sweeps.grid import Experiment
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 RESULTS = Path(__file__).resolve().parent / "results"
 D = [0.0, 0.1, 0.2, 0.4, 0.7]

@@ -64,7 +64,7 @@ def stages() -> dict[str, float]:
     from macroswarm.engine import inbox
 
     jnp = get("jax")
-    from macroswarm.sim.search import SearchPlan, search
+    from macroswarm.sim.world.search import SearchPlan, search
 
     plan = SearchPlan(K)
     p0, p1 = jnp.asarray(positions()), jnp.asarray(positions(0, 8.0))

@@ -39,7 +39,8 @@ import numpy as np
 
 from macroswarm.core import mid
 from macroswarm.files import atomic, write_json
-from macroswarm.sim import Failures, Simulation, deployments
+from macroswarm.sim import Failures, Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.pattern import VShape, distance_based, formation, id_based
 
 RESULTS = Path(__file__).resolve().parent / "results"

@@ -22,7 +22,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from macroswarm.core import ZERO, mid, normalize, rep, sense  # noqa: E402
-from macroswarm.sim import Environment, Obstacles, Simulation, deployments  # noqa: E402
+from macroswarm.sim import Environment, Obstacles, Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.flocking import OneHopNeighbourhoodWithinRange, separation  # noqa: E402
 from macroswarm.swarm.movement import (  # noqa: E402
     brownian,

@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from macroswarm.core import from_angle, mid, mux, random_uniform, rep
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.consensus import consensus
 
 LEADER, CHOICES, FAVOURITE = 24, 10, 3

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from macroswarm.core import vec
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 
 
 def program():

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from macroswarm.core import mux, norm, normalize, sense
-from macroswarm.sim import Environment, Obstacles, Simulation, deployments
+from macroswarm.sim import Environment, Obstacles, Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.movement import brownian, go_to, maintain_trajectory, obstacle_avoidance
 
 CENTRES = np.array([[60.0, 60.0], [140.0, 60.0], [60.0, 140.0], [140.0, 140.0]])

@@ -20,7 +20,8 @@ import math
 import numpy as np
 
 from macroswarm.core import ZERO, mid, rep
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.pattern import (
     Circle,
     Line,

@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from macroswarm.core import ZERO, normalize, rep
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.flocking import OneHopNeighbourhoodWithinRange, separation
 from macroswarm.swarm.movement import go_to
 

@@ -29,7 +29,8 @@ import numpy as np
 from macroswarm.core import ZERO, mid, mux, norm, rep, sense
 from macroswarm.lib import C, broadcast, count_in, gradient
 from macroswarm.metrics import paper
-from macroswarm.sim import Alarms, Environment, Simulation, deployments
+from macroswarm.sim import Alarms, Environment, Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.flocking import separation
 from macroswarm.swarm.movement import explore, go_to
 from macroswarm.swarm.neighbourhood import OneHopNeighbourhoodWithinRange

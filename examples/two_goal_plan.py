@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.movement import go_to, is_close
 from macroswarm.swarm.planning import execute, plan
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from macroswarm.core import branch, mid, rep
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.leader import align_with_leader
 from macroswarm.swarm.movement import brownian
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from macroswarm.core import normalize, rep
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.flocking import OneHopNeighbourhood, cucker_smale, vicsek
 from macroswarm.swarm.movement import brownian
 

@@ -275,7 +275,7 @@ def _carry_bits(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> An
     """JAX, ``N <= 512``: each receiver's old neighbours as a bitmask of ids (``W`` 64-bit
     words); a new sender ``q`` was an old neighbour iff its bit is set, and its old slot is
     ``1 +`` the number of old neighbours with smaller ids (valid slots are a prefix in
-    ascending id order, :mod:`macroswarm.sim.search.slots`): a popcount and one gather per new
+    ascending id order, :mod:`macroswarm.sim.world.search.slots`): a popcount and one gather per new
     slot instead of ``K - 1`` compares. Measured 0.47 ms against 0.93-1.19 ms for
     :func:`_carry_compare` at B = 80, N = 49, K = 33 (bench/bench_tick.py).
     """

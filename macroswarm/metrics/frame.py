@@ -27,7 +27,7 @@ class Frame:
         velocity: ``(B, N, 3)`` applied velocities, m/s.
         alive: ``(B, N)`` bool, devices not removed.
         outputs: the recorded values by name, ``(B, N, ...)``.
-        env: the environment's state by name (see :mod:`macroswarm.sim.environment`), e.g.
+        env: the environment's state by name (see :mod:`macroswarm.sim.world.environment`), e.g.
             ``alarms_active``.
         time: the simulated time, s (a scalar).
     """

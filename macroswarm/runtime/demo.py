@@ -64,7 +64,8 @@ def _line_deviation(frame: Any, xp: Any) -> Any:
 
 
 def _build_line(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    from ..sim import Simulation, deployments
+    from ..sim import Simulation
+    from ..sim.world import deployments
 
     n = int(p["rows"]) * int(p["cols"])
     end = ((int(p["cols"]) - 1) * p["step"], (int(p["rows"]) - 1) * p["step"])

@@ -7,7 +7,7 @@ for the paper's 8×8 and 9×9); the centre device (id 24 for 7×7,
 20 km/h (5.5 m/s) top speed; the artifact's values (350 m / 250 m range, ~1 m/s) are a
 ``--set`` away. ``noise_model`` chooses the perception noise: ``pair`` (a draw per neighbour
 vector, the default) or ``position`` (the paper's: perceived positions; see
-:mod:`macroswarm.sim.perception`).
+:mod:`macroswarm.sim.world.perception`).
 
 Metrics. The paper's (Sect. 6.1, :mod:`macroswarm.metrics.paper`), from the true positions:
 

@@ -9,7 +9,7 @@ takes about ``n/2 × spacing / max_speed`` simulated seconds to form. The defaul
 the scalable :data:`~macroswarm.swarm.pattern.tree_ranked` (O(K) messages; ``--set
 allocation=id`` ships the whole swarm's membership in every message, O(N)).
 
-``adaptive_range`` (default 20; see :mod:`macroswarm.sim.search.ranges`): a drone with more
+``adaptive_range`` (default 20; see :mod:`macroswarm.sim.world.search.ranges`): a drone with more
 than that many devices in range lowers its range toward that many; elsewhere it keeps the unit
 disk, and ``--set adaptive_range=0`` keeps the unit disk throughout. A value below the
 lattice's neighbours one step away (4; fewer on a lattice of one or two rows) is refused

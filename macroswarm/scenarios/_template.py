@@ -124,8 +124,8 @@ def centre_id(p: Mapping[str, Any]) -> int:
 
 def lattice(p: Mapping[str, Any]) -> Any:
     """The jittered lattice of ``p`` (:func:`lattice_shape`; ``step`` and ``jitter``, m),
-    corner at the origin, rows along y: a :func:`macroswarm.sim.deployments.grid`."""
-    from ..sim import deployments
+    corner at the origin, rows along y: a :func:`macroswarm.sim.world.deployments.grid`."""
+    from ..sim.world import deployments
 
     rows, cols = lattice_shape(p)
     end = ((cols - 1) * p["step"], (rows - 1) * p["step"])
@@ -134,8 +134,8 @@ def lattice(p: Mapping[str, Any]) -> Any:
 
 def uniform(n: int, side: float) -> Any:
     """``n`` devices uniform in a ``side`` × ``side`` m square, corner at the origin (a fresh
-    draw per seed): a :func:`macroswarm.sim.deployments.uniform_box`."""
-    from ..sim import deployments
+    draw per seed): a :func:`macroswarm.sim.world.deployments.uniform_box`."""
+    from ..sim.world import deployments
 
     return deployments.uniform_box(n, (0.0, 0.0), (side, side))
 
@@ -174,7 +174,8 @@ def build_run(
         **simulation: Simulation keywords that replace what ``p`` gives (a value computed from
             the parameters, or a parameter of the scenario's that shares a platform name).
     """
-    from ..sim import Failures, Simulation, deployments
+    from ..sim import Failures, Simulation
+    from ..sim.world import deployments
 
     deployment = deployments.resolve(deployment)
     n = deployment.n

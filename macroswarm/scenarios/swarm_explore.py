@@ -30,7 +30,7 @@ def program_of(size: float, velocity: float):
 
 def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """Simulation and run options from the resolved parameters."""
-    from ..sim import deployments
+    from ..sim.world import deployments
 
     size = p["size"]
     c = size / 2.0

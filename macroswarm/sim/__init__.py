@@ -6,14 +6,14 @@ fire. What a metric sees at a sample, :class:`~macroswarm.metrics.Frame`, is in
 """
 
 from ..engine.schedule import Schedule
-from . import deployments
-from .environment import Alarms, Environment, Obstacles
-from .faults import Failures
-from .network import Network, NetworkState, RunResult
-from .recording import Samples
-from .result import ResultError, SimulationResult
-from .simulation import Simulation
-from .state import SimState, World
+from .driver.network import Network, NetworkState, RunResult
+from .driver.simulation import Simulation
+from .driver.state import SimState, World
+from .recording.recorder import Samples
+from .recording.result import ResultError, SimulationResult
+from .world import deployments
+from .world.environment import Alarms, Environment, Obstacles
+from .world.faults import Failures
 
 __all__ = [
     "Alarms",

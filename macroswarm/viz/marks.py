@@ -45,7 +45,7 @@ COVERAGE_METRICS = ("occupied", "coverage")
 
 def alarms_of(env: dict[str, Any], config: dict[str, Any], duration: float) -> list[np.ndarray]:
     """Per replica ``(A, 3)``: x, y and spawn time of every alarm that appears in the run."""
-    from ..sim.environment import Alarms
+    from ..sim.world.environment import Alarms
 
     spec = env["alarms"]
 

@@ -167,7 +167,7 @@ def world_of(
     out: dict[str, Any] = {}
     if environment is None:
         return out
-    from ..sim.environment import Obstacles
+    from ..sim.world.environment import Obstacles
 
     for comp in getattr(environment, "components", ()):
         if isinstance(comp, Obstacles):

@@ -17,7 +17,7 @@ import pytest
 from cli_helpers import call
 
 from macroswarm import cli
-from macroswarm.experiments import progress
+from macroswarm.experiments.runs import progress
 from macroswarm.files import Staging
 from macroswarm.scenarios import Param, Scenario, load_errors, registry, scenarios
 from macroswarm.viz import trace
@@ -314,7 +314,7 @@ def test_failing_run_leaves_nothing(
 def test_failure_while_saving_leaves_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from macroswarm.experiments import run as run_module
+    from macroswarm.experiments.runs import run as run_module
 
     real = run_module.write_json
 

@@ -14,7 +14,7 @@ pytest.importorskip("aiohttp", reason="--live needs aiohttp")
 
 from macroswarm import cli  # noqa: E402
 from macroswarm.experiments import run_scenario  # noqa: E402
-from macroswarm.experiments.live import LIVE_CHUNK_TICKS, LiveRun, live_chunk  # noqa: E402
+from macroswarm.experiments.runs.live import LIVE_CHUNK_TICKS, LiveRun, live_chunk  # noqa: E402
 from macroswarm.viz.viewer import unpack  # noqa: E402
 
 SHORT = ["--duration", "40"]

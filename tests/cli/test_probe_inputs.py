@@ -13,10 +13,11 @@ from cli_helpers import call
 
 from macroswarm.core import vec
 from macroswarm.experiments import RunConfigError, run_scenario
-from macroswarm.experiments import run as runmod
+from macroswarm.experiments.runs import run as runmod
 from macroswarm.metrics import nearest, speed
 from macroswarm.scenarios import Param, Scenario, load_errors, scenarios
-from macroswarm.sim import Simulation, deployments
+from macroswarm.sim import Simulation
+from macroswarm.sim.world import deployments
 
 TINY = ["--set", "n=5", "--duration", "2"]
 """flocking-toy at 5 devices for 2 s: a run of a fraction of a second."""

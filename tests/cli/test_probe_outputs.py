@@ -17,10 +17,10 @@ import pytest
 from cli_helpers import call
 
 from macroswarm import cli
-from macroswarm.experiments.grid import ExperimentError
-from macroswarm.experiments.report import MARKER, TITLE, is_report, render
-from macroswarm.experiments.reproduce import check_publish, publish
-from macroswarm.experiments.reproduce_cli import run as reproduce
+from macroswarm.experiments.reproduce.cli import run as reproduce
+from macroswarm.experiments.reproduce.driver import check_publish, publish
+from macroswarm.experiments.reproduce.report import MARKER, TITLE, is_report, render
+from macroswarm.experiments.sweeps.grid import ExperimentError
 from macroswarm.files import OutputError, Staging, check_target, stale_stagings
 
 SHORT = "flocking-toy"  # a cheap scenario

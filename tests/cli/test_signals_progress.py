@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from macroswarm.experiments import progress
+from macroswarm.experiments.runs import progress
 
 
 def test_sigterm_cleans_up_and_says_how_far_it_got(tmp_path: Path) -> None:

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from macroswarm.experiments.batching import plan, run_batch, shareable_params
-from macroswarm.experiments.fingerprint import TrackedParams, fingerprint
-from macroswarm.experiments.grid import Experiment
+from macroswarm.experiments.runs.fingerprint import TrackedParams, fingerprint
+from macroswarm.experiments.sweeps.batching import plan, run_batch, shareable_params
+from macroswarm.experiments.sweeps.grid import Experiment
 
 BASE = {"record_every": 5.0, "failure_at": 15.0}
 
@@ -121,7 +121,7 @@ def test_shareable_params_tells_per_replica_parameters_from_program_ones():
 def test_batches_of_one_group_share_the_compiled_program_and_give_the_same_numbers():
     from jax import monitoring
 
-    from macroswarm.experiments import batching
+    from macroswarm.experiments.sweeps import batching
 
     exp = Experiment(
         "v-shape",
@@ -168,10 +168,11 @@ def test_batches_of_one_group_share_the_compiled_program_and_give_the_same_numbe
     assert len({round(float(v), 9) for v in slot.values()}) == 3  # the cells' own parameters
 
 
-def test_share_compiled_refuses_another_shape():
+def test_sharing_refuses_another_shape():
     import pytest
 
-    from macroswarm.sim import Simulation, deployments
+    from macroswarm.sim import Simulation
+    from macroswarm.sim.world import deployments
 
     a = Simulation(
         lambda: {}, deployments.uniform_box(9, (0.0, 0.0), (50.0, 50.0)), replicas=2, radius=20.0
@@ -180,11 +181,11 @@ def test_share_compiled_refuses_another_shape():
         lambda: {}, deployments.uniform_box(9, (0.0, 0.0), (50.0, 50.0)), replicas=3, radius=20.0
     )
     with pytest.raises(ValueError, match=r"\(replicas, devices, backend\) = \(3, 9, 'numpy'\)"):
-        b.share_compiled(a)
+        b.sharing(a)
 
 
 def test_promote_moves_a_lone_program_to_the_bigger_one_of_its_size():
-    from macroswarm.experiments.batching import _promote
+    from macroswarm.experiments.sweeps.batching import _promote
 
     noise, both, fail = (True, False, 0, False), (True, True, 5, False), (False, False, 0, True)
     # a formation group: noise only, then noise + loss four times, then the failure cells
@@ -207,7 +208,7 @@ def test_promote_moves_a_lone_program_to_the_bigger_one_of_its_size():
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
 def test_models_switched_on_at_zero_give_the_same_numbers(backend):
-    from macroswarm.experiments.batching import build_cell
+    from macroswarm.experiments.sweeps.batching import build_cell
     from macroswarm.scenarios import get
 
     runs = []
@@ -215,17 +216,15 @@ def test_models_switched_on_at_zero_give_the_same_numbers(backend):
         params = get("v-shape").resolve({"record_every": 5.0})
         # 20 s: before the neighbour capacity grows (tick 25), whose recompile JAX would redo
         sim, run, _ = build_cell("v-shape", params, (3, 4), backend, 20.0)
-        sim.always_on = models
+        sim = sim.replace(always_on=models)
         assert sim.switches[:2] == (bool(models), bool(models))
         runs.append(sim.run(duration=20.0, **run))
     for m, v in runs[0].metrics.items():
         np.testing.assert_array_equal(np.asarray(v), np.asarray(runs[1].metrics[m]), err_msg=m)
     np.testing.assert_array_equal(np.asarray(runs[0].positions), np.asarray(runs[1].positions))
-    sim.always_on = "loss"  # (one model by name)
-    assert sim.switches[:2] == (False, True)
-    sim.always_on = ("failures",)
+    assert sim.replace(always_on="loss").switches[:2] == (False, True)  # (one model by name)
     with pytest.raises(ValueError, match="'noise' and/or 'loss'"):
-        _ = sim.switches
+        sim.replace(always_on=("failures",))
 
 
 def test_a_jax_batch_joins_the_program_of_its_group_and_keeps_its_numbers():

@@ -13,12 +13,12 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
-from macroswarm.experiments import runners  # noqa: E402
-from macroswarm.experiments.batching import plan, run_batch  # noqa: E402
-from macroswarm.experiments.dataset import Dataset  # noqa: E402
-from macroswarm.experiments.grid import Experiment, ExperimentError  # noqa: E402
-from macroswarm.experiments.runners import DaskRunner  # noqa: E402
-from macroswarm.experiments.sweep import run_sweep  # noqa: E402
+from macroswarm.experiments.sweeps import runners
+from macroswarm.experiments.sweeps.batching import plan, run_batch
+from macroswarm.experiments.sweeps.dataset import Dataset
+from macroswarm.experiments.sweeps.grid import Experiment, ExperimentError
+from macroswarm.experiments.sweeps.runners import DaskRunner
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 
 @pytest.fixture(scope="module")

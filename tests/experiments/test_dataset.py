@@ -8,9 +8,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from macroswarm.experiments.dataset import Dataset, DatasetError
-from macroswarm.experiments.grid import Experiment
-from macroswarm.experiments.sweep import run_sweep
+from macroswarm.experiments.sweeps.dataset import Dataset, DatasetError
+from macroswarm.experiments.sweeps.grid import Experiment
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 BASE = {"record_every": 5.0}
 
@@ -134,7 +134,7 @@ def test_sigterm_leaves_whole_parts_and_resume_finishes(tmp_path):
     argv = [
         sys.executable,
         "-m",
-        "macroswarm.experiments.sweep_cli",
+        "macroswarm.experiments.sweeps.cli",
         "sweep",
         "v-shape",
         "--grid",

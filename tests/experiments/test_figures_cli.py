@@ -8,12 +8,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from macroswarm.experiments import figures
-from macroswarm.experiments.aggregate import final, summarise, t975
-from macroswarm.experiments.dataset import Dataset
-from macroswarm.experiments.grid import Experiment
-from macroswarm.experiments.sweep import run_sweep
-from macroswarm.experiments.sweep_cli import run
+from macroswarm.experiments.sweeps import figures
+from macroswarm.experiments.sweeps.aggregate import final, summarise, t975
+from macroswarm.experiments.sweeps.cli import run
+from macroswarm.experiments.sweeps.dataset import Dataset
+from macroswarm.experiments.sweeps.grid import Experiment
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 
 @pytest.fixture(scope="module")

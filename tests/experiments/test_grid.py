@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from macroswarm.experiments.grid import Cell, Experiment, ExperimentError, cell_seeds
+from macroswarm.experiments.sweeps.grid import Cell, Experiment, ExperimentError, cell_seeds
 
 
 def test_product_expands_every_combination_in_order():

@@ -7,11 +7,11 @@ import pytest
 
 pytest.importorskip("jax")
 
-from macroswarm.experiments.dataset import Dataset  # noqa: E402
-from macroswarm.experiments.grid import Experiment  # noqa: E402
-from macroswarm.experiments.sweep import run_sweep  # noqa: E402
-from macroswarm.sim import chunks  # noqa: E402
-from macroswarm.sim.groups import group_count  # noqa: E402
+from macroswarm.experiments.sweeps.dataset import Dataset
+from macroswarm.experiments.sweeps.grid import Experiment
+from macroswarm.experiments.sweeps.sweep import run_sweep
+from macroswarm.sim.driver import chunks
+from macroswarm.sim.world.groups import group_count
 
 
 def test_one_compilation_serves_many_cells_and_matches_numpy(tmp_path, monkeypatch):
@@ -29,7 +29,7 @@ def test_one_compilation_serves_many_cells_and_matches_numpy(tmp_path, monkeypat
     s = run_sweep(jx, tmp_path / "jax")
     assert s["done"] == 6 and s["batches"] == 1 and s["replicas"] == 12
     # one program of 6 cells x 2 seeds, compiled once (for one group of the replicas: the
-    # groups run at once, macroswarm.sim.groups)
+    # groups run at once, macroswarm.sim.world.groups)
     assert compiled == [12 // group_count(12, None)]
     npx = Experiment("vicsek", grid=grid, seeds=2, duration=10.0, base=base)
     run_sweep(npx, tmp_path / "np")

@@ -7,10 +7,10 @@ import numpy as np
 import pyarrow.compute as pc
 import pytest
 
-from macroswarm.experiments.batching import plan, run_batch
-from macroswarm.experiments.dataset import Dataset
-from macroswarm.experiments.grid import Experiment
-from macroswarm.experiments.sweep import SweepJob, run_sweep, run_sweeps
+from macroswarm.experiments.sweeps.batching import plan, run_batch
+from macroswarm.experiments.sweeps.dataset import Dataset
+from macroswarm.experiments.sweeps.grid import Experiment
+from macroswarm.experiments.sweeps.sweep import SweepJob, run_sweep, run_sweeps
 
 BASE = {"size": 3, "step": 40.0, "radius": 60.0, "record_every": 2.0, "failure_at": 4.0}
 
@@ -70,7 +70,7 @@ def test_the_same_cell_in_two_sweeps_runs_once_for_both(tmp_path):
 def test_different_structures_do_not_share():
     a = _exp({"loss": [0.0]})
     b = _exp({"size": [4]})  # another N
-    from macroswarm.experiments.batching import plan_jobs
+    from macroswarm.experiments.sweeps.batching import plan_jobs
 
     planned, errors = plan_jobs([(a, a.cells(), None), (b, b.cells(), None)])
     assert len(planned) == 2 and errors == [{}, {}]

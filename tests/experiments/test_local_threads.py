@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from macroswarm.experiments.dataset import Dataset
-from macroswarm.experiments.grid import Experiment, ExperimentError
-from macroswarm.experiments.runners import LocalRunner
-from macroswarm.experiments.sweep import run_sweep
+from macroswarm.experiments.sweeps.dataset import Dataset
+from macroswarm.experiments.sweeps.grid import Experiment, ExperimentError
+from macroswarm.experiments.sweeps.runners import LocalRunner
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 BASE = {"size": 3, "step": 40.0, "radius": 60.0, "record_every": 2.0}
 
@@ -50,8 +50,8 @@ def test_a_second_batch_of_a_program_waits_for_the_first_to_compile(monkeypatch)
     import threading
     import time
 
-    from macroswarm.experiments import runners
-    from macroswarm.experiments.batching import BatchSpec, CellRun
+    from macroswarm.experiments.sweeps import runners
+    from macroswarm.experiments.sweeps.batching import BatchSpec, CellRun
 
     log, lock = [], threading.Lock()
     release = {name: threading.Event() for name in ("a1", "a2", "b")}
@@ -138,7 +138,7 @@ def test_closing_worker_processes_mid_batch_stops_them_at_once():
     import time
 
     pytest.importorskip("jax")
-    from macroswarm.experiments.batching import BatchSpec, CellRun
+    from macroswarm.experiments.sweeps.batching import BatchSpec, CellRun
 
     exp = Experiment("v-shape", grid=[{}], seeds=2, duration=3000.0, base=BASE, backend="jax")
     c = exp.cells()[0]
@@ -163,10 +163,10 @@ def test_closing_worker_processes_mid_batch_stops_them_at_once():
 
 def test_a_batch_on_a_runner_thread_is_one_group(tmp_path, monkeypatch):
     # the runner already runs batches side by side: a batch it runs on a thread does not split
-    # its replicas into groups of its own (macroswarm.sim.groups); on the main thread it does
+    # its replicas into groups of its own (macroswarm.sim.world.groups); on the main thread it does
     pytest.importorskip("jax")
-    from macroswarm.sim import chunks
-    from macroswarm.sim.groups import group_count
+    from macroswarm.sim.driver import chunks
+    from macroswarm.sim.world.groups import group_count
 
     seen = []
     real = chunks._chunk

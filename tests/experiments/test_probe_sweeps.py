@@ -10,12 +10,12 @@ import re
 
 import pytest
 
-from macroswarm.experiments import grid as grid_mod
-from macroswarm.experiments import sweep as sweep_mod
-from macroswarm.experiments.dataset import Dataset
-from macroswarm.experiments.grid import Experiment, ExperimentError, count_cells
-from macroswarm.experiments.sweep import run_sweep
-from macroswarm.experiments.sweep_cli import MAX_RUNS, run
+from macroswarm.experiments.sweeps import grid as grid_mod
+from macroswarm.experiments.sweeps import sweep as sweep_mod
+from macroswarm.experiments.sweeps.cli import MAX_RUNS, run
+from macroswarm.experiments.sweeps.dataset import Dataset
+from macroswarm.experiments.sweeps.grid import Experiment, ExperimentError, count_cells
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 TINY = ["--duration", "2", "--set", "n=4"]  # flocking-toy: 4 devices, 2 ticks of 1 s
 

@@ -6,9 +6,9 @@ import dataclasses
 
 import pytest
 
-from macroswarm.experiments.grid import ExperimentError
-from macroswarm.experiments.lmcs2025 import studies
-from macroswarm.experiments.sweep import run_sweep
+from macroswarm.experiments.reproduce.lmcs2025.studies import studies
+from macroswarm.experiments.sweeps.grid import ExperimentError
+from macroswarm.experiments.sweeps.sweep import run_sweep
 
 
 def _by(sts):

@@ -7,8 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from macroswarm.experiments.report import evaluate, render, to_json, write_report
-from macroswarm.experiments.report_claims import (
+from macroswarm.experiments.reproduce.lmcs2025.claims import (
     BETTER,
     CLAIMS,
     DIFFERS,
@@ -22,7 +21,8 @@ from macroswarm.experiments.report_claims import (
     same_as,
     time_order,
 )
-from macroswarm.experiments.report_data import Evidence, Series, steady
+from macroswarm.experiments.reproduce.report import evaluate, render, to_json, write_report
+from macroswarm.experiments.reproduce.report_data import Evidence, Series, steady
 
 TIMES = np.arange(10.0, 401.0, 10.0)  # 40 samples
 SEEDS = [11, 12, 13, 14, 15]

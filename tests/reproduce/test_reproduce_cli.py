@@ -6,8 +6,8 @@ import json
 import re
 import shutil
 
-from macroswarm.experiments.report_claims import CLAIMS
-from macroswarm.experiments.reproduce_cli import run
+from macroswarm.experiments.reproduce.cli import run
+from macroswarm.experiments.reproduce.lmcs2025.claims import CLAIMS
 
 
 def test_tiny_end_to_end_then_resume(tmp_path, capsys):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from macroswarm.experiments.batching import build_cell
+from macroswarm.experiments.sweeps.batching import build_cell
 from macroswarm.scenarios.registry import get
 from macroswarm.scenarios.rescue import PARAMS, PHASES, rescue_program
 from macroswarm.sim import Alarms, Environment, Simulation

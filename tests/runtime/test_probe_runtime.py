@@ -244,7 +244,7 @@ def test_progress_lines_off_a_terminal_and_a_bar_on_one(monkeypatch):
 def test_swarm_local_shows_progress_then_the_summary_and_records_its_kind(
     capsys, tmp_path, monkeypatch
 ):
-    from macroswarm.experiments.run import RunConfigError, read_run
+    from macroswarm.experiments.runs.run import RunConfigError, read_run
 
     monkeypatch.setattr(local, "PLAIN_EVERY", 0.2)
     out = tmp_path / "one"

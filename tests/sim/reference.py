@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from macroswarm.sim.search.cells_numpy import _squared_distance, _validate_inputs
+from macroswarm.sim.world.search.cells_numpy import _squared_distance, _validate_inputs
 
 
 def brute_force_neighbours(

@@ -11,9 +11,9 @@ import pytest
 from macroswarm.core import mid
 from macroswarm.lib import gradient
 from macroswarm.sim import Simulation
-from macroswarm.sim.search import SearchPlan, unit_disk_neighbours
-from macroswarm.sim.search.plan import initial_plan
-from macroswarm.sim.search.ranges import initial_ranges, next_ranges
+from macroswarm.sim.world.search import SearchPlan, unit_disk_neighbours
+from macroswarm.sim.world.search.plan import initial_plan
+from macroswarm.sim.world.search.ranges import initial_ranges, next_ranges
 
 
 def crowd(n: int, seed: int, replicas: int = 1) -> np.ndarray:
@@ -97,7 +97,7 @@ def test_jax_searches_equal_numpy() -> None:
     import jax
 
     from macroswarm.core.backend import get
-    from macroswarm.sim.search import cells_jax, dense_jax
+    from macroswarm.sim.world.search import cells_jax, dense_jax
 
     jnp = get("jax")  # 64-bit JAX, as the simulator runs it
     pos = crowd(300, 2, replicas=2)

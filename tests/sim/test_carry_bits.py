@@ -14,7 +14,7 @@ def test_jax_carry_matches_numpy(n: int) -> None:
     with removed devices and a capacity change (old slots wider than new)."""
     from macroswarm.core.backend import get
     from macroswarm.engine import inbox
-    from macroswarm.sim import search as topology
+    from macroswarm.sim.world import search as topology
 
     jnp = get("jax")
     rng = np.random.default_rng(n)
@@ -41,7 +41,7 @@ def test_slot_words_equal_neighbour_words_unless_cut(n: int) -> None:
     can keep the old slots), and differ where the capacity cut some neighbours."""
     from macroswarm.core.backend import get
     from macroswarm.engine import inbox
-    from macroswarm.sim.search import dense_jax, unit_disk_neighbours
+    from macroswarm.sim.world.search import dense_jax, unit_disk_neighbours
 
     jnp = get("jax")
     rng = np.random.default_rng(n)

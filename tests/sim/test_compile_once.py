@@ -8,7 +8,8 @@ import pytest
 
 from macroswarm.core import mid, random_direction, rep
 from macroswarm.lib import gradient
-from macroswarm.sim import Schedule, Simulation, deployments
+from macroswarm.sim import Schedule, Simulation
+from macroswarm.sim.world import deployments
 
 pytest.importorskip("jax")
 
@@ -41,7 +42,7 @@ def test_every_chunk_after_the_first_reuses_its_compiled_program(schedule, loss)
     sim = make(schedule, loss)
     r = sim.run(12.0, record=("d",), chunk=2)  # 6 chunks of 2 samples
     assert r.times.shape[0] == 12
-    fns = list(sim._compiled._fns.values())
+    fns = list(sim.runner.compiled._fns.values())
     assert len(fns) == 1
     assert fns[0]._cache_size() == 1  # 2: the second chunk was traced and compiled again
     # the numbers do not depend on the chunking
@@ -54,6 +55,6 @@ def test_a_user_loop_of_steps_compiles_one_step() -> None:
     world, state = sim.init(duration=10.0)
     for _ in range(3):
         state = sim.step(world, state)
-    fns = list(sim._compiled._fns.values())
+    fns = list(sim.runner.compiled._fns.values())
     assert len(fns) == 1 and fns[0]._cache_size() == 1
     assert int(np.asarray(state.tick)) == 3

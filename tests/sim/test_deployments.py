@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from macroswarm.sim import deployments
+from macroswarm.sim.world import deployments
 
 SEEDS = np.arange(5, dtype=np.uint64)
 

@@ -10,7 +10,8 @@ import pytest
 
 from macroswarm.core import mid, nbr_vector, normalize, random_direction, sense
 from macroswarm.lib import gradient
-from macroswarm.sim import Failures, Schedule, Simulation, deployments
+from macroswarm.sim import Failures, Schedule, Simulation
+from macroswarm.sim.world import deployments
 
 ROOT = Path(__file__).resolve().parents[2] / "macroswarm"
 
@@ -45,9 +46,9 @@ def test_a_user_loop_of_step_equals_run(backend: str) -> None:
     for _ in range(12):
         state = sim.step(world, state)
     atol = 0.0 if backend == "numpy" else 1e-9
-    np.testing.assert_allclose(np.asarray(state.pos), ref.positions[-1], rtol=0, atol=atol)
-    np.testing.assert_allclose(np.asarray(state.out["d"]), ref.outputs["d"][-1], atol=atol)
-    assert int(state.tick) == 12 and np.asarray(state.sent).tolist() == ref.stats["sent"]
+    np.testing.assert_allclose(np.asarray(state.motion.pos), ref.positions[-1], rtol=0, atol=atol)
+    np.testing.assert_allclose(np.asarray(state.memory.out["d"]), ref.outputs["d"][-1], atol=atol)
+    assert int(state.tick) == 12 and np.asarray(state.counters.sent).tolist() == ref.stats["sent"]
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])

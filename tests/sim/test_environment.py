@@ -96,7 +96,7 @@ def test_alarm_spawn_processes_are_per_replica_and_batch_independent() -> None:
 def test_poisson_alarm_slots_do_not_depend_on_the_replicas_seeds() -> None:
     # every batch of a sweep gets the same array shapes (one compiled program), and a batch's
     # draws are those of its replicas alone
-    from macroswarm.sim.environment import POISSON_TAIL, poisson_slots
+    from macroswarm.sim.world.environment import POISSON_TAIL, poisson_slots
 
     poisson = Alarms(rate=10 / 3000, box=((0, 0), (1, 1)), until=3000.0)
     parts = [poisson.resolve(np.arange(s, s + 64, dtype=np.uint64), 1, 5400.0) for s in (0, 64)]

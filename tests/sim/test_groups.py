@@ -9,8 +9,10 @@ import pytest
 
 from macroswarm.core import mid, mux, nbr, normalize, random_direction, random_uniform, sense
 from macroswarm.lib import C, gradient
-from macroswarm.sim import Failures, Schedule, Simulation, deployments
-from macroswarm.sim.groups import bounds, group_count
+from macroswarm.sim import Failures, Schedule, Simulation
+from macroswarm.sim.driver import runner
+from macroswarm.sim.world import deployments
+from macroswarm.sim.world.groups import bounds, group_count
 
 
 def program():
@@ -67,10 +69,10 @@ def test_groups_give_the_bits_of_one_batch() -> None:
     # three groups of two (a middle group between two others); two groups of three, of the
     # same schedule, are the capacity test's below, and with an explicit schedule the next one
     one = build(1)
-    assert len(one._group_bounds()) == 1
+    assert len(runner.group_bounds(one)) == 1
     want = one.run(20.0, record=RECORD, metrics=METRICS, record_every=1.0)
     sim = build(3)
-    assert len(sim._group_bounds()) == 3
+    assert len(runner.group_bounds(sim)) == 3
     got = sim.run(20.0, record=RECORD, metrics=METRICS, record_every=1.0)
     same(want, got)
     failures_happened_and_were_undone(want)
@@ -92,7 +94,7 @@ def test_a_capacity_grown_in_one_group_serves_all() -> None:
     # than 6 slots hold
     want = build(1, capacity=6).run(15.0, record=RECORD, metrics=METRICS)
     sim = build(2, capacity=6)
-    assert len(sim._group_bounds()) == 2
+    assert len(runner.group_bounds(sim)) == 2
     got = sim.run(15.0, record=RECORD, metrics=METRICS)
     same(want, got)
     failures_happened_and_were_undone(want)
@@ -105,7 +107,7 @@ def test_a_capacity_grown_in_one_group_serves_all() -> None:
 def test_the_group_count() -> None:
     assert group_count(80, 2) == 2 and group_count(81, 2) == 1 and group_count(9, 4) == 3
     assert group_count(1, None) == 1 and group_count(3, 8) == 1  # groups of two at least
-    assert group_count(6, 8) == 3 and len(build(6)._group_bounds()) == 3
+    assert group_count(6, 8) == 3 and len(runner.group_bounds(build(6))) == 3
     assert bounds(6, 3) == [(0, 2), (2, 4), (4, 6)]
     with pytest.raises(ValueError, match="threads"):
         build(0)

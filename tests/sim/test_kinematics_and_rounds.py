@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from macroswarm.core import delta_time, mid, mux, nbr, rep, vec
-from macroswarm.sim import Schedule, Simulation, deployments
+from macroswarm.sim import Schedule, Simulation
+from macroswarm.sim.world import deployments
 
 
 def line(n: int, step: float = 1.0) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Tests for macroswarm.sim.search: every method against the all-pairs reference."""
+"""Tests for macroswarm.sim.world.search: every method against the all-pairs reference."""
 
 from __future__ import annotations
 
@@ -14,15 +14,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from macroswarm.sim import search
-from macroswarm.sim.deployments import grid_positions, random_positions
-from macroswarm.sim.search import SearchPlan, initial_plan, unit_disk_neighbours
+from macroswarm.sim.world import search
+from macroswarm.sim.world.deployments import grid_positions, random_positions
+from macroswarm.sim.world.search import SearchPlan, initial_plan, unit_disk_neighbours
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference import brute_force_neighbours  # noqa: E402
 
 MODULE_PATH = (
-    Path(__file__).resolve().parents[2] / "macroswarm" / "sim" / "search" / "cells_numpy.py"
+    Path(__file__).resolve().parents[2]
+    / "macroswarm"
+    / "sim"
+    / "world"
+    / "search"
+    / "cells_numpy.py"
 )
 
 
@@ -431,7 +436,7 @@ def test_cells_plan_grows_what_overflowed() -> None:
 
 def _group_needs(pos, alive, radius, plan):
     """What each group of ``plan`` must hold at ``pos`` (ascending, without headroom)."""
-    from macroswarm.sim.search.cells_grid import candidate_counts, capacities_for
+    from macroswarm.sim.world.search.cells_grid import candidate_counts, capacities_for
 
     counts = candidate_counts(pos, alive, radius, plan)
     return capacities_for(counts, len(plan.candidates), pos.shape[1])
@@ -465,7 +470,7 @@ def test_cells_search_has_no_box_to_leave(adapt) -> None:
     """The cells tile the plane: a swarm far from where its plan was made (200 km away, on
     either side of the origin, and spread 10 times wider) is searched exactly with the same
     candidates, with and without adaptive ranges."""
-    from macroswarm.sim.search.ranges import settled_ranges
+    from macroswarm.sim.world.search.ranges import settled_ranges
 
     rng = np.random.default_rng(4)
     start = rng.uniform(0.0, 300.0, (2, 400, 3)) * [1, 1, 0.1]
@@ -488,7 +493,7 @@ def test_cells_groups_follow_the_density_and_stay_exact() -> None:
     """A sparse swarm with a dense core: the devices are grouped by their candidates, so the
     sparse groups scan far fewer than the core's; the result is the unit disk all the same, and
     a last group one candidate short of the core's largest count overflows."""
-    from macroswarm.sim.search.cells_grid import candidate_counts
+    from macroswarm.sim.world.search.cells_grid import candidate_counts
 
     rng = np.random.default_rng(11)
     pos = rng.uniform(0.0, 400.0, (2, 600, 3)) * [1, 1, 0]

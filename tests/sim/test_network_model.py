@@ -7,7 +7,8 @@ import pytest
 
 from macroswarm.core import mid, mux, nbr, sense, vec
 from macroswarm.lib import C, gradient
-from macroswarm.sim import Network, Schedule, Simulation, deployments
+from macroswarm.sim import Network, Schedule, Simulation
+from macroswarm.sim.world import deployments
 
 
 def heard() -> dict:
@@ -143,7 +144,7 @@ def test_edge_ticks_follow_each_receiver_sender_pair(backend: str, seed: int) ->
     change the topology, removed devices, and a capacity change."""
     from macroswarm.core.backend import get as backend_get
     from macroswarm.engine import inbox
-    from macroswarm.sim import search as topology
+    from macroswarm.sim.world import search as topology
 
     if backend == "jax":
         pytest.importorskip("jax")

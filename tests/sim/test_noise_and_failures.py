@@ -8,7 +8,8 @@ import pytest
 
 from macroswarm.core import mid, nbr_vector, normalize, rep, sense, vec
 from macroswarm.lib import gradient
-from macroswarm.sim import Failures, Simulation, deployments
+from macroswarm.sim import Failures, Simulation
+from macroswarm.sim.world import deployments
 
 
 def test_sensed_positions_have_the_requested_sigma_true_positions_untouched() -> None:

@@ -11,7 +11,8 @@ import pytest
 from macroswarm.cli import main
 from macroswarm.scenarios import get
 from macroswarm.scenarios._formation_large import MAX_N, lattice_links
-from macroswarm.sim import Network, deployments
+from macroswarm.sim import Network
+from macroswarm.sim.world import deployments
 
 LARGE = ("line-large", "v-shape-large", "circle-large")
 SETTINGS = {"seed": 0, "replicas": 1, "backend": "numpy", "duration": 40.0}

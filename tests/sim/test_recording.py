@@ -10,10 +10,11 @@ import pyarrow.parquet as pq
 import pytest
 
 from macroswarm.core import mid, nbr_range, random_direction, rep, vec
-from macroswarm.experiments.run import final_metrics
+from macroswarm.experiments.runs.run import final_metrics
 from macroswarm.lib import gradient
-from macroswarm.sim import Failures, Schedule, Simulation, SimulationResult, deployments
-from macroswarm.sim.metric_file import MetricsFile, last_values
+from macroswarm.sim import Failures, Schedule, Simulation, SimulationResult
+from macroswarm.sim.recording.metric_file import MetricsFile, last_values
+from macroswarm.sim.world import deployments
 
 
 def program():

@@ -8,7 +8,8 @@ import pytest
 
 from macroswarm.core import mid, mux, nbr, normalize, random_direction, random_uniform, sense
 from macroswarm.lib import C, gradient
-from macroswarm.sim import Alarms, Environment, Failures, Schedule, Simulation, deployments
+from macroswarm.sim import Alarms, Environment, Failures, Schedule, Simulation
+from macroswarm.sim.world import deployments
 
 
 def program():

@@ -79,14 +79,16 @@ def test_changed_settings_are_prepared_again(backend: str) -> None:
     program, _ = counted_program()
     sim = make(program, backend)
     sim.run(6.0, record=("d",))
-    sim.radius = np.full(3, 80.0)  # what the plan and the settled ranges came from
+    with pytest.raises(AttributeError, match=r"frozen configuration.*sim.replace\(radius=...\)"):
+        sim.radius = np.full(3, 80.0)
+    # another simulation on the same runner: what the plan and the settled ranges came from
+    sim = sim.replace(radius=80.0, runner=sim.runner)
     got = sim.run(6.0, record=("d", "neighbours"))
     want = make(program, backend, radius=80.0).run(6.0, record=("d", "neighbours"))
     for k in ("d", "neighbours"):
         np.testing.assert_array_equal(np.asarray(got.outputs[k]), np.asarray(want.outputs[k]))
     # (a stale plan would keep the 120 m neighbours, stale ranges the 120 m crowd's)
-    sim.adaptive_range = 4
-    got = sim.run(6.0, record=("neighbours",))
+    got = sim.replace(adaptive_range=4, runner=sim.runner).run(6.0, record=("neighbours",))
     want4 = Simulation(
         program, crowd(60, 3, replicas=3), replicas=3, seed=5, radius=80.0, dt=1.0,
         backend=backend, adaptive_range=4,

@@ -15,7 +15,8 @@ import pytest
 from macroswarm.core import Field, branch, mid, mux, nbr, rep, share, timestamp, vec
 from macroswarm.engine import RingInbox
 from macroswarm.lib import gradient
-from macroswarm.sim import Failures, Schedule, Simulation, deployments
+from macroswarm.sim import Failures, Schedule, Simulation
+from macroswarm.sim.world import deployments
 
 
 def program():

@@ -10,14 +10,8 @@ import pytest
 
 from macroswarm.core import mid, vec
 from macroswarm.lib import gradient
-from macroswarm.sim import (
-    Network,
-    ResultError,
-    Schedule,
-    Simulation,
-    SimulationResult,
-    deployments,
-)
+from macroswarm.sim import Network, ResultError, Schedule, Simulation, SimulationResult
+from macroswarm.sim.world import deployments
 
 
 def line(n: int, step: float = 10.0) -> np.ndarray:

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from macroswarm.core import ZERO, mid, mux, rep, sense, timestamp, vec
-from macroswarm.sim import Failures, Network, Simulation, deployments
+from macroswarm.sim import Failures, Network, Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.pattern import (
     DEFAULT_ARMS,
     Circle,

@@ -14,7 +14,8 @@ import pytest
 from macroswarm.core import ZERO, Field, mid, sense
 from macroswarm.lib import broadcast, gradient
 from macroswarm.lib import count_in as lib_count_in
-from macroswarm.sim import Network, Simulation, deployments
+from macroswarm.sim import Network, Simulation
+from macroswarm.sim.world import deployments
 from macroswarm.swarm.pattern import centered_circle
 from macroswarm.swarm.team import (
     Team,

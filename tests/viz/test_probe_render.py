@@ -19,7 +19,7 @@ pytest.importorskip("pyarrow")
 pytest.importorskip("matplotlib")
 
 from macroswarm import cli  # noqa: E402
-from macroswarm.experiments.progress import Terminated  # noqa: E402
+from macroswarm.experiments.runs.progress import Terminated
 from macroswarm.viz.viewer import cli as view_cli  # noqa: E402
 from macroswarm.viz.viewer import render as render_mod  # noqa: E402
 from macroswarm.viz.viewer.render import render  # noqa: E402

@@ -13,7 +13,7 @@ pq = pytest.importorskip("pyarrow.parquet")
 pytest.importorskip("aiohttp", reason="--live needs aiohttp")
 
 from macroswarm import cli  # noqa: E402
-from macroswarm.experiments.live import LiveRun  # noqa: E402
+from macroswarm.experiments.runs.live import LiveRun  # noqa: E402
 
 
 def _wait(page, expr: str, timeout: float = 15.0) -> None:

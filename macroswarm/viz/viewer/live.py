@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ...sim.recording import columns_of
+from ...sim.recording.recorder import columns_of
 from .bundle import colormaps, field_dtype, field_values, pack
 from .run import fields_of_outputs, marks_of, radius_of
 

@@ -1,7 +1,8 @@
 """Reading a finished run folder for the viewer: what it holds, checked, in viewer terms.
 
 A run folder is what ``macroswarm run`` or ``Simulation.run(out=...)`` writes (see
-:mod:`macroswarm.sim.recording`): ``config.json``, ``initial.parquet``, ``samples.parquet``,
+:mod:`macroswarm.sim.recording.recorder`): ``config.json``, ``initial.parquet``,
+``samples.parquet``,
 ``metrics.parquet`` and, from the command, ``run.json``. :func:`describe_run` checks the folder
 and collects the *fields* (what a device can be coloured by), the metrics and the *marks*
 (obstacles, alarms, goals, the leader) without reading the samples; the samples are read by
@@ -17,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ...sim.recording import columns_of
+from ...sim.recording.recorder import columns_of
 from ..marks import read_marks
 
 REQUIRED = ("config.json", "initial.parquet", "samples.parquet")
