@@ -1,4 +1,4 @@
-"""The runtime's commands: ``macroswarm device`` and ``macroswarm swarm-local``.
+"""The runtime's commands: ``macroswarm device``, ``swarm-local`` and ``keys``.
 
 ``device`` runs one device of a swarm (a Zenoh peer) until stopped (SIGINT / SIGTERM) or for
 ``--duration`` seconds; every option, the ``--log`` folder included, is checked before its
@@ -6,9 +6,11 @@ Zenoh session opens, and the session is closed on every way out. ``swarm-local``
 processes on loopback with simulated bodies placed as a scenario's deployment, shows its
 progress on stderr, stops them all at the end, records the run like a simulation and prints the
 final metrics and the folder (see :mod:`.local`). Also runnable as
-``python -m macroswarm.runtime COMMAND``.
+``python -m macroswarm.runtime COMMAND``. ``keys`` manages a swarm authority and the
+devices' credentials (:mod:`.keys_cli`).
 
-Exit status: 0 done, 2 bad input (message on stderr), 3 another device has the same id,
+Exit status: 0 done, 2 bad input (message on stderr: also an expired, foreign, revoked or
+corrupt credential), 3 another device has the same id (shared-key mode, sustained evidence),
 1 a failure while running, 130 interrupted.
 """
 
@@ -30,7 +32,10 @@ class UsageError(Exception):
 
 
 def add_parser(subparsers: Any) -> None:
-    """Add ``device`` and ``swarm-local`` to an ``argparse`` subparsers object."""
+    """Add ``device``, ``swarm-local`` and ``keys`` to an ``argparse`` subparsers object
+    (``keys`` with its handler set: this module's :func:`main`)."""
+    from .keys_cli import add_keys_parser
+
     dev = subparsers.add_parser("device", help="run one device of a swarm (a Zenoh peer)")
     dev.add_argument(
         "--id", type=_device_id, required=True, help="this device's id (unique, 0 .. 2**63 - 1)"
@@ -57,7 +62,11 @@ def add_parser(subparsers: Any) -> None:
         help="Zenoh endpoint of a peer (repeatable)",
     )
     dev.add_argument("--scouting", action="store_true", help="find peers by multicast scouting")
-    dev.add_argument("--swarm", default="default", help="swarm name (the Zenoh key space)")
+    dev.add_argument(
+        "--swarm",
+        default=None,
+        help="swarm name (the Zenoh key space; default: the authority's, or 'default')",
+    )
     dev.add_argument(
         "--zenoh-config",
         default=None,
@@ -69,6 +78,24 @@ def add_parser(subparsers: Any) -> None:
         default=None,
         metavar="F",
         help="file holding the swarm key (default: $MACROSWARM_SWARM_KEY)",
+    )
+    dev.add_argument(
+        "--credential",
+        default=None,
+        metavar="FILE",
+        help="this device's credential (macroswarm keys issue): identity mode, no shared key",
+    )
+    dev.add_argument(
+        "--authority",
+        default=None,
+        metavar="FILE",
+        help="the swarm authority's authority.json (with --credential)",
+    )
+    dev.add_argument(
+        "--revocations",
+        default=None,
+        metavar="FILE",
+        help="a signed revocation list to start with (the authority's revocations.crl)",
     )
     dev.add_argument(
         "--log",
@@ -122,6 +149,12 @@ def add_parser(subparsers: Any) -> None:
     )
     loc.add_argument("--record-every", type=float, default=None, help="seconds between samples")
     loc.add_argument("--out", default=None, metavar="DIR", help="results folder (must not exist)")
+    loc.add_argument(
+        "--identities",
+        action="store_true",
+        help="give every device its own Ed25519 credential from a fresh authority",
+    )
+    add_keys_parser(subparsers).set_defaults(handler=main)
 
 
 def _id_range() -> str:
@@ -166,16 +199,18 @@ def _device_spec(args: argparse.Namespace) -> dict[str, Any]:
     """Everything a device needs but its transport and log, checked (nothing is opened)."""
     from .body import SimulatedBody
     from .programs import ProgramError, load, scenario
-    from .security import MAX_ID, SwarmKey, SwarmKeyError
+    from .security import MAX_ID
     from .transport import TransportError, check_endpoints
 
     if not 0 <= args.id <= MAX_ID:
         raise UsageError(f"--id {args.id}: out of range; {_id_range()}")
     for name in ("period", "retention", "duration", "range"):
         _positive(getattr(args, name), "--" + name)
+    from .keys_cli import KeysError, device_key
+
     try:
-        key = SwarmKey.load(args.key_file)
-    except SwarmKeyError as e:
+        key, swarm = device_key(args)
+    except KeysError as e:
         raise UsageError(str(e)) from None
     sensors: dict[str, Any] = {}
     pos = radius = speed = noise = period = retention = None
@@ -216,6 +251,7 @@ def _device_spec(args: argparse.Namespace) -> dict[str, Any]:
         "body": body,
         "program": program,
         "key": key,
+        "swarm": swarm,
         "period": args.period if args.period is not None else (period or 0.1),
         "radius": args.range if args.range is not None else radius,
         "retention": args.retention if args.retention is not None else retention,
@@ -227,12 +263,13 @@ def _open_device(args: argparse.Namespace, spec: dict[str, Any], on_round: Any =
     """The :class:`~.device.Device` of ``spec`` with its Zenoh transport open (closed again
     if the device cannot be made)."""
     from .device import Device
+    from .identity import IdentityError
     from .transport import TransportError, ZenohTransport
 
     try:
         transport = ZenohTransport(
             args.id,
-            args.swarm,
+            spec["swarm"],
             listen=args.listen,
             connect=args.connect,
             scouting=args.scouting,
@@ -254,7 +291,12 @@ def _open_device(args: argparse.Namespace, spec: dict[str, Any], on_round: Any =
             description=spec["description"],
             origin=args.origin,
             on_round=on_round,
+            swarm=spec["swarm"],
+            report=lambda line: print(f"macroswarm device: warning: {line}", file=sys.stderr),
         )
+    except IdentityError as e:
+        transport.close()
+        raise UsageError(str(e)) from None
     except Exception as e:
         transport.close()
         raise UsageError(f"{'--program' if args.program else '--scenario'}: {e}") from None
@@ -311,10 +353,18 @@ def _run_device(device: Any, args: argparse.Namespace) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the parsed ``device`` or ``swarm-local`` command; returns the exit status."""
+    """Run the parsed ``device``, ``swarm-local`` or ``keys`` command; returns the exit
+    status."""
     try:
         if args.command == "device":
             return cmd_device(args)
+        if args.command == "keys":
+            from .keys_cli import KeysError, cmd_keys
+
+            try:
+                return cmd_keys(args)
+            except KeysError as e:
+                raise UsageError(str(e)) from None
         from .local import LocalError, swarm_local
 
         try:
@@ -327,6 +377,7 @@ def main(args: argparse.Namespace) -> int:
                 period=args.period,
                 record_every=args.record_every,
                 out=args.out,
+                identities=args.identities,
                 stream=sys.stdout,
                 progress=sys.stderr,
             )

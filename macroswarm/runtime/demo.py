@@ -5,6 +5,7 @@ Each is an ordinary aggregate program: the same object runs in the simulator.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from ..core import mid
@@ -32,7 +33,7 @@ LINE_LEADER = 0
 """The leader of :data:`LINE`: device 0."""
 
 
-def line_program(n: int, spacing: float, max_speed: float):
+def line_program(n: int, spacing: float, max_speed: float) -> Callable[[], dict[str, Any]]:
     """Followers line up along x through device :data:`LINE_LEADER` (MacroSwarm ``line``).
 
     ``n_ids`` is the swarm size: on a device ``N = 1``, so id-keyed maps cannot take their size

@@ -2,15 +2,18 @@
 
 Each round (:meth:`Device.step`):
 
-1. drain the transport; every message passes the :class:`~.security.Guard` (authenticated,
-   same program, newer round, fresh) and lands in the :class:`~.neighbours.NeighbourTable`;
+1. drain the transport; every message from a sender that could be a neighbour passes the
+   :class:`~.guard.Guard` (authenticated, same program, newer round, fresh) and lands in the
+   :class:`~.neighbours.NeighbourTable` (messages from beyond the range, of senders not in the
+   table, are skipped unchecked: counted as ``far``);
 2. forget the senders not heard for ``retention`` seconds; the neighbourhood is the senders
    heard whose reported position is within ``radius`` of the body's position (or every sender
    heard, ``radius=None``: a radio-defined neighbourhood);
 3. the platform round of every runner (:func:`macroswarm.engine.platform.aggregate`: evaluate,
    check the structure, split the outputs, commit; B = N = 1, K = neighbours + 1): the same
    program object, and the same round, as in the simulator;
-4. publish the export (signed) and apply the velocity goal and the actuators to the body.
+4. publish the export (signed) and apply the velocity goal and the actuators to the body;
+   with an identity, also the revocation list it holds, every :data:`LIST_EVERY` seconds.
 
 :meth:`Device.run` repeats rounds every ``period`` seconds of the device's own clock until
 stopped; devices are not synchronised with each other.
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import math
 import os
 import threading
 import time
@@ -35,10 +39,17 @@ from ..engine import round_env
 from ..engine.platform import aggregate
 from .body import Body
 from .codec import Layout
+from .guard import Guard
+from .identity import Identity, IdentityError
 from .inbox import DeviceInbox
 from .neighbours import NeighbourTable
-from .security import MAX_ID, Guard, Header, SwarmKey, program_hash, seal
+from .security import MAX_ID, Header, SwarmKey, program_hash, seal
 from .transport import Transport
+
+LIST_EVERY = 1.0
+"""Seconds between two publications of a device's revocation list (identity mode). A newly
+adopted list is published at the device's next round, so a list spreads one round per hop; the
+periodic publication reaches devices that were away (or restarted) within this time."""
 
 
 class Device:
@@ -49,7 +60,8 @@ class Device:
         body: position provider, velocity actuator, sensors, actuators (:class:`~.body.Body`).
         program: the aggregate program (a function of no arguments).
         transport: how exports travel (:mod:`.transport`).
-        key: the swarm key.
+        key: the swarm key (shared-key mode) or the device's :class:`~.identity.Identity`
+            (its credential must be for ``id`` and ``swarm``, and allow the program).
         period: seconds between rounds.
         radius: communication range, m; None = every device heard is a neighbour.
         retention: seconds a received export stays valid (default: 5 periods).
@@ -60,6 +72,9 @@ class Device:
             ``time.time``).
         origin: the time the swarm's ``timestamp()`` counts from (default: this device's start).
         on_round: called after each round with ``(device, outputs)``.
+        swarm: the swarm's name (covered by every signature; the transport's key space).
+        report: called with a line to show an operator (a duplicate id heard, a revoked
+            credential), once per kind of event.
     """
 
     def __init__(
@@ -68,7 +83,7 @@ class Device:
         body: Body,
         program: Callable[[], Any],
         transport: Transport,
-        key: SwarmKey,
+        key: SwarmKey | Identity,
         *,
         period: float = 0.1,
         radius: float | None = None,
@@ -78,6 +93,8 @@ class Device:
         clock: Callable[[], float] = time.time,
         origin: float | None = None,
         on_round: Callable[[Device, Any], None] | None = None,
+        swarm: str = "default",
+        report: Callable[[str], None] | None = None,
     ) -> None:
         if not isinstance(id, int | np.integer) or not 0 <= id <= MAX_ID:
             raise ValueError(f"device id must be an integer from 0 to {MAX_ID}, got {id!r}")
@@ -95,9 +112,23 @@ class Device:
         self.seed = int(seed)
         self.clock = clock
         self.on_round = on_round
-        # boot epoch: start time in µs, then 12 random bits (two boots in one µs still differ)
-        self.epoch = (time.time_ns() // 1000) << 12 | int.from_bytes(os.urandom(2), "little") >> 4
+        self.swarm = swarm
+        self.report = report
+        self._reported: set[str] = set()
+        self.identity = key if isinstance(key, Identity) else None
+        if self.identity is not None:
+            cert = self.identity.credential.certificate
+            if cert.device != self.id or cert.swarm != swarm:
+                raise IdentityError(
+                    f"the credential is for device {cert.device} of swarm {cert.swarm!r}, not "
+                    f"device {self.id} of swarm {swarm!r}"
+                )
+        self._list_sent = -np.inf
+        self._lists = 0
         now = clock()
+        # boot epoch: start time (this device's clock) in µs, then 12 random bits (two boots in
+        # one µs still differ); receivers refuse an epoch beyond their clock + the skew
+        self.epoch = int(now * 1e6) << 12 | int.from_bytes(os.urandom(2), "little") >> 4
         self.origin = now if origin is None else float(origin)
         self.rounds = 0
         self.last_time: float | None = None
@@ -127,8 +158,25 @@ class Device:
         self.layout = Layout.of(export0)
         self.program_hash = program_hash(description or describe(program), self.layout.signature())
         self.table = NeighbourTable(self.layout)
+        if self.identity is not None:
+            cert = self.identity.credential.certificate
+            if not cert.allows(self.program_hash):
+                raise IdentityError(
+                    f"the credential of device {self.id} does not allow this program (hash "
+                    f"{self.program_hash.hex()}; it allows "
+                    f"{', '.join(p.hex() for p in cert.programs)}): issue one with "
+                    f"--program-hash {self.program_hash.hex()}"
+                )
         self.guard = Guard(
-            key, self.program_hash, self.id, self.epoch, self.layout.size, self.retention
+            key,
+            self.program_hash,
+            self.id,
+            self.epoch,
+            self.layout.size,
+            self.retention,
+            swarm=swarm,
+            boot=now,
+            layout=self.layout,
         )
         self._stop = threading.Event()
 
@@ -159,19 +207,54 @@ class Device:
         accepted for this round: publish → the neighbour's next round, one hop.
         """
         self.latency = []
-        for msg in self.transport.drain():
-            ok = self.guard.check(msg, now)
+        for channel, msg in self.transport.drain():
+            ok = self.guard.check(msg, now, channel, self._near)
             if ok is not None:
                 head, payload = ok
                 self.table.put(head.sender, now, head.position, payload)
                 self.latency.append(now - head.time)
+        if self.guard.lists_adopted != self._lists:  # a newer revocation list: pass it on now
+            self._lists = self.guard.lists_adopted
+            self._list_sent = -np.inf
+        for sender in self.guard.take_revoked():  # and forget the devices it revokes, now
+            self.table.remove(sender)
+        if self.guard.dropped["duplicate_id"]:
+            self._say(
+                "duplicate",
+                f"device {self.id}: another device sends as id {self.id} (counted as "
+                "duplicate_id; this device keeps running)",
+            )
+        if self.identity is not None and self.identity.credential.certificate.serial in (
+            self.identity.revoked
+        ):
+            self._say(
+                "revoked",
+                f"device {self.id}: its own credential is revoked (revocation list "
+                f"#{self.guard.counters()['revocations']}): no peer accepts its messages",
+            )
+
+    def _near(self, sender: int, x: float, y: float, z: float) -> bool:
+        """Whether a sender at (x, y, z) could be a neighbour this round: no range, a sender
+        already in the table (it may be moving away: its message updates its row), or within
+        the range of this device's position (the neighbourhood's own test)."""
+        if self.radius is None or sender in self.table.row_of:
+            return True
+        px, py, pz = (float(v) for v in self._p)
+        dx, dy, dz = x - px, y - py, z - pz
+        return bool(math.sqrt(dx * dx + dy * dy + dz * dz) <= self.radius)
+
+    def _say(self, kind: str, line: str) -> None:
+        if kind not in self._reported:
+            self._reported.add(kind)
+            if self.report is not None:
+                self.report(line)
 
     def step(self) -> Any:
         """Run one round now; returns the program's outputs (leaves ``(1, 1, ...)``)."""
         now = self.clock()
+        self._p = np.asarray(self.body.position(), float).reshape(3)
         self.receive(now)
         self.table.expire(now, self.retention)
-        self._p = np.asarray(self.body.position(), float).reshape(3)
         rows = self.table.select(self._p, self.radius)
         vec = np.zeros((1, 1, rows.size + 1, 3))
         vec[0, 0, 1:] = self.table.position[rows] - self._p
@@ -181,9 +264,13 @@ class Device:
         r = aggregate(self.program, self._env(now, vec, inbox, dt), self.state)
         self.state = r.state
         head = Header(self.id, self.epoch, self.rounds, now, self.program_hash, tuple(self._p))
-        message = seal(self.key, head, self.layout.encode(r.export))
+        message = seal(self.key, head, self.layout.encode(r.export), self.swarm)
         self.transport.publish(message)
         self.message_bytes = len(message)
+        crl = self.identity.revocations if self.identity is not None else None
+        if crl is not None and now - self._list_sent >= LIST_EVERY:
+            self.transport.publish(crl.raw)  # gossip: every peer learns the newest list
+            self._list_sent = now
         velocity = r.velocity
         if velocity is not None and (isinstance(r.outputs, dict) or is_velocity(velocity)):
             v = np.asarray(velocity)

@@ -2,7 +2,9 @@
 
 The launcher builds the scenario once to check it (N must be its deployment's size; no
 environment or failures, which devices do not simulate), generates a fresh swarm key (passed to
-the children in their environment, never written), picks N free loopback ports, and starts
+the children in their environment, never written) — or, with ``identities``, a fresh swarm
+authority in a private temporary folder (mode 0700, removed at the end) that issues every device
+its own credential bound to the scenario's program hash —, picks N free loopback ports, and starts
 ``python -m macroswarm.runtime device --scenario ...`` per device: each rebuilds the scenario's
 program and takes its own position, range, speed and sensors from it. When every device has run
 its first round, the run lasts ``duration`` seconds; then all children get SIGTERM (SIGKILL
@@ -16,6 +18,7 @@ dies. Progress goes to ``progress`` (the command: stderr), the final metrics and
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import os
@@ -24,6 +27,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any, TextIO
@@ -74,10 +78,13 @@ def device_command(i: int, eps: list[str], args: list[str]) -> list[str]:
     return cmd + args
 
 
-def spawn(cmd: list[str], key: SwarmKey | str, stderr: Any = None) -> subprocess.Popen:
-    """Start a device process with the swarm key in its environment."""
+def spawn(cmd: list[str], key: SwarmKey | str | None, stderr: Any = None) -> subprocess.Popen:
+    """Start a device process with the swarm key in its environment (None: no key, for a
+    device with ``--credential``; an inherited key is removed)."""
     env = dict(os.environ)
-    env.update({KEY_ENV: key} if isinstance(key, str) else key.environment())
+    env.pop(KEY_ENV, None)
+    if key is not None:
+        env.update({KEY_ENV: key} if isinstance(key, str) else key.environment())
     return subprocess.Popen(
         cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=stderr
     )
@@ -195,12 +202,15 @@ def swarm_local(
     period: float | None = None,
     record_every: float | None = None,
     out: str | Path | None = None,
+    identities: bool = False,
     stream: TextIO | None = sys.stdout,
     progress: TextIO | None = None,
 ) -> int:
     """Run the scenario ``name`` as ``n`` device processes; write the result folder.
 
     Args:
+        identities: every device gets its own Ed25519 credential (from a fresh authority in a
+            temporary folder, removed at the end) instead of a shared swarm key.
         stream: where the summary goes (final metrics, the folder; None: nowhere).
         progress: where the progress lines go (None: nowhere; the command: stderr).
     Returns:
@@ -210,7 +220,7 @@ def swarm_local(
     """
     t0 = time.perf_counter()
     try:
-        sc, sim, run, params, _ = scenario(name, sets, seed)
+        sc, sim, run, params, desc = scenario(name, sets, seed)
     except ProgramError as e:
         raise LocalError(str(e)) from None
     if n != sim.n:
@@ -244,7 +254,9 @@ def swarm_local(
     key = SwarmKey.generate()
     line = SwarmProgress(progress, name, n, duration)
     status = "failed"
-    with staging as folder:
+    with contextlib.ExitStack() as stack:
+        folder = stack.enter_context(staging)
+        auth = _credentials(stack, sim, desc, n) if identities else None
         logs = folder / "devices"
         logs.mkdir()
         eps = endpoints(n)
@@ -253,13 +265,18 @@ def swarm_local(
         for k, v in sets.items():
             common += ["--set", f"{k}={v}"]
         common += ["--log", str(logs), "--origin", repr(origin), "--parent-pid", str(os.getpid())]
+        if auth is not None:
+            common += ["--authority", auth[0]]
         procs: list[subprocess.Popen] = []
         errs = [open(logs / f"device-{i}.stderr", "wb") for i in range(n)]  # noqa: SIM115
         failed = []
         try:
             line.begin()
             for i in range(n):
-                procs.append(spawn(device_command(i, eps, common), key, errs[i]))
+                cmd = device_command(i, eps, common)
+                if auth is not None:
+                    cmd += ["--credential", auth[1][i]]
+                procs.append(spawn(cmd, None if auth is not None else key, errs[i]))
             deadline = time.monotonic() + STARTUP
             while (running := _first_rounds(logs, n)) < n:
                 line.starting(running)
@@ -303,6 +320,7 @@ def swarm_local(
         cfg["runtime"] = {
             "devices": n,
             "transport": "zenoh (peer, loopback)",
+            "authentication": "ed25519 (device identities)" if identities else "hmac-sha256",
             "period": period,
             "startup_s": started,
             "origin_unix": origin,
@@ -327,6 +345,7 @@ def swarm_local(
             "seed": seed,
             "period": period,
             "record_every": every,
+            "identities": identities,
         }
         write_json(folder / "run.json", run_record(name, sets, params, settings))
         _trace(result, folder / "trace.png", f"{name}: {_count(n, 'device process')}")
@@ -338,6 +357,23 @@ def swarm_local(
             name, n, duration, time.perf_counter() - t0, result.outcome["metrics"], final, stream
         )
     return 0
+
+
+def _credentials(
+    stack: contextlib.ExitStack, sim: Any, description: str, n: int
+) -> tuple[str, list[str]]:
+    """A fresh authority in a private temporary folder (removed when ``stack`` closes) and a
+    credential per device, bound to the scenario's program hash: ``(authority file, files)``."""
+    from .authority import PUBLIC, AuthorityDir
+    from .keys_cli import program_hash_for
+
+    tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="macroswarm-keys-")))
+    os.chmod(tmp, 0o700)
+    authority = AuthorityDir.init(tmp / "authority")
+    sensors = {k: v[0, 0] for k, v in sim.consts.items()}
+    h = program_hash_for(sim.program, description, sim.initial_positions[0, 0], sensors)
+    files = [str(authority.issue(i, days=1.0, programs=[h])[1]) for i in range(n)]
+    return str(authority.folder / PUBLIC), files
 
 
 KIND = "swarm-local"
@@ -352,6 +388,8 @@ def command_line(n: int, name: str, sets: dict[str, str], settings: dict[str, An
     argv += ["--duration", repr(float(settings["duration"])), "--seed", str(settings["seed"])]
     argv += ["--period", repr(float(settings["period"]))]
     argv += ["--record-every", repr(float(settings["record_every"]))]
+    if settings.get("identities"):
+        argv.append("--identities")
     return shlex.join(argv)
 
 
@@ -360,7 +398,7 @@ def run_record(
 ) -> dict[str, Any]:
     """A ``swarm-local`` folder's ``run.json``: ``kind`` (:data:`KIND`), ``command`` (the
     command line that repeats it, add ``--out``), ``scenario``, ``params`` (resolved),
-    ``swarm_local`` (devices, duration, seed, period, record_every) and the version.
+    ``swarm_local`` (devices, duration, seed, period, record_every, identities) and the version.
 
     It has no ``settings``: ``macroswarm rerun`` repeats simulations, not device runs."""
     return {

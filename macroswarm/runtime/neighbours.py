@@ -25,6 +25,11 @@ class NeighbourTable:
         capacity: initial rows (grows by doubling).
     """
 
+    raw: np.ndarray  # (C, payload bytes) uint8
+    ids: np.ndarray  # (C,) int64, EMPTY for a free row
+    arrival: np.ndarray  # (C,) local arrival time, s
+    position: np.ndarray  # (C, 3) reported position, m
+
     def __init__(self, layout: Layout, capacity: int = 8) -> None:
         self.layout = layout
         self._alloc(max(1, capacity))
@@ -65,6 +70,13 @@ class NeighbourTable:
             self.raw[row] = np.frombuffer(payload, np.uint8)
         self.arrival[row] = arrival
         self.position[row] = position
+
+    def remove(self, sender: int) -> None:
+        """Forget ``sender`` now (e.g. its credential was revoked)."""
+        row = self.row_of.pop(sender, None)
+        if row is not None:
+            self.ids[row] = EMPTY
+            self.arrival[row] = -np.inf
 
     def expire(self, now: float, retention: float) -> None:
         """Free the rows whose last arrival is older than ``retention`` seconds."""

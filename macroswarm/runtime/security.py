@@ -1,28 +1,27 @@
-"""Authenticated exports: the envelope, the swarm key, and the receiver's checks.
+"""The envelope of an export, the swarm key, and how a message is sealed and opened.
 
-Every message is ``MAGIC (4) | flags (1) | tag (32, if signed) | header (72) | payload``:
+Every message is ``MAGIC (4) | flags (1) | authentication | header (72) | payload``:
 
 * header (little-endian, fixed size): sender id (int64), boot epoch (uint64: the sender's
   start time in µs and 12 random bits, so a restarted device outranks its previous life),
   round counter (uint64), timestamp (float64, Unix seconds at publication), the program hash
   (16 bytes) and the sender's position (3 × float64, m, what it perceives of itself);
-* tag: HMAC-SHA256 with the swarm key over everything after the tag (magic and flags included).
+* authentication, by the flags byte:
 
-Why HMAC-SHA256 and not Ed25519 per device: it is in the standard library (no extra native
-dependency on a drone's companion computer), a tag costs about a microsecond, and a swarm is one
-trust domain with one shared key — the guarantee asked for is that a peer *without* the key
-cannot change any output. The price: any key holder can impersonate any device id (no per-device
-non-repudiation); a compromised drone means rotating the swarm key.
+  - :data:`HMAC_SHA256` (the **shared-key** mode): a 32-byte HMAC-SHA256 tag with the swarm
+    key over ``macroswarm-export-v2\\0`` + the swarm name + ``\\0`` + everything after the tag
+    (magic and flags included);
+  - :data:`ED25519` (the **identity** mode): the sender's 64-byte Ed25519 signature over the
+    same bytes (the domain, the swarm name, then everything after the signature), then the
+    certificate's length (uint16) and the sender's certificate (:mod:`.identity`);
+  - 0: unsigned (never accepted; what a peer without a key could send, for tests).
 
-A receiver (:class:`Guard`) drops and counts, by reason: ``oversized`` (more than the limit),
-``malformed`` (wrong magic, truncated, wrong payload size), ``unsigned`` (no tag),
-``bad_tag``, ``other_program`` (authentic but another program hash), ``replayed`` (a round
-counter not newer than the last accepted from that sender and boot), ``stale`` (a timestamp
-older than the retention, or further in the future than the allowed clock skew). An authentic,
-fresh message that carries the receiver's own id from a later boot means two devices share an
-id: :class:`DuplicateIdError` (the older of the two stops; a message from an earlier boot — a
-previous life of the receiver, replayed — is dropped as ``replayed``).
+The swarm name is signed, not sent: a message of another swarm fails the check even under the
+same key and program. The receiver's checks are :class:`~.guard.Guard`'s.
 
+The shared-key mode needs only the standard library and is the cheaper check, but any key
+holder can act as any device; the identity mode gives each device its own key (a captured
+drone is revoked, not the whole swarm re-keyed). See docs/runtime.md for what each guarantees.
 The key is read from a file or an environment variable and is never logged or recorded (its
 ``repr`` is masked).
 """
@@ -36,25 +35,20 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from .identity import Identity
 
-MAGIC = b"MSX1"
-SIGNED = 1
+MAGIC = b"MSX2"
+UNSIGNED, HMAC_SHA256, ED25519 = 0, 1, 2
+SIGNED = HMAC_SHA256
 HEADER = struct.Struct("<qQQd16s3d")
+CERT_LEN = struct.Struct("<H")
+DOMAIN = b"macroswarm-export-v2\0"
 MAX_ID = 2**63 - 1
 """The largest device id: the header carries the sender id as a signed 64-bit integer."""
 TAG_BYTES = 32
+SIG_BYTES = 64
 KEY_ENV = "MACROSWARM_SWARM_KEY"
 MIN_KEY_BYTES = 16
-REASONS = (
-    "oversized",
-    "malformed",
-    "unsigned",
-    "bad_tag",
-    "other_program",
-    "replayed",
-    "stale",
-)
 
 
 class SwarmKeyError(ValueError):
@@ -62,7 +56,7 @@ class SwarmKeyError(ValueError):
 
 
 class DuplicateIdError(RuntimeError):
-    """Another running device uses this device's id."""
+    """Another running device uses this device's id (shared-key mode, sustained evidence)."""
 
 
 class SwarmKey:
@@ -133,113 +127,33 @@ class Header:
     program: bytes
     position: tuple[float, float, float]
 
+    def pack(self) -> bytes:
+        return HEADER.pack(
+            self.sender, self.epoch, self.round, self.time, self.program, *self.position
+        )
 
-def seal(key: SwarmKey, header: Header, payload: bytes) -> bytes:
-    """A signed message."""
-    body = HEADER.pack(
-        header.sender, header.epoch, header.round, header.time, header.program, *header.position
-    )
-    signed = MAGIC + bytes([SIGNED])
-    rest = body + payload
-    return signed + key.tag(signed + rest) + rest
+
+def signed_bytes(swarm: str, message_start: bytes, rest: bytes) -> bytes:
+    """What a tag or signature covers: the domain, the swarm name, then the message's bytes
+    without the tag (``message_start`` = magic + flags, ``rest`` = all after the tag)."""
+    return DOMAIN + swarm.encode() + b"\0" + message_start + rest
+
+
+def seal(key: SwarmKey | Identity, header: Header, payload: bytes, swarm: str = "default") -> bytes:
+    """A message of ``swarm`` authenticated with the swarm key or the device's identity."""
+    if isinstance(key, Identity):
+        cert = key.credential.certificate.raw
+        start = MAGIC + bytes([ED25519])
+        rest = CERT_LEN.pack(len(cert)) + cert + header.pack() + payload
+        return start + key.credential.sign(signed_bytes(swarm, start, rest)) + rest
+    start = MAGIC + bytes([HMAC_SHA256])
+    rest = header.pack() + payload
+    return start + key.tag(signed_bytes(swarm, start, rest)) + rest
 
 
 def unsigned(header: Header, payload: bytes) -> bytes:
     """A message without a tag (what a peer without the key could send; for tests)."""
-    body = HEADER.pack(
-        header.sender, header.epoch, header.round, header.time, header.program, *header.position
-    )
-    return MAGIC + bytes([0]) + body + payload
-
-
-class Guard:
-    """A receiver's checks, with a counter per reason for dropping.
-
-    Args:
-        key: the swarm key.
-        program: the receiver's program hash (16 bytes).
-        own_id, own_epoch: the receiver's id and boot epoch (to detect a duplicate id).
-        payload_size: the program's payload bytes (exact).
-        retention: seconds; an older timestamp is stale.
-        max_skew: seconds a timestamp may be in the future (clock skew between devices).
-    """
-
-    def __init__(
-        self,
-        key: SwarmKey,
-        program: bytes,
-        own_id: int,
-        own_epoch: int,
-        payload_size: int,
-        retention: float,
-        max_skew: float | None = None,
-    ) -> None:
-        self.key = key
-        self.program = program
-        self.own_id, self.own_epoch = own_id, own_epoch
-        self.payload_size = payload_size
-        self.max_bytes = 5 + TAG_BYTES + HEADER.size + payload_size
-        self.retention = retention
-        self.max_skew = retention if max_skew is None else max_skew
-        self.dropped = dict.fromkeys(REASONS, 0)
-        self.accepted = 0
-        self.echoes = 0  # the device's own messages heard back (not counted as drops)
-        self.last: dict[int, tuple[int, int]] = {}  # sender -> (epoch, round) last accepted
-
-    def check(self, msg: bytes, now: float) -> tuple[Header, bytes] | None:
-        """``(header, payload)`` of an acceptable message, else None (and a count)."""
-        reason = self._reason(msg, now)
-        if reason == "own":
-            self.echoes += 1
-            return None
-        if isinstance(reason, str):
-            self.dropped[reason] += 1
-            return None
-        self.accepted += 1
-        return reason
-
-    def _reason(self, msg: bytes, now: float) -> str | tuple[Header, bytes]:
-        if len(msg) > self.max_bytes:
-            return "oversized"
-        if len(msg) < 5 or msg[:4] != MAGIC:
-            return "malformed"
-        if msg[4] != SIGNED:
-            return "unsigned" if msg[4] == 0 else "malformed"
-        if len(msg) < 5 + TAG_BYTES + HEADER.size:
-            return "malformed"
-        tag = msg[5 : 5 + TAG_BYTES]
-        rest = msg[5 + TAG_BYTES :]
-        if not hmac.compare_digest(tag, self.key.tag(msg[:5] + rest)):
-            return "bad_tag"
-        sender, epoch, rnd, ts, prog, x, y, z = HEADER.unpack_from(rest)
-        if prog != self.program:
-            return "other_program"
-        payload = rest[HEADER.size :]
-        if len(payload) != self.payload_size:
-            return "malformed"
-        if not (np.isfinite(ts) and np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
-            return "malformed"
-        if sender == self.own_id:
-            if epoch == self.own_epoch:
-                return "own"  # my own message, delivered back to me
-            if epoch < self.own_epoch:
-                return "replayed"  # a previous life of this device (or an older twin)
-            if now - self.retention <= ts <= now + self.max_skew:
-                raise DuplicateIdError(
-                    f"another device is running with id {sender} (a different boot, heard at "
-                    f"{ts:.3f}); give every device a unique --id"
-                )
-        last = self.last.get(sender)
-        if last is not None and (epoch, rnd) <= last:
-            return "replayed"
-        if ts < now - self.retention or ts > now + self.max_skew:
-            return "stale"
-        self.last[sender] = (epoch, rnd)
-        return Header(sender, epoch, rnd, ts, prog, (x, y, z)), payload
-
-    def counters(self) -> dict[str, int]:
-        """``accepted`` and the dropped messages by reason."""
-        return {"accepted": self.accepted, **self.dropped}
+    return MAGIC + bytes([UNSIGNED]) + header.pack() + payload
 
 
 def program_hash(description: str, layout_signature: bytes) -> bytes:

@@ -1,8 +1,10 @@
 """How exports travel: a :class:`Transport` interface, an in-memory loopback and Zenoh.
 
 A transport broadcasts one device's messages to every device of the swarm (its key space) and
-queues what it receives; the device drains the queue at the start of each round. Bytes are
-opaque here: authentication is :mod:`.security`'s job, so a transport needs no trust.
+queues what it receives, each with the sender id its channel names (Zenoh: the key expression
+``export/<id>``; -1 when it names none); the device drains the queue at the start of each round.
+Bytes are opaque here: authentication is :mod:`.guard`'s job (which also compares the channel's
+id with the signed sender id), so a transport needs no trust.
 
 * :class:`LoopbackHub` / :class:`LoopbackTransport`: in one process, for unit tests and
   deterministic stepping (optionally lossy, counter-free: loss drawn from a seeded generator).
@@ -22,7 +24,7 @@ import socket
 import threading
 from collections import deque
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -33,6 +35,14 @@ class TransportError(RuntimeError):
     """A transport that cannot start (an endpoint that cannot be bound, no zenoh, ...)."""
 
 
+NO_ID = -1
+"""The channel id of a message whose channel names no device (never a valid sender id)."""
+
+Received = tuple[int | None, bytes]
+"""A message as a transport delivers it: ``(the sender id its channel names, bytes)``; None
+when the transport cannot tell (then the guard skips that comparison)."""
+
+
 class Transport(Protocol):
     """What a device needs from a network."""
 
@@ -40,8 +50,8 @@ class Transport(Protocol):
         """Send ``message`` to every other device (best effort)."""
         ...
 
-    def drain(self) -> list[bytes]:
-        """Every message received since the last call, oldest first."""
+    def drain(self) -> list[Received]:
+        """Every message received since the last call, oldest first, with its channel's id."""
         ...
 
     def close(self) -> None:
@@ -51,14 +61,14 @@ class Transport(Protocol):
 
 class _Queue:
     def __init__(self) -> None:
-        self.q: deque[bytes] = deque(maxlen=MAX_QUEUE)
+        self.q: deque[Received] = deque(maxlen=MAX_QUEUE)
         self.lock = threading.Lock()
 
-    def put(self, m: bytes) -> None:
+    def put(self, m: Received) -> None:
         with self.lock:
             self.q.append(m)
 
-    def drain(self) -> list[bytes]:
+    def drain(self) -> list[Received]:
         with self.lock:
             out = list(self.q)
             self.q.clear()
@@ -81,22 +91,27 @@ class LoopbackHub:
         self.members: list[LoopbackTransport] = []
         self.lock = threading.Lock()
 
-    def transport(self) -> LoopbackTransport:
-        """A new member of the medium."""
-        t = LoopbackTransport(self)
+    def transport(self, device: int = NO_ID) -> LoopbackTransport:
+        """A new member of the medium; its messages travel on the channel of ``device``."""
+        t = LoopbackTransport(self, device)
         with self.lock:
             self.members.append(t)
         return t
 
-    def broadcast(self, sender: LoopbackTransport | None, message: bytes) -> None:
+    def broadcast(
+        self, sender: LoopbackTransport | None, message: bytes, channel: int | None = None
+    ) -> None:
         """Deliver ``message`` to every member but ``sender`` (None: to everyone, e.g. a
-        rogue outside the swarm)."""
+        rogue outside the swarm), on the channel of ``sender``'s device, or of ``channel``
+        when given (a rogue chooses its channel as it chooses a Zenoh key; default: none)."""
+        if channel is None:
+            channel = sender.device if sender is not None else NO_ID
         with self.lock:
             members = [m for m in self.members if m is not sender]
         keep = self.rng.random(len(members)) >= self.loss if self.loss > 0 else None
         for i, m in enumerate(members):
             if keep is None or keep[i]:
-                m.inbox.put(message)
+                m.inbox.put((channel, message))
 
     def leave(self, t: LoopbackTransport) -> None:
         with self.lock:
@@ -107,14 +122,14 @@ class LoopbackHub:
 class LoopbackTransport:
     """One device's end of a :class:`LoopbackHub`."""
 
-    def __init__(self, hub: LoopbackHub) -> None:
-        self.hub = hub
+    def __init__(self, hub: LoopbackHub, device: int = NO_ID) -> None:
+        self.hub, self.device = hub, int(device)
         self.inbox = _Queue()
 
     def publish(self, message: bytes) -> None:
         self.hub.broadcast(self, message)
 
-    def drain(self) -> list[bytes]:
+    def drain(self) -> list[Received]:
         return self.inbox.drain()
 
     def close(self) -> None:
@@ -126,8 +141,8 @@ def zenoh_config(
     connect: Sequence[str] = (),
     scouting: bool = False,
     file: str | None = None,
-) -> object:
-    """A Zenoh peer-mode configuration.
+) -> Any:
+    """A Zenoh peer-mode configuration (a ``zenoh.Config``).
 
     Args:
         listen, connect: endpoints (they replace the file's when given).
@@ -200,19 +215,21 @@ class ZenohTransport:
                 f"{_first_line(e)}" + (f"; {hint}" if hint else "")
             ) from None
         self.inbox = _Queue()
-        self.key = f"macroswarm/{swarm}/export/{int(device)}"
-        self._sub = self.session.declare_subscriber(f"macroswarm/{swarm}/export/*", self._on_sample)
+        self.prefix = f"macroswarm/{swarm}/export/"
+        self.key = f"{self.prefix}{int(device)}"
+        self._sub = self.session.declare_subscriber(f"{self.prefix}*", self._on_sample)
         self._pub = self.session.declare_publisher(self.key)
         self._closed = False
 
     def _on_sample(self, sample: object) -> None:
-        self.inbox.put(sample.payload.to_bytes())  # type: ignore[attr-defined]
+        key = str(sample.key_expr)  # type: ignore[attr-defined]
+        self.inbox.put((channel_id(key, self.prefix), sample.payload.to_bytes()))  # type: ignore[attr-defined]
 
     def publish(self, message: bytes) -> None:
         if not self._closed:
             self._pub.put(message)
 
-    def drain(self) -> list[bytes]:
+    def drain(self) -> list[Received]:
         return self.inbox.drain()
 
     def close(self) -> None:
@@ -224,6 +241,14 @@ class ZenohTransport:
             self._pub.undeclare()
         finally:
             self.session.close()
+
+
+def channel_id(key: str, prefix: str) -> int:
+    """The device id a key expression ``<prefix><id>`` names (:data:`NO_ID` if none)."""
+    tail = key[len(prefix) :] if key.startswith(prefix) else ""
+    if tail.isascii() and tail.isdigit() and tail == str(int(tail)) and int(tail) < 2**63:
+        return int(tail)
+    return NO_ID
 
 
 IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")

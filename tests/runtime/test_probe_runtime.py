@@ -269,6 +269,7 @@ def test_swarm_local_shows_progress_then_the_summary_and_records_its_kind(
     assert rec["scenario"] == "constant-movement" and rec["params"]["rows"] == 1
     assert rec["swarm_local"] == {
         "devices": 1, "duration": 0.6, "seed": 0, "period": 0.1, "record_every": 0.2,
+        "identities": False,
     }  # fmt: skip
     words = shlex.split(rec["command"])
     assert words[:2] == ["macroswarm", "swarm-local"] and "--out" not in words

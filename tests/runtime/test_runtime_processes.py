@@ -2,7 +2,9 @@
 
 One swarm of 9 processes (a 3 x 3 grid, unsynchronised periods) serves the tests of this module
 in order; every process is stopped at the end (SIGTERM, then SIGKILL), and each also stops by
-itself if the test process dies.
+itself if the test process dies. The fixture waits (up to STARTUP s) for every device's first
+round before any test's clock starts: on a loaded machine starting 9 interpreters is slow, and
+that must not count against a convergence.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from swarm_helpers import dijkstra
+from swarm_helpers import dijkstra, last, wait_for
 
 from macroswarm.runtime import LoopbackHub, SimulatedBody, SwarmKey
 from macroswarm.runtime.device import Device
@@ -32,30 +34,7 @@ PROGRAM = "macroswarm.runtime.demo:gradient_broadcast"
 KEY = "process-test-key-0123456789"
 POS = Network.grid(3, 3, step=1.0).positions[0]
 NEAR = [3, 5, 3, 5, 8, 5, 3, 5, 3]  # neighbours in the 3 x 3 grid, range 1.5
-TIMEOUT = 90.0
-
-
-def last(logs: Path, i: int) -> dict | None:
-    """Device ``i``'s last complete log record."""
-    f = logs / f"device-{i}.jsonl"
-    if not f.is_file():
-        return None
-    lines = f.read_text().splitlines()
-    for line in reversed(lines):
-        try:
-            return json.loads(line)
-        except json.JSONDecodeError:
-            continue
-    return None
-
-
-def wait_for(cond, what: str, timeout: float = TIMEOUT) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.25)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+STARTUP = 300.0
 
 
 class Swarm:
@@ -93,6 +72,13 @@ class Swarm:
 @pytest.fixture(scope="module")
 def swarm(tmp_path_factory):
     s = Swarm(tmp_path_factory.mktemp("swarm"))
+    try:  # every device has run a round (it is up, its session open) before a test starts
+        wait_for(lambda: all(r is not None for r in s.records()), "every first round", STARTUP)
+        dead = {i: p.returncode for i, p in s.procs.items() if p.poll() is not None}
+        assert not dead, f"devices exited during start-up: {dead}"
+    except BaseException:
+        s.close()
+        raise
     yield s
     s.close()
     assert all(p.poll() is not None for p in s.procs.values())
@@ -124,9 +110,10 @@ def test_a_rogue_process_changes_nothing_and_is_counted(swarm):
     payload = model.layout.encode(fake)  # "I am a source": distance 0
     before = {k: sum(r["counters"][k] for r in swarm.records()) for k in model.guard.dropped}
     session = zenoh.open(zenoh_config(connect=swarm.eps))
-    captured: list[bytes] = []
+    captured: list[tuple[str, bytes]] = []
     sub = session.declare_subscriber(
-        "macroswarm/default/export/*", lambda s: captured.append(s.payload.to_bytes())
+        "macroswarm/default/export/*",
+        lambda s: captured.append((str(s.key_expr), s.payload.to_bytes())),
     )
     try:
         time.sleep(1.0)
@@ -140,7 +127,7 @@ def test_a_rogue_process_changes_nothing_and_is_counted(swarm):
             pub.put(seal(SwarmKey(KEY.encode()), Header(8, 1, r, now, b"\1" * 16, h.position),
                          payload))  # fmt: skip
             if captured:
-                pub.put(captured[0])  # a replay
+                session.put(*captured[0])  # a replay, on the key it came on
             pub.put(rng.bytes(int(rng.integers(0, 100))))
             pub.put(rng.bytes(4096))
             time.sleep(0.05)
@@ -152,6 +139,41 @@ def test_a_rogue_process_changes_nothing_and_is_counted(swarm):
     after = {k: sum(r["counters"][k] for r in swarm.records()) for k in model.guard.dropped}
     for kind in ("unsigned", "bad_tag", "other_program", "replayed", "malformed", "oversized"):
         assert after[kind] > before[kind], (kind, before, after)
+
+
+def test_one_message_can_neither_stop_nor_silence_a_device(swarm):
+    """Issue 39's kill switch and silencing, by a holder of the shared key: one message with
+    device 4's id and a later boot made 4 exit (status 3); one with epoch 2**64 - 1 for
+    device 3 made every receiver drop 3's genuine messages for good."""
+    import zenoh
+
+    from macroswarm.runtime.transport import zenoh_config
+
+    prog, desc = load(PROGRAM)
+    model = Device(4, SimulatedBody((1, 1)), prog, LoopbackHub().transport(4),
+                   SwarmKey(KEY.encode()), description=desc)  # fmt: skip
+    model.step()
+    payload = model.layout.encode(model.export)  # 4's true export: only the header lies
+    key = SwarmKey(KEY.encode())
+    before = sum(r["counters"]["stale"] for r in swarm.records())
+    session = zenoh.open(zenoh_config(connect=swarm.eps))
+    try:
+        time.sleep(1.0)
+        now = time.time()
+        later = int(now * 1e6) << 12 | 1
+        session.put("macroswarm/default/export/4",
+                    seal(key, Header(4, later, 0, now, model.program_hash, (1.0, 1.0, 0.0)),
+                         payload))  # fmt: skip
+        h = Header(3, 2**64 - 1, 2**64 - 1, now, model.program_hash, (0.0, 1.0, 0.0))
+        session.put("macroswarm/default/export/3", seal(key, h, payload))
+        time.sleep(1.5)
+    finally:
+        session.close()
+    assert all(p.poll() is None for p in swarm.procs.values())  # nobody stopped
+    assert swarm.records()[4]["counters"]["duplicate_id"] >= 1  # counted, not obeyed
+    assert sum(r["counters"]["stale"] for r in swarm.records()) > before  # the epoch refused
+    wait_for(lambda: [r and r["neighbours"] for r in swarm.records()] == NEAR, "every neighbour")
+    np.testing.assert_allclose(swarm.distances(), dijkstra(POS, 1.5), atol=1e-9)
 
 
 def test_a_killed_device_is_dropped_and_rejoins_after_a_restart(swarm):
