@@ -30,6 +30,8 @@ ALLOWED: dict[str, set[str]] = {
     "viz": {"core", "lib", "engine", "sim", "metrics"},
     "experiments": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "viz"},
     "runtime": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "viz"},
+    # learning sits on the simulator and the scenarios; only the CLI imports it
+    "learn": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "experiments"},
 }
 """layer → the layers it may import (besides itself and :data:`BASE`). ``cli`` may import all."""
 

@@ -34,7 +34,7 @@ def test_example_runs(path: Path):
             assert not math.isnan(v), f"{path.name}: metric {k} is NaN"
 
 
-PUBLIC = ("core", "lib", "swarm", "sim", "metrics", "scenarios", "experiments", "viz")
+PUBLIC = ("core", "lib", "swarm", "sim", "metrics", "scenarios", "experiments", "viz", "learn")
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
