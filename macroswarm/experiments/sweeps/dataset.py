@@ -243,6 +243,14 @@ class Dataset:
                     cols[k].append(c.params[k])
         _write(self.folder / "cells.parquet", cols)
 
+    def _repr_html_(self) -> str:
+        """What Jupyter shows: the experiment, the runs done / failed, the metrics and the first
+        metric over time, mean over seeds, one line per cell
+        (:func:`macroswarm.viz.notebook.dataset_html`)."""
+        from ...viz.notebook import dataset_html
+
+        return dataset_html(self)
+
     # -- reading -------------------------------------------------------------------------------
     def timeseries(self) -> Any:
         """All the finished parts as one ``pyarrow.Table`` (sorted by cell, seed, time)."""

@@ -166,6 +166,36 @@ class SimulationResult:
                 shutil.rmtree(tmp, ignore_errors=True)
         return target
 
+    # Jupyter ------------------------------------------------------------------------------
+    def _repr_html_(self) -> str | None:
+        """What Jupyter shows for the result: a summary table (B, N, samples, final metrics,
+        outputs, folder) and the trajectories of replica 0, drawn by
+        ``macroswarm.viz.notebook.result_html``. The viz layer plugs it in as the class's
+        ``html_renderer`` when ``macroswarm.viz.notebook`` is imported (sim imports no
+        layer above it); before that, None: Jupyter shows the plain repr."""
+        render = getattr(type(self), "html_renderer", None)
+        return None if render is None else render(self)
+
+    def show(self, **kwargs: Any) -> Any:
+        """The run in the browser viewer, inline in Jupyter, with the controls of
+        ``macroswarm view`` (``macroswarm.viz.notebook.RunWidget.from_result``).
+
+        Args:
+            **kwargs: ``colour`` (a recorded output's name to colour the devices by) and
+                ``max_bytes`` (the embedded data's budget; a longer run is decimated in time).
+
+        Raises:
+            RuntimeError: ``macroswarm.viz.notebook`` (which plugs itself in as the class's
+                ``widget_factory``) has not been imported.
+        """
+        factory = getattr(type(self), "widget_factory", None)
+        if factory is None:
+            raise RuntimeError(
+                "result.show() needs the notebook viewer: import macroswarm.viz.notebook "
+                "first (it needs anywidget: pip install anywidget)"
+            )
+        return factory(self, **kwargs)
+
     @classmethod
     def load(cls, folder: str | Path) -> SimulationResult:
         """Read back a result folder written by :meth:`save` or a streamed run.
