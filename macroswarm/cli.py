@@ -4,7 +4,7 @@ Usage::
 
     macroswarm list [-v]
     macroswarm run SCENARIO [--set key=value ...] [--seed S] [--replicas B] [--duration T]
-                   [--backend numpy|jax] [--live [--port P] [--no-open]] [--out DIR] [--json]
+                   [--backend auto|numpy|jax] [--live [--port P] [--no-open]] [--out DIR] [--json]
     macroswarm rerun RUN_DIR [--out DIR] [--json]
     macroswarm demo [the options of run]
     macroswarm sweep EXPERIMENT.toml ... / macroswarm plot DATASET ...   (docs/experiments.md)
@@ -34,10 +34,10 @@ from types import FrameType
 from typing import Any, TextIO
 
 from . import __version__
-from .experiments.jax_cache import jax_cache_dir
-from .experiments.live import LiveRun
-from .experiments.progress import Terminated
-from .experiments.run import BACKENDS, RunConfigError, prepare, read_run, rerun, run_scenario
+from .experiments.runs.jax_cache import jax_cache_dir
+from .experiments.runs.live import LiveRun
+from .experiments.runs.progress import Terminated
+from .experiments.runs.run import BACKENDS, RunConfigError, prepare, read_run, rerun, run_scenario
 from .files import OutputError, default_out, jsonable, symlink_loop
 from .scenarios import Scenario, load_errors, scenarios
 from .scenarios import parse_sets as scenario_sets
@@ -122,8 +122,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _extensions(sub: Any) -> None:
-    """The commands that live with their packages: sweeps, the viewer, the device runtime."""
-    from .experiments import reproduce_cli, sweep_cli
+    """The commands that live with their packages: sweeps, the reproduction, the viewer,
+    tuning, the device runtime."""
+    from .experiments.reproduce import cli as reproduce_cli
+    from .experiments.sweeps import cli as sweep_cli
+    from .learn import cli as learn_cli
     from .runtime import cli as runtime_cli
     from .viz.viewer import cli as viewer_cli
     from .viz.viewer import render as viewer_render
@@ -134,6 +137,7 @@ def _extensions(sub: Any) -> None:
     sub.choices["reproduce"].set_defaults(handler=reproduce_cli.main)
     viewer_cli.add_parser(sub).set_defaults(handler=viewer_cli.main)
     viewer_render.add_parser(sub).set_defaults(handler=viewer_render.main)
+    learn_cli.add_parser(sub)
     runtime_cli.add_parser(sub)
     for name in ("device", "swarm-local"):
         sub.choices[name].set_defaults(handler=runtime_cli.main)
@@ -167,8 +171,10 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--backend",
         choices=BACKENDS,
-        default="numpy",
-        help=f"array backend (default: numpy); {JAX_NOTE}",
+        default="auto",
+        help="array backend (default: auto: JAX when it is installed and the run is large or "
+        "long enough to pay back compiling it, numpy otherwise; the choice and why are "
+        f"printed and saved in run.json); {JAX_NOTE}",
     )
     p.add_argument(
         "--live",

@@ -258,7 +258,7 @@ def test_help_and_bare_command(capsys: pytest.CaptureFixture[str]) -> None:
     for command in ("list", "run", "rerun", "demo"):
         assert f"    {command} " in out
     code, out, _ = call(capsys, "run", "--help")
-    assert code == 0 and "(default: numpy)" in out and "64-bit" in out and "default: 0" in out
+    assert code == 0 and "(default: auto" in out and "64-bit" in out and "default: 0" in out
     code, out, _ = call(capsys, "demo", "--help")
     for option in ("--set", "--duration", "--backend", "--seed", "--replicas"):
         assert option in out

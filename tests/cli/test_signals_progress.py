@@ -19,6 +19,7 @@ def test_sigterm_cleans_up_and_says_how_far_it_got(tmp_path: Path) -> None:
     out = tmp_path / "out"
     env = {**os.environ, "MACROSWARM_JAX_CACHE": "off"}
     argv = [sys.executable, "-m", "macroswarm", "run", "moving-gradient", "--duration", "100000"]
+    argv += ["--backend", "numpy"]  # (auto would say first which backend it chose, and compile)
     proc = subprocess.Popen(
         [*argv, "--out", str(out)],
         stderr=subprocess.PIPE,

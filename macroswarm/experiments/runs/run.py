@@ -31,6 +31,7 @@ import json
 import math
 import os
 import shlex
+import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -41,6 +42,7 @@ import numpy as np
 from ... import __version__
 from ...files import OutputError, Staging, check_target, symlink_loop, write_json
 from ...scenarios import RUN_SETTINGS, Scenario, find, source
+from ...scenarios._template import DT
 from ...sim.recording.metric_file import last_values
 from ...sim.recording.recorder import chunk_plan, sample_bytes
 from .jax_cache import use_jax_cache
@@ -49,7 +51,37 @@ from .progress import run_with_progress
 if TYPE_CHECKING:
     from .live import LiveRun
 
-BACKENDS = ("numpy", "jax")
+BACKENDS = ("auto", "numpy", "jax")
+"""``auto``: :func:`choose_backend` picks numpy or JAX for the run's size and length."""
+
+NUMPY_TICK_S = 2e-3
+""":func:`choose_backend`'s estimate of numpy's fixed cost per tick, s (a small program's
+constructs at a few devices)."""
+
+NUMPY_DEVICE_S = 5e-6
+"""… and of its cost per device-round, s (the library's blocks at 10³–10⁵ devices)."""
+
+PAYS_BACK_S = 20.0
+"""``auto`` picks JAX where numpy is estimated to take longer than this, s: about twice a
+first compilation of a scenario's program (the persistent cache makes later ones cheaper)."""
+
+
+def choose_backend(devices: int, replicas: int, ticks: int) -> tuple[str, str]:
+    """``(backend, reason)`` for ``--backend auto``: JAX when it is installed and the run is
+    large or long enough to pay back compiling it (numpy estimated at ``ticks ·
+    (NUMPY_TICK_S + NUMPY_DEVICE_S · devices · replicas)`` s, above :data:`PAYS_BACK_S`),
+    numpy otherwise.
+
+    Args:
+        devices: N. replicas: B. ticks: the run's ticks (duration / dt).
+    """
+    est = ticks * (NUMPY_TICK_S + NUMPY_DEVICE_S * devices * replicas)
+    size = f"{devices} devices x {replicas} replica(s) x {ticks} ticks"
+    if est <= PAYS_BACK_S:
+        return "numpy", f"{size}: about {est:.0f} s on numpy, too short to pay back compiling"
+    if importlib.util.find_spec("jax") is None:
+        return "numpy", f"{size}: JAX would pay back its compilation but is not installed"
+    return "jax", f"{size}: about {est:.0f} s on numpy, JAX pays back its compilation"
 
 
 class RunConfigError(ValueError):
@@ -399,8 +431,8 @@ def _samples(duration: float, every: Any) -> int:
 def final_metrics(metrics: Mapping[str, Any]) -> tuple[dict[str, float | None], dict[str, list]]:
     """The last sample of each ``(T, B)`` metric: mean over replicas (finite values only) and
     per replica (None for a non-finite value). A streamed result's metrics
-    (:class:`~macroswarm.sim.recording.metric_file.MetricsFile`) are read at their last row group
-    only."""
+    (:class:`~macroswarm.sim.recording.metric_file.MetricsFile`) are read at their last row
+    group only."""
     mean: dict[str, float | None] = {}
     per: dict[str, list] = {}
     for name, values in last_values(metrics or {}).items():
@@ -461,6 +493,19 @@ def prepare(
     return sc, resolved, check_settings(sc, settings, origin=origin)
 
 
+def _auto_backend(
+    sc: Scenario, resolved: dict[str, Any], st: dict[str, Any], n: int | None
+) -> dict[str, str]:
+    """``{"asked": "auto", "chosen", "reason"}`` (:func:`choose_backend`); the devices from
+    the scenario's parameters, else from building it on numpy."""
+    if n is None:
+        sim, _ = _build(sc, {**resolved, **st, "backend": "numpy"})
+        n = int(sim.n)
+    ticks = max(1, int(round(float(st["duration"]) / DT)))
+    chosen, reason = choose_backend(int(n), int(st["replicas"]), ticks)
+    return {"asked": "auto", "chosen": chosen, "reason": reason}
+
+
 def _kind(x: Any) -> str:
     if isinstance(x, tuple | list):
         return f"a {type(x).__name__} of {len(x)}: ({', '.join(type(v).__name__ for v in x)})"
@@ -506,6 +551,7 @@ def run_scenario(
     picture: bool = True,
     live: LiveRun | None = None,
     origin: str | None = None,
+    backend_choice: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run one scenario and save it into ``out``, atomically.
 
@@ -516,6 +562,9 @@ def run_scenario(
         out: the result folder (must not exist, or be empty; a symbolic link is resolved).
         progress: where the progress line goes (None: nowhere).
         picture: draw ``trace.png`` (best-effort).
+        backend_choice: what an earlier ``--backend auto`` chose and why (``asked``,
+            ``chosen``, ``reason``), kept in run.json when :func:`rerun` repeats that run with
+            the backend it chose.
         live: show the run in the browser while it runs (:class:`~.live.LiveRun`): its server
             starts once the simulation is built, before anything runs, and stops at the end.
         origin: the file ``params`` and ``settings`` come from (a rerun's ``run.json``), which
@@ -535,6 +584,11 @@ def run_scenario(
         warnings.append(failing)
     final_out = check_out(out)
     n = sc.device_count(resolved)
+    choice = None if backend_choice is None else dict(backend_choice)
+    if st["backend"] == "auto":
+        choice = _auto_backend(sc, resolved, st, n)
+        st = {**st, "backend": choice["chosen"]}
+        print(f"backend auto: {choice['chosen']} ({choice['reason']})", file=sys.stderr)
     sizes: dict[str, Any] = {
         "replicas": st["replicas"],
         "samples": _samples(duration, resolved.get("record_every")),
@@ -579,6 +633,8 @@ def run_scenario(
         "settings": st,
         "macroswarm": __version__,
     }
+    if choice is not None:  # the settings hold the backend chosen: a rerun uses it again
+        config["backend_choice"] = choice
     if live is not None:
         _start_live(live, sim, sc, duration, run_kwargs, config)
     try:
@@ -749,6 +805,7 @@ def rerun(
         progress=progress,
         picture=picture,
         origin=str(Path(folder) / "run.json"),
+        backend_choice=cfg.get("backend_choice"),
     )
 
 

@@ -7,7 +7,9 @@ both alive) by ascending id — plus an overflow flag per replica and the larges
 * ``"exact"`` (:mod:`.cells_numpy`): numpy, a vectorised cell list; ``K`` is at least the
   plan's capacity and grows as needed (never truncated, never overflows);
 * ``"dense"`` (:mod:`.dense_jax`): JAX, all pairs of a replica, fixed ``K``;
-* ``"cells"`` (:mod:`.cells_jax`): JAX, a static cell grid, fixed ``K`` and cell capacity.
+* ``"cells"`` (:mod:`.cells_jax`): JAX, a static cell grid, fixed ``K`` and cell capacity;
+* ``"verlet"`` (:mod:`.verlet`): JAX, lists of the devices within ``radius + skin`` built by
+  the cell search and kept over ticks (the simulator's default for a moving swarm).
 
 With a plan's ``adapt`` = m > 0 every device has its own range, lowered in a crowd toward
 ``m`` neighbours (:mod:`.ranges`): the tick passes the ranges, the same on every backend.
@@ -22,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from . import cells_jax, dense_jax
+from . import cells_jax, dense_jax, verlet
 from .cells_numpy import cell_list_neighbours, check_capacity
 from .plan import DENSE_MAX_N, METHODS, SearchPlan, initial_plan
 from .ranges import settled_ranges
@@ -90,6 +92,7 @@ SEARCHES: dict[str, Search] = {
     "exact": exact,
     "dense": dense_jax.search,
     "cells": cells_jax.search,
+    "verlet": verlet.search,
 }
 
 

@@ -39,31 +39,31 @@ def search(
     before it: no gather). The ``K - 1`` first neighbours found are selected by counting bits,
     mapped to ids, sorted, and the rows put back in id order.
     """
-    import jax
     import jax.numpy as jnp
 
     b, n, _ = pos.shape
     key, cx, cy = cell_keys(jnp, pos, alive, plan)
-    order = jnp.argsort(key, axis=1, stable=True)  # cell-sorted position -> device id
-    bi = jnp.arange(b)[:, None]
+    dense, grid = dense_keys(jnp, key, cx, cy)
+    order, sdense = sort_by(jnp, dense, n)  # cell-sorted position -> device id
+    skey = jnp.take_along_axis(key, order, axis=1)
 
     def by_cell(x: Any) -> Any:  # everything below in cell-sorted order
         return jnp.take_along_axis(x, order.reshape(order.shape + (1,) * (x.ndim - 2)), axis=1)
 
-    skey, spos = by_cell(key), by_cell(pos)
+    spos = by_cell(pos)
     rs = None if ranges is None else by_cell(ranges)
     h = reach(jnp, radius, rs, plan, (b, n))
-    # the candidates' positions and ranges side by side: one gather per candidate, not two
-    spack = spos if rs is None else jnp.concatenate([spos, rs[..., None]], axis=2)
-    lo, hi = windows(jnp, by_cell(cx), by_cell(cy), h)
-    find = jax.vmap(lambda k, q: jnp.searchsorted(k, q, side="left", method="scan"))
-    ends = find(skey, jnp.concatenate([lo, hi], axis=2).reshape(b, -1)).reshape(b, n, -1)
+    # the candidates' coordinates (and ranges) one scalar array each: a gather of scalars
+    # is cheaper than one of rows on CPU
+    flat_of = [spos[..., d].reshape(-1) for d in range(3)] + (
+        [] if rs is None else [rs.reshape(-1)]
+    )
+    ends = window_ends(jnp, skey, sdense, by_cell(cx), by_cell(cy), h, grid)
     scans = in_reach(jnp, skey != DEAD, h)  # alive, in cell-sorted order
     first = jnp.where(scans, ends[..., :WIDTH], 0)
     length = jnp.where(scans, ends[..., WIDTH:] - ends[..., :WIDTH], 0)
     total = length.sum(axis=2)
-    tord = jnp.argsort(total, axis=1, stable=True)  # T-sorted position -> cell-sorted one
-    ttot = jnp.take_along_axis(total, tord, axis=1)
+    tord, ttot = sort_by(jnp, total, n)  # T-sorted position -> cell-sorted one
     cum = jnp.cumsum(length, axis=2) - length  # where each run starts among the candidates
     jump = first[..., 1:] - (first[..., :-1] + length[..., :-1])  # gap before each next run
     slots = plan.capacity - 1
@@ -85,16 +85,18 @@ def search(
             at = at + jnp.where(k >= starts_of[..., r : r + 1], gaps[..., r : r + 1], 0)
         in_run = k < tot[..., None]
         at = jnp.where(in_run, at, 0)
-        other = jnp.take_along_axis(spack, at.reshape(b, -1, 1), axis=1)  # one gather
-        other = other.reshape(b, m, c, spack.shape[2])
-        delta = other[..., :3] - of(spos)[:, :, None, :]
-        d2 = (delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1]) + (
-            delta[..., 2] * delta[..., 2]
-        )
+        rows_at = (at + (jnp.arange(b, dtype=at.dtype) * n)[:, None, None]).reshape(-1)
+
+        def other(d: int, rows_at: Any = rows_at, m: int = m) -> Any:  # (B, m, c)
+            return flat_of[d].at[rows_at].get(mode="promise_in_bounds").reshape(b, m, c)
+
+        me_at = of(spos)
+        dx, dy, dz = (other(d) - me_at[:, :, None, d] for d in range(3))
+        d2 = (dx * dx + dy * dy) + dz * dz  # the numpy search's order
         ok = in_run & (at != dev[..., None]) & (d2 <= (radius * radius)[:, None, None])
         if rs is not None:  # (B, N) squared ranges (:mod:`.ranges`), both ends within range
             rho_i = jnp.take_along_axis(rs, dev, axis=1)[..., None]
-            ok = ok & (d2 <= jnp.minimum(rho_i, other[..., 3]))
+            ok = ok & (d2 <= jnp.minimum(rho_i, other(3)))
         sel, degree = lowest_ids(jnp, ok, slots)  # candidate numbers, c where none
         q = jnp.take_along_axis(at, jnp.minimum(sel, c - 1), axis=2)  # sorted positions
         nbr = jnp.take_along_axis(order, q.reshape(b, -1), axis=1).reshape(q.shape)
@@ -104,7 +106,7 @@ def search(
         a = e
     me = jnp.arange(n, dtype=jnp.int64)
     ids = jnp.take_along_axis(order, tord, axis=1)  # T-sorted position -> device id
-    inv = jnp.zeros((b, n), jnp.int64).at[bi, ids].set(me[None, :])
+    inv, _ = sort_by(jnp, ids, n)  # device id -> T-sorted position (the inverse permutation)
     best = jnp.take_along_axis(jnp.concatenate(rows, axis=1), inv[..., None], axis=1)
     deg = jnp.take_along_axis(jnp.concatenate(degrees, axis=1), inv, axis=1)
     selfs = jnp.broadcast_to(me[None, :, None], (b, n, 1))
@@ -113,3 +115,97 @@ def search(
     valid = jnp.concatenate([jnp.ones((b, n, 1), bool), nv], axis=2)
     overflow = overflow | jnp.any(deg > slots, axis=1)
     return idx, valid, overflow, jnp.max(deg)
+
+
+def dense_keys(jnp: Any, key: Any, cx: Any, cy: Any) -> tuple[Any, tuple[Any, ...]]:
+    """``(B, N)`` int64 keys in the order of the cell keys ``key`` (:data:`DEAD` last), counted
+    from the swarm's lowest cell: ``(cx - cx₀) · rows + (cy - cy₀)``, the dead after the
+    last cell — a range of the swarm's cells, not of ``2^62`` (:func:`sort_by` packs them);
+    and the grid ``(cx₀, cy₀, rows, cols, wide)`` (``wide``: the keys are ``key`` itself)."""
+    live = key != DEAD
+    big = jnp.int64(2**62)
+    x0 = jnp.min(jnp.where(live, cx, big))
+    y0 = jnp.min(jnp.where(live, cy, big))
+    rows = jnp.max(jnp.where(live, cy, -big)) - y0 + 1
+    cols = jnp.max(jnp.where(live, cx, -big)) - x0 + 1
+    d = (cx - x0) * rows + (cy - y0)
+    # a swarm spread over more than 2^31 cells a side: the cell keys themselves
+    wide = (rows > 2**31) | (cols > 2**31) | ~jnp.any(live)
+    return jnp.where(wide, key, jnp.where(live, d, cols * rows)), (x0, y0, rows, cols, wide)
+
+
+TABLE = 4
+""":func:`window_ends` counts the devices per cell in a table of ``TABLE · N`` cells per
+replica where the swarm's cells fit (else it searches the sorted keys)."""
+
+
+def window_ends(
+    jnp: Any, skey: Any, sdense: Any, cx: Any, cy: Any, h: Any, grid: tuple[Any, ...]
+) -> Any:
+    """``(B, N, 2 · WIDTH)`` the sorted positions bounding every device's window columns
+    (first the ``WIDTH`` starts, then the ends): ``searchsorted(skey, window keys, "left")``.
+
+    Where the swarm's cells (``rows · cols``, :func:`dense_keys`) fit in :data:`TABLE` ``· N``,
+    from a table of where each cell starts (a scatter-add of the devices per cell and a
+    cumulative sum: no binary search); else by binary search. The same positions either way
+    for every non-empty column; an empty column's start is 0 there (its start is never
+    used: :func:`search` adds only the gaps between the columns it scans).
+    """
+    import jax
+
+    b, n = skey.shape
+    x0, y0, rows, cols, wide = grid
+    size = TABLE * n
+
+    def table(_: Any) -> Any:
+        cells = jnp.minimum(sdense, size)  # the dead: past every cell
+        flat = (cells + jnp.arange(b, dtype=cells.dtype)[:, None] * (size + 1)).reshape(-1)
+        count = jnp.zeros(b * (size + 1), jnp.int32).at[flat].add(1, mode="promise_in_bounds")
+        start = jnp.cumsum(count.reshape(b, size + 1), axis=1, dtype=jnp.int32) - count.reshape(
+            b, size + 1
+        )
+        dx = jnp.arange(-(WIDTH // 2), WIDTH // 2 + 1)
+        col = (cx - x0)[..., None] + dx  # (B, N, WIDTH)
+        inside = (col >= 0) & (col < cols)
+        lo_r = jnp.clip((cy - h - y0)[..., None], 0, rows)
+        hi_r = jnp.clip((cy + h + 1 - y0)[..., None], 0, rows)
+        base = jnp.where(inside, col * rows, 0)
+        q = jnp.concatenate([base + lo_r, base + hi_r], axis=2)
+        q = jnp.where(jnp.concatenate([inside, inside], axis=2), q, 0)
+        got = jnp.take_along_axis(start, q.reshape(b, -1), axis=1).reshape(b, n, -1)
+        return got.astype(jnp.int64)
+
+    def search(_: Any) -> Any:
+        lo, hi = windows(jnp, cx, cy, h)
+        find = jax.vmap(lambda k, q: jnp.searchsorted(k, q, side="left", method="scan"))
+        got = find(skey, jnp.concatenate([lo, hi], axis=2).reshape(b, -1))
+        return got.reshape(b, n, -1).astype(jnp.int64)
+
+    fits = ~wide & (rows * cols <= size)
+    return jax.lax.cond(fits, table, search, None)
+
+
+def sort_by(jnp: Any, key: Any, n: int) -> tuple[Any, Any]:
+    """``(order, sorted)`` ``(B, n)``: the stable ascending order of the int64 ``key`` and the
+    sorted keys (``jnp.argsort(key, stable=True)`` and ``key`` taken in that order).
+
+    Where every key fits below ``2^(63 - log2 n)`` (cell keys of a swarm within ``2^20``
+    cells a side, candidate counts, ids), one sort of ``key · 2^bits + position`` (the position
+    breaks ties: stable) — several times cheaper than an argsort on CPU; else the argsort.
+    """
+    import jax
+
+    bits = max(1, int(n - 1).bit_length())
+    pos = jnp.arange(n, dtype=jnp.int64)
+    lo, hi = jnp.min(key), jnp.max(key)
+    fits = (hi - lo) < (jnp.int64(1) << (62 - bits))
+
+    def packed(_: Any) -> tuple[Any, Any]:
+        s = jnp.sort(((key - lo) << bits) | pos[None, :], axis=1)
+        return s & ((jnp.int64(1) << bits) - 1), (s >> bits) + lo
+
+    def general(_: Any) -> tuple[Any, Any]:
+        o = jnp.argsort(key, axis=1, stable=True)
+        return o, jnp.take_along_axis(key, o, axis=1)
+
+    return jax.lax.cond(fits, packed, general, None)

@@ -2,8 +2,9 @@
 
 A :class:`SearchPlan` names the method and its capacities: ``"exact"`` (numpy: the cell list of
 :mod:`.cells_numpy`, width grown as needed), ``"dense"`` (JAX, all pairs: :mod:`.dense_jax`) or
-``"cells"`` (JAX, a static cell grid: :mod:`.cells_jax`). Under JAX the capacities are fixed
-and an overflow makes the runner redo the chunk with :meth:`SearchPlan.grown`.
+``"cells"`` (JAX, a static cell grid: :mod:`.cells_jax`) or ``"verlet"`` (JAX, lists of the
+devices within ``radius + skin`` kept over ticks: :mod:`.verlet`). Under JAX the capacities
+are fixed and an overflow makes the runner redo the chunk with :meth:`SearchPlan.grown`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from .cells_grid import candidate_counts, capacities_for
 from .cells_numpy import cell_list_neighbours
 from .ranges import settled_ranges
 
-METHODS = ("exact", "dense", "cells")
+METHODS = ("exact", "dense", "cells", "verlet")
 DENSE_MAX_N = 512  # JAX: all-pairs search up to this many devices per replica
 
 
@@ -37,6 +38,9 @@ class SearchPlan:
             cells' side is half of it).
         adapt: a device with more devices in range lowers its range toward this many
             (:mod:`.ranges`); 0: every device in range (the unit disk).
+        skin: ``"verlet"``: the lists hold the devices within ``radius + skin``, m (the
+            cells, ``candidates`` and ``cell_size``, are those of that widened range).
+        listed: ``"verlet"``: the list's capacity ``C`` per device.
     """
 
     capacity: int
@@ -45,6 +49,8 @@ class SearchPlan:
     origin: tuple[float, float] = (0.0, 0.0)
     cell_size: float = 1.0
     adapt: int = 0
+    skin: float = 0.0
+    listed: int = 0
 
     def grown(self, n: int, needed: int | None, seen: tuple[Any, ...] | None = None) -> SearchPlan:
         """A plan with larger capacities after an overflow (capped at ``n`` devices).
@@ -65,29 +71,40 @@ class SearchPlan:
             return replace(self, capacity=min(n, max(need + 8, int(np.ceil(need * 1.5)))))
         need = needed or 0
         fit: tuple[int, ...] = ()
+        wide = self.skin if self.method == "verlet" else 0.0  # the lists' extra range
+        listed = self.listed
         if seen is not None:  # what the end of the chunk needs
             pos, alive, radius = (np.asarray(a) for a in seen[:3])
             ranges = np.asarray(seen[3]) if len(seen) > 3 and seen[3] is not None else None
             settled = settled_ranges(pos, radius, self.adapt, alive) if self.adapt else None
             _, valid = cell_list_neighbours(pos, radius, active=alive, ranges=settled)
             need = max(need, int(valid.sum(axis=2).max()) if valid.size else 0)
-            counts = candidate_counts(pos, alive, radius, self, ranges if self.adapt else None)
+            use = ranges if self.adapt and not wide else None  # lists: the radio's range
+            counts = candidate_counts(pos, alive, radius + wide, self, use)
             fit = capacities_for(counts, len(self.candidates), n)
+            if wide:
+                _, lv = cell_list_neighbours(pos, radius + wide, active=alive)
+                longest = int(lv.sum(axis=2).max()) - 1 if lv.size else 0
+                if longest > listed:
+                    listed = min(n - 1, _room(longest, n))
         capacity, candidates = self.capacity, self.candidates
         if need > self.capacity:
             capacity = min(n, max(need + 8, int(np.ceil(need * 1.5))))
         if fit and any(f > c for f, c in zip(fit, candidates, strict=True)):
             grown = [_room(f, n) if f > c else c for f, c in zip(fit, candidates, strict=True)]
             candidates = tuple(int(c) for c in np.maximum.accumulate(grown))
-        if (capacity, candidates) == (self.capacity, self.candidates):
-            candidates = _roomy(candidates, n)  # a group overflowed mid-chunk
-        return replace(self, capacity=capacity, candidates=candidates)
+        if (capacity, candidates, listed) == (self.capacity, self.candidates, self.listed):
+            candidates = _roomy(candidates, n)  # a group (or a list) overflowed mid-chunk
+            listed = min(n - 1, _room(listed, n)) if wide else listed
+        return replace(self, capacity=capacity, candidates=candidates, listed=listed)
 
     def config(self) -> dict[str, Any]:
         out: dict[str, Any] = {"capacity": self.capacity, "method": self.method}
         if self.adapt:
             out["adapt"] = self.adapt
-        if self.method == "cells":
+        if self.method == "verlet":
+            out.update(skin=self.skin, listed=self.listed)
+        if self.method in ("cells", "verlet"):
             out.update(
                 candidates=list(self.candidates),
                 origin=list(self.origin),
@@ -103,11 +120,15 @@ def initial_plan(
     method: str | None,
     adapt: int = 0,
     ranges: np.ndarray | None = None,
+    step: float | None = None,
 ) -> tuple[SearchPlan, int]:
     """A JAX plan with headroom from the initial positions; also the initial max degree.
 
     ``ranges``: with ``adapt``, the devices' settled squared ranges at ``positions``
     (:func:`.ranges.settled_ranges`) if the caller has them (else they are computed here).
+    ``step``: the farthest a device moves in a tick, m (top speed × tick), if known: with
+    ``method`` None above :data:`DENSE_MAX_N` devices it picks ``"verlet"`` where a list
+    lasts (:func:`verlet_skin`), else ``"cells"``.
     """
     b, n, _ = positions.shape
     if adapt and ranges is None:
@@ -118,20 +139,51 @@ def initial_plan(
         k = min(n, max(need + 4, int(np.ceil(need * 1.5))))
     else:
         k = min(n, max(int(capacity), need))
+    skin = verlet_skin(float(radius.max()), step)
     if method is None:
-        method = "dense" if n <= DENSE_MAX_N else "cells"
-    if method not in ("dense", "cells"):
+        method = "dense" if n <= DENSE_MAX_N else "verlet" if skin else "cells"
+    if method not in ("dense", "cells", "verlet"):
         raise ValueError(
-            f"the JAX neighbour search method must be 'dense' or 'cells', got {method!r}"
+            f"the JAX neighbour search method must be 'dense', 'cells' or 'verlet', got {method!r}"
         )
     if method == "dense":
         return SearchPlan(k, adapt=adapt), need
-    cell = float(radius.max())
+    if method == "verlet" and not skin:
+        skin = SKIN * float(radius.max())
+    wide = skin if method == "verlet" else 0.0
+    cell = float(radius.max()) + wide
     lo = positions.reshape(-1, 3).min(axis=0)
-    plan = SearchPlan(k, "cells", (), (float(lo[0]), float(lo[1])), cell, adapt)
-    counts = candidate_counts(positions, None, radius, plan, ranges if adapt else None)
+    plan = SearchPlan(k, method, (), (float(lo[0]), float(lo[1])), cell, adapt, wide)
+    use = ranges if adapt and not wide else None
+    counts = candidate_counts(positions, None, radius + wide, plan, use)
     fit = capacities_for(counts, min(GROUPS, n), n)
-    return replace(plan, candidates=_roomy(tuple(max(8, f) for f in fit), n)), need
+    plan = replace(plan, candidates=_roomy(tuple(max(8, f) for f in fit), n))
+    if wide:
+        _, lv = cell_list_neighbours(positions, radius + wide)
+        plan = replace(plan, listed=min(n - 1, _room(int(lv.sum(axis=2).max()) - 1, n)))
+    return plan, need
+
+
+MARGIN = 0.49
+"""A ``"verlet"`` list is rebuilt once a device moved more than ``MARGIN · skin`` (``< skin /
+2``: a margin for rounding in the widened range's test; :mod:`.verlet`)."""
+
+SKIN = 0.3
+"""A list's skin as a fraction of the range (``"verlet"``): its length grows as
+``(1 + SKIN)²``, the ticks it lasts as ``SKIN · range / step``."""
+
+LASTS = 3.0
+"""``method`` None picks ``"verlet"`` where a list of skin :data:`SKIN` lasts this many ticks."""
+
+
+def verlet_skin(radius: float, step: float | None) -> float:
+    """The skin of a list that lasts :data:`LASTS` ticks of ``step`` m (at least
+    ``SKIN · radius``), or 0.0 where even a skin of half the range would not: use the cells."""
+    if step is None or not np.isfinite(step) or step < 0:
+        return 0.0
+    need = LASTS * step / MARGIN
+    skin = max(SKIN * radius, need)
+    return float(skin) if skin <= 0.5 * radius else 0.0
 
 
 GROUPS = 4
