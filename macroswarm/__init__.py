@@ -11,8 +11,9 @@ Layers, each importing only those below it (``tests/test_layering.py`` checks th
   (the paper's in ``metrics.paper``);
 - ``sim``: the simulator (``Network``, ``Simulation``, world models, neighbour search, recording);
 - ``scenarios``: the registry and the ready scenarios;
+- ``viz``: pictures, the browser viewer, animations, notebook displays;
 - ``experiments`` (runs, sweeps, the paper's reproduction), ``runtime`` (real devices over
-  Zenoh) and ``viz`` (pictures, the browser viewer, animations);
+  Zenoh) and ``learn`` (gradients through a run, tuning, learned blocks, RL environments);
 - ``cli``: the ``macroswarm`` command (parsing and printing only).
 """
 

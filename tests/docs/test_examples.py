@@ -23,7 +23,26 @@ def test_there_are_examples():
     assert EXAMPLES, "examples/ holds no example"
 
 
-@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+RUN_ELSEWHERE = {
+    "learn_flocking.py": "tests/learn/test_learned.py runs its main(quick=True) and asserts the "
+    "targets it reports (order, spacing, no collision on unseen seeds and a 4x swarm)",
+}
+"""Examples whose ``main(quick=True)`` another test runs (and checks more closely): the file
+name → which test, so that the suite does not train the same policy twice."""
+
+
+def test_examples_run_elsewhere_are_run_there():
+    for name, why in RUN_ELSEWHERE.items():
+        test = ROOT / why.split()[0]
+        assert (ROOT / "examples" / name).exists() and test.exists(), name
+        assert f"examples/{name}" in test.read_text() or name[:-3] in test.read_text(), (name, why)
+
+
+@pytest.mark.parametrize(
+    "path",
+    [p for p in EXAMPLES if p.name not in RUN_ELSEWHERE],
+    ids=[p.stem for p in EXAMPLES if p.name not in RUN_ELSEWHERE],
+)
 def test_example_runs(path: Path):
     mod = _load(path)
     assert hasattr(mod, "main"), f"{path.name} must define main(quick: bool = False)"
