@@ -14,7 +14,6 @@ ring slots (ticks of retention).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from dataclasses import replace as dc_replace
 from typing import Any
 
 from ...engine.pytree import pytree
@@ -226,8 +225,18 @@ def evolve(s: SimState, **changes: Any) -> SimState:
                 f"evolve: {name!r} is not a field of a SimState part ({sorted(PART_OF)})"
             )
     for part, ch in by_part.items():
-        own[part] = dc_replace(getattr(s, part), **ch)
-    return dc_replace(s, **own)
+        own[part] = _replaced(getattr(s, part), ch)
+    return _replaced(s, own)
+
+
+def _replaced(obj: Any, changes: dict[str, Any]) -> Any:
+    """``dataclasses.replace(obj, **changes)`` for these plain frozen dataclasses (no
+    ``__post_init__``, no init-only fields) without calling ``__init__`` again: a copy of the
+    instance's attributes with ``changes`` (a tick evolves its state several times)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    new.__dict__.update(changes)
+    return new
 
 
 def make_state(tick: Any, env: dict[str, Any], **fields_: Any) -> SimState:
