@@ -4,17 +4,24 @@ The program is the paper's flocking schema with a learned operator::
 
     rep(brownian(), v -> normalize(v + learned(policy, neighbour_features(v)))) * speed
 
-``policy`` is a small Flax NNX network (13 features → 8 → 2). Its parameters are trained with
-Adam on ``−order + ((nearest − D)/D)² + softplus(4 − soft_min_distance)`` over a batch of
-seeds, by reverse mode through every tick (``macroswarm.learn.value_and_grad``). The trained
-rule is then run on seeds it never saw and on a swarm 4× larger; the parameters are saved and
-loaded back. Run: ``python examples/learn_flocking.py``.
+``policy`` is a small Flax NNX network (13 features → 8 → 2, float64) whose output layer starts
+at zero, so the initial rule is ``normalize(v)`` (every drone keeps its random heading). Its
+parameters are trained with Adam (gradients clipped to norm 1) on
+``−order + ((nearest − D)/D)² + softplus(4 − soft_min_distance)`` over a batch of 16 seeds of
+a 20 s run, by reverse mode through every tick (``macroswarm.learn.value_and_grad``). The
+trained rule is then run for 60 s on seeds it never saw and on a swarm 4× larger; the
+parameters are saved and loaded back. Run: ``python examples/learn_flocking.py``.
+
+JAX runs in 64-bit mode (``jax_enable_x64``, as ``backend="jax"`` does), switched on before
+the policy is made: the parameters are float64 whether or not anything enabled it earlier, so
+the training is the same alone and inside a test suite.
 """
 
 from __future__ import annotations
 
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from macroswarm.core import normalize, rep
 from macroswarm.learn import objectives, value_and_grad
@@ -39,14 +46,22 @@ COLLISION = 2.0
 
 
 def policy(seed: int = 0):
-    """The network: ``tanh`` MLP 13 → 8 → 2 (float64)."""
+    """The network: ``tanh`` MLP 13 → 8 → 2, float64, the output layer zero (the rule starts
+    as ``normalize(v)``)."""
+    import jax
+
+    # The project's precision (macroswarm.core.backend), before any parameter is made: with
+    # 64-bit mode off, param_dtype=float64 would silently give float32 parameters.
+    jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
     from flax import nnx
 
     class Policy(nnx.Module):
         def __init__(self, rngs: nnx.Rngs) -> None:
             self.hidden = nnx.Linear(FEATURES, 8, rngs=rngs, param_dtype=jnp.float64)
-            self.out = nnx.Linear(8, 2, rngs=rngs, param_dtype=jnp.float64)
+            self.out = nnx.Linear(
+                8, 2, rngs=rngs, param_dtype=jnp.float64, kernel_init=nnx.initializers.zeros
+            )
 
         def __call__(self, x):
             return self.out(jnp.tanh(self.hidden(x)))
@@ -74,8 +89,17 @@ def simulation(module, side: int, seed: int, replicas: int) -> Simulation:
     )
 
 
-def train(steps: int, side: int = 4, replicas: int = 4, duration: float = 40.0, seed: int = 0):
-    """Train ``policy()`` for ``steps`` Adam steps; returns (module, losses)."""
+def train(
+    steps: int, side: int = 4, replicas: int = 16, duration: float = 20.0, seed: int = 0
+) -> tuple[Any, list[float]]:
+    """Train ``policy(seed)`` for ``steps`` Adam steps (learning rate 0.02, gradient clipped
+    to global norm 1) on ``replicas`` seeds of a ``duration`` s run; returns (module, losses).
+
+    The short run keeps the reverse-mode gradient informative (over 40 s from random headings
+    its norm reaches 10²–10³ and jumps between steps); the clipping stops the large early
+    gradients from swamping Adam's scale; 16 replicas average the seed-to-seed noise (they
+    cost little more than 4, being one batch).
+    """
     import jax
     import optax
 
@@ -97,7 +121,7 @@ def train(steps: int, side: int = 4, replicas: int = 4, duration: float = 40.0, 
         mode="reverse",
     )
     theta = params_of(net)
-    opt = optax.adam(0.02)
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(0.02))
     state = opt.init(theta)
     losses = []
     for _ in range(steps):

@@ -56,13 +56,42 @@ def test_learned_composes_with_mux_and_sees_the_neighbours():
         np.testing.assert_allclose(v[i], (pos[nbrs] - pos[i]).mean(axis=0), atol=1e-12)
 
 
-def test_trained_example_flocks_on_unseen_seeds_and_a_4x_swarm():
+@pytest.fixture(scope="module")
+def trained():
+    """One quick training + evaluation of the example, shared by the asserts below."""
     ex = _example()
-    m = ex.main(quick=True)
-    assert m["loss_last"] < m["loss_first"]
-    for name in ("unseen", "large"):
-        assert m[f"{name}_order"] > 0.9, m
-        assert m[f"{name}_closest"] > ex.COLLISION, m
+    return ex, ex.main(quick=True)
+
+
+def test_trained_example_learns(trained):
+    _, m = trained
+    assert m["loss_last"] < m["loss_first"], m
+
+
+@pytest.mark.parametrize("name", ["unseen", "large"])
+def test_trained_example_flocks_on_unseen_seeds_and_a_4x_swarm(trained, name):
+    ex, m = trained
+    assert m[f"{name}_order"] > 0.9, m
+    assert m[f"{name}_closest"] > ex.COLLISION, m
+
+
+def test_policy_is_float64_whatever_the_mode_before():
+    """The example switches 64-bit mode on itself: its parameters (and so its training) do not
+    depend on whether an earlier test or import did."""
+    import jax
+
+    ex = _example()
+    before = jax.config.jax_enable_x64
+    try:
+        jax.config.update("jax_enable_x64", False)
+        net = ex.policy(seed=0)
+        assert jax.config.jax_enable_x64
+    finally:
+        jax.config.update("jax_enable_x64", before)
+    for leaf in _leaves(params_of(net)):
+        assert leaf.dtype == np.float64
+    for leaf in _leaves(params_of(net.out)):  # the rule starts as normalize(v)
+        np.testing.assert_array_equal(leaf, 0.0)
 
 
 def test_save_and_load(tmp_path):
