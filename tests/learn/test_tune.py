@@ -1,4 +1,5 @@
-"""``macroswarm tune``: Adam improves the objective and writes its dataset; grid; bad input."""
+"""``macroswarm tune``: Adam improves the objective and writes its dataset; Adam reaches a
+target (issue 37); grid; bad input."""
 
 from __future__ import annotations
 
@@ -55,6 +56,36 @@ def test_adam_improves_order_and_writes_the_dataset(tmp_path, capsys):
     assert [round(float(r["alpha"]), 6) for r in g] == [round(0.02 + 0.88 * (i + 0.5) / 3, 6)
                                                         for i in range(3)]  # fmt: skip
     assert all(r["d_alpha"] == "" for r in g)
+
+
+def test_adam_reaches_a_hidden_target_on_the_line_gain(tmp_path, capsys):
+    # bench/bench_learn.py's setup at small sizes: the target is the settled slot error of a
+    # run at a hidden gain, read by tune itself (a 1-point grid on a degenerate range, which
+    # also shares the compiled run with the Adam tune below); reached within 1 % of it
+    hidden, lo, hi, start = 0.23, 0.05, 1.0, 0.145
+    line = ["line", "--seeds", "2", "--duration", "20",
+            "--set", "size=4", "--set", "step=30", "--set", "radius=150", "--json"]  # fmt: skip
+    assert _main([*line, "--param", f"gain={hidden}..{hidden + 1e-9}", "--objective",
+                  "slot_error", "--method", "grid", "--steps", "1",
+                  "--out", str(tmp_path / "ref")]) == 0  # fmt: skip
+    target = json.loads(capsys.readouterr().out)["best"]["metric"]
+    tol = 0.01 * abs(target)
+    out = tmp_path / "t"
+    assert _main([*line, "--param", f"gain={lo}..{hi}", "--objective", f"slot_error:{target!r}",
+                  "--steps", "8", "--lr", "0.05", "--start", f"gain={start}",
+                  "--tolerance", repr(tol), "--out", str(out)]) == 0  # fmt: skip
+    summary = json.loads(capsys.readouterr().out)
+    rows = _rows(out)
+    metrics = [float(r["metric"]) for r in rows]
+    assert abs(metrics[0] - target) > tol  # the start is away from the target
+    best = summary["best"]
+    assert abs(best["metric"] - target) <= tol
+    at = summary["reached_at"]
+    assert at is not None and 1 < at <= 8 and abs(metrics[at - 1] - target) <= tol
+    assert all(abs(m - target) > tol for m in metrics[: at - 1])
+    assert json.loads((out / "tune.json").read_text())["reached_at"] == at
+    # the gain moved from the start toward the hidden value (it is not identifiable exactly)
+    assert abs(best["params"]["gain"] - hidden) < 0.5 * abs(start - hidden)
 
 
 @pytest.mark.parametrize(
