@@ -12,7 +12,8 @@ For every (program, N): a JAX ``Simulation`` (cells search above 512 devices), a
 ``ticks`` ticks (compilation included) and two more of the same length (steady); reported: µs
 per device-tick (the best steady wall / (N · ticks), and the same of the process CPU time),
 ticks/s, first-call seconds, the peak resident memory of the process (``ru_maxrss``, GB) and
-the neighbour capacity K. One process per row (``--row``), so the peak memory is the row's own.
+the neighbour capacity K (first and grown). One process per row (``--row``), so the peak
+memory is the row's own.
 
 Usage::
 
@@ -77,6 +78,7 @@ def row(program: str, n: int, b: int, ticks: int) -> dict[str, Any]:
     backend("jax")
     use_jax_cache()
     sim = build(program, n, b)
+    plan0 = sim._first_plan()  # the plan at the initial positions (the runs may grow K)
     dur = ticks * sim.dt
     t0 = time.perf_counter()
     sim.run(dur, record_every=dur, chunk=1)
@@ -101,7 +103,9 @@ def row(program: str, n: int, b: int, ticks: int) -> dict[str, Any]:
         "first_call_s": first,
         "steady_s": steady,
         "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
-        "capacity": int(sim._first_plan().capacity),  # K at the initial positions
+        "method": plan0.method,
+        "capacity_first": int(plan0.capacity),
+        "capacity": int(sim._first_plan().capacity),  # K the runs ended with (grown)
     }
 
 

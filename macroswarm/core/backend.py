@@ -52,8 +52,25 @@ def take_rows(xp: Any, a: Any, index: Any) -> Any:
 def take_along(xp: Any, a: Any, index: Any, axis: int) -> Any:
     """``take_along_axis`` for indices known to be in bounds (see :func:`take_rows`)."""
     if xp is np:
-        return np.take_along_axis(a, index, axis=axis)
+        return _take_along_numpy(a, index, axis)
     return xp.take_along_axis(a, index, axis=axis, mode="promise_in_bounds")
+
+
+def _take_along_numpy(a: Any, index: Any, axis: int) -> Any:
+    """``np.take_along_axis(a, index, axis)`` as the one fancy index it builds, without its
+    per-call checks (integer indices of ``a``'s rank; anything else goes to numpy)."""
+    nd = a.ndim
+    kind = getattr(getattr(index, "dtype", None), "kind", "")
+    if kind not in ("i", "u") or getattr(index, "ndim", -1) != nd or not -nd <= axis < nd:
+        return np.take_along_axis(a, index, axis=axis)
+    axis %= nd
+    fancy = []
+    for dim, size in enumerate(a.shape):
+        if dim == axis:
+            fancy.append(index)
+        else:
+            fancy.append(np.arange(size).reshape((1,) * dim + (size,) + (1,) * (nd - dim - 1)))
+    return a[tuple(fancy)]
 
 
 def smallest(xp: Any, a: Any, k: int) -> Any:

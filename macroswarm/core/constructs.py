@@ -11,7 +11,7 @@ of :class:`~macroswarm.core.values.NbrField`), ``mux`` → :func:`mux`, ``branch
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from .context import Context, current
 from .errors import AlignmentError, FieldShapeError, UnknownSensorError
 from .tree import flatten, unflatten
 from .types import Array, FieldLike, NbrLike, Value
-from .values import Field, NbrField, apply
+from .values import Field, NbrField, Vec, apply
 from .vector import norm
 
 
@@ -188,13 +188,9 @@ def mux(cond: NbrLike, then: Value, otherwise: Value) -> Value:
     """
     if isinstance(cond, bool | np.bool_):
         return then if cond else otherwise
-    if (
-        type(cond) is Field
-        and cond.data.ndim == 2
-        and not isinstance(then, _TREES)
-        and not isinstance(otherwise, _TREES)
-    ):
-        return apply(cond.xp.where, cond, then, otherwise, what="mux(cond, then, otherwise)")
+    local = type(cond) is Field and cond.data.ndim == 2
+    if local and not isinstance(then, _TREES) and not isinstance(otherwise, _TREES):
+        return _where_local(cast(Field, cond), then, otherwise)
     t_leaves, ts = flatten(then)
     o_leaves, os_ = flatten(otherwise)
     if len(t_leaves) != len(o_leaves):
@@ -206,12 +202,61 @@ def mux(cond: NbrLike, then: Value, otherwise: Value) -> Value:
         raise FieldShapeError(
             f"mux needs a boolean field of value shape (), got {cond.value_shape}"
         )
+    if local:
+        field = cast(Field, cond)  # (local: a Field, checked above)
+        out = [_where_local(field, a, b) for a, b in zip(t_leaves, o_leaves, strict=True)]
+        return unflatten(ts, out)
     xp = cond.xp if isinstance(cond, Field | NbrField) else np
     out = [
         apply(xp.where, cond, a, b, what="mux(cond, then, otherwise)")
         for a, b in zip(t_leaves, o_leaves, strict=True)
     ]
     return unflatten(ts, out)
+
+
+_CONSTANTS = (int, float, bool, np.generic, np.ndarray)
+
+
+def _where_local(cond: Field, then: Any, otherwise: Any) -> Any:
+    """:func:`mux` of a boolean local field ``(B, N)``: where both sides are local fields of
+    one value shape (or constants that broadcast to it), ``where`` of the condition reshaped to
+    that shape, as :func:`~macroswarm.core.values.apply` aligns it; the general alignment
+    otherwise (neighbour fields, value shapes to pad, errors)."""
+    c = cond.data
+    vs: Any = None
+    args = []
+    consts = []
+    for x in (then, otherwise):
+        if type(x) is Field:
+            d = x.data
+            if d.shape[:2] != c.shape or (vs is not None and d.shape[2:] != vs):
+                return _mux_apply(cond, then, otherwise)
+            vs = d.shape[2:]
+            args.append(d)
+        elif isinstance(x, _CONSTANTS):
+            a = x.view(np.ndarray) if type(x) is Vec else x
+            args.append(a)
+            if not isinstance(a, _SCALARS):
+                consts.append(a.shape)
+        else:
+            return _mux_apply(cond, then, otherwise)
+    if vs is None or not all(_broadcasts(s, vs) for s in consts):
+        return _mux_apply(cond, then, otherwise)
+    return Field(cond.xp.where(c.reshape(c.shape + (1,) * len(vs)), args[0], args[1]))
+
+
+def _mux_apply(cond: Any, then: Any, otherwise: Any) -> Any:
+    return apply(cond.xp.where, cond, then, otherwise, what="mux(cond, then, otherwise)")
+
+
+_SCALARS = (int, float, bool, np.generic)
+
+
+def _broadcasts(shape: tuple[int, ...], target: tuple[int, ...]) -> bool:
+    """Whether a constant of ``shape`` broadcasts to ``target`` without extending it."""
+    if len(shape) > len(target):
+        return False
+    return all(d == 1 or d == t for d, t in zip(shape[::-1], target[::-1], strict=False))
 
 
 def _scope_key(ctx: Context, path: str, key: Field) -> Array:

@@ -33,6 +33,40 @@ def reduce(xp: Any, kind: str, data: Any) -> Any:
     if xp is not np or k == 0:
         return getattr(xp, kind)(data, axis=2)
     f = _UFUNC[kind]
+    fast = _reduce_exact(f, kind, data)
+    if fast is not None:
+        return fast
+    return _reduce_slots(f, kind, data)
+
+
+def _reduce_exact(f: Any, kind: str, data: Any) -> Any:
+    """:func:`reduce` on numpy as one ufunc reduction where the result cannot depend on the
+    order of the slots: min / max / any / all and integer sums (exact), and a float min / max
+    unless a result is zero or NaN (which zero's sign, which NaN, could depend on the order);
+    None otherwise (a float sum is summed slot by slot, in slot order)."""
+    kd = data.dtype.kind
+    if kind in ("min", "max"):
+        if kd in "biu":
+            return f.reduce(data, axis=2)
+        if kd == "f":
+            out = f.reduce(data, axis=2)
+            if not (out == 0).any() and not np.isnan(out).any():
+                return out
+        return None
+    if kind == "sum":
+        if kd in "iu":
+            return np.add.reduce(data, axis=2, dtype=data.dtype)
+        if kd == "b":
+            return np.add.reduce(data, axis=2, dtype=int)
+        return None
+    if kd == "b":  # any / all of booleans
+        return f.reduce(data, axis=2)
+    return None
+
+
+def _reduce_slots(f: Any, kind: str, data: Any) -> Any:
+    """:func:`reduce` on numpy slot by slot, in slot order (one whole-swarm ufunc call each)."""
+    k = data.shape[2]
     acc = data[:, :, 0].copy() if kind != "sum" or data.dtype != bool else data[:, :, 0].astype(int)
     for j in range(1, k):
         f(acc, data[:, :, j], out=acc)
@@ -79,6 +113,10 @@ def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
     k = key.shape[2]
     if k == 0:  # no slot at all: empty everywhere
         return xp.zeros(key.shape[:2], dtype=np.int64), xp.ones(key.shape[:2], dtype=bool)
+    if xp is np:
+        fast = _select_numpy(key, mask, largest)
+        if fast is not None:
+            return fast
     chain = _chain_numpy if xp is np else _chain_jax
     runs = [chain(xp, key, mask, lo, min(lo + _RUN, k), largest) for lo in range(0, k, _RUN)]
     best, idx, found = runs[0]
@@ -110,6 +148,24 @@ def _chain_jax(xp: Any, key: Any, mask: Any, lo: int, hi: int, largest: bool) ->
         idx = xp.where(take, j, idx)
         found = found | mask[:, :, j]
     return best, idx, found
+
+
+def _select_numpy(key: Any, mask: Any, largest: bool) -> tuple[Any, Any] | None:
+    """:func:`select` on numpy as a few whole-swarm reductions over the slots, or None where a
+    key is NaN (then the chains decide, whose NaN rule depends on the runs).
+
+    The chains compare the keys as float64 (``best`` is a float copy), so this does too: the
+    first valid slot whose float key equals the valid slots' extreme is the chains' winner.
+    """
+    keyf = key.astype(float)
+    if np.isnan(keyf).any():
+        return None
+    if largest:
+        ext = np.where(mask, keyf, -np.inf).max(axis=2)
+    else:
+        ext = np.where(mask, keyf, np.inf).min(axis=2)
+    hit = mask & (keyf == ext[:, :, None])
+    return hit.argmax(axis=2).astype(np.int64, copy=False), ~mask.any(axis=2)
 
 
 def _chain_numpy(xp: Any, key: Any, mask: Any, lo: int, hi: int, largest: bool) -> tuple:

@@ -9,9 +9,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+_LEAF = ("*",)
+"""The structure of a tree that is one leaf."""
+
 
 def flatten(tree: Any) -> tuple[list[Any], Any]:
     """Split ``tree`` into its leaves and a structure that :func:`unflatten` rebuilds."""
+    if not isinstance(tree, tuple | list | dict):  # one leaf (the common case)
+        return [tree], _LEAF
     leaves: list[Any] = []
 
     def walk(t: Any) -> Any:
@@ -25,13 +30,15 @@ def flatten(tree: Any) -> tuple[list[Any], Any]:
             keys = list(t.keys())
             return ("d", keys, [walk(t[k]) for k in keys])
         leaves.append(t)
-        return ("*",)
+        return _LEAF
 
     return leaves, walk(tree)
 
 
 def unflatten(structure: Any, leaves: list[Any]) -> Any:
     """Inverse of :func:`flatten`."""
+    if structure is _LEAF:
+        return leaves[0]
     it = iter(leaves)
 
     def build(s: Any) -> Any:

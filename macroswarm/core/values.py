@@ -103,7 +103,7 @@ def _align(
     """
     shapes = [_value_shape(x) for x in operands]
     try:
-        target = np.broadcast_shapes(*[s for s, _ in shapes])
+        target = _broadcast_shapes([s for s, _ in shapes])
     except ValueError:
         described = [_describe(x) for x in operands]
         names = _arguments(what)
@@ -148,6 +148,26 @@ def _align(
 
 
 _UNSET = object()
+
+
+def _broadcast_shapes(shapes: list[tuple[int, ...]]) -> tuple[int, ...]:
+    """``np.broadcast_shapes(*shapes)`` without numpy's per-call setup (the same result, and
+    ValueError where numpy raises it)."""
+    first = shapes[0]
+    if all(s == first for s in shapes):
+        return first
+    ndim = max(len(s) for s in shapes)
+    out = [1] * ndim
+    for s in shapes:
+        off = ndim - len(s)
+        for i, d in enumerate(s):
+            o = out[off + i]
+            if d != o:
+                if o == 1:
+                    out[off + i] = d
+                elif d != 1:
+                    raise ValueError(f"shapes {shapes} do not broadcast")
+    return tuple(out)
 
 
 def _and_masks(mask: Any, scope: Any, x: NbrField) -> Any:

@@ -202,11 +202,8 @@ def or_over(nf: NbrField, include_self: bool = False) -> Field:
     d = nf.data if include_self else nf.data[:, :, 1:]
     m = nf.mask if include_self else nf.mask[:, :, 1:]
     d = xp.where(m.reshape(m.shape + (1,) * (d.ndim - 3)), d, d.dtype.type(0))
-    if xp is np:  # slot by slot (numpy reduces an inner short axis slowly)
-        acc = np.zeros(d.shape[:2] + d.shape[3:], d.dtype)
-        for j in range(d.shape[2]):
-            np.bitwise_or(acc, d[:, :, j], out=acc)
-        return Field(acc)
+    if xp is np:  # one reduction over the slots (an or is exact in any order)
+        return Field(np.bitwise_or.reduce(d, axis=2))
     import jax
 
     return Field(jax.lax.reduce(d, d.dtype.type(0), jax.lax.bitwise_or, (2,)))
