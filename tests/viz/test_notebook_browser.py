@@ -111,8 +111,10 @@ def lab(tmp_path_factory: pytest.TempPathFactory):
         log.close()
 
 
-def _viewer_frame(page, timeout: float = 90.0):
-    """The widget's iframe once its viewer is ready."""
+def _viewer_frame(page, timeout: float = 240.0):
+    """The widget's iframe once its viewer is ready (generous: the kernel starts and imports
+    JAX and the package; on a loaded 2-core machine at the end of the suite that took over
+    90 s once)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         for fr in page.frames:
@@ -130,9 +132,11 @@ def test_widget_draws_every_device_and_plays(browser, lab):
     url, token = lab
     page = browser.new_page()
     try:
-        page.goto(f"{url}/lab/tree/widget.ipynb?token={token}", timeout=60_000)
-        page.locator(".jp-Notebook").first.wait_for(timeout=60_000)
-        page.locator(".jp-Notebook-ExecutionIndicator[data-status='idle']").wait_for(timeout=60_000)
+        page.goto(f"{url}/lab/tree/widget.ipynb?token={token}", timeout=180_000)
+        page.locator(".jp-Notebook").first.wait_for(timeout=180_000)
+        page.locator(".jp-Notebook-ExecutionIndicator[data-status='idle']").wait_for(
+            timeout=180_000
+        )
         page.get_by_role("menuitem", name="Run", exact=True).click()
         page.get_by_text("Run All Cells", exact=True).click()
         fr = _viewer_frame(page)
@@ -150,7 +154,7 @@ def test_widget_draws_every_device_and_plays(browser, lab):
             assert max(abs(a - b) for a, b in zip(rgb, want, strict=True)) <= 3, (i, rgb, want)
         # the widget mirrors the page's state into its element (and model)
         host = page.locator(".jp-OutputArea-output [data-devices]").first
-        host.wait_for(timeout=10_000)
+        host.wait_for(timeout=60_000)
         assert host.get_attribute("data-devices") == str(DEVICES)
         # play changes the frame
         before = fr.evaluate("msv.frame()")
