@@ -324,6 +324,32 @@ def make_intra_team_distance(team_output: str = "team") -> Metric:
     return intra
 
 
+def make_team_fewest(healers: bool, team_output: str = "team", healer_output: str = "healer"):
+    """The fewest healers (``healers``) or explorers in one team, over the teams, ``(B,)``.
+
+    The paper (Sect. 6.2, "Setup"): "The node should form teams of at least one healer and
+    several explorers". A team is the alive devices that record the same team id
+    (``team_output``, the id of the team's leader; −1: in no team); a healer is a device whose
+    ``healer_output`` is true. Over the teams present, the smallest number of healers (or of
+    explorers) a team counts, the leader included; NaN while no team has formed. Unit: devices.
+    """
+
+    def fewest(frame: Any, xp: Any) -> Any:
+        team = frame.outputs[team_output].astype(np.int64)
+        healer = frame.outputs[healer_output].astype(bool)
+        n = frame.positions.shape[1]
+        member = frame.alive & (team >= 0)
+        kind = member & (healer if healers else ~healer)
+        ids = xp.arange(n)[None, None, :]
+        in_team = (team[..., None] == ids) & member[..., None]  # (B, N devices, N team ids)
+        count = (in_team & kind[..., None]).sum(axis=1)  # (B, N): per team id
+        present = in_team.any(axis=1)
+        low = xp.where(present, count, n + 1).min(axis=-1) * 1.0
+        return xp.where(present.any(axis=-1), low, np.nan)
+
+    return fewest
+
+
 def min_distance(frame: Any, xp: Any) -> Any:
     """min_{i≠j} ‖pᵢ − pⱼ‖ over alive pairs, m (collision check: stays > 0)."""
     p = frame.positions
@@ -395,6 +421,7 @@ __all__ = [
     "make_nodes_in_danger",
     "make_on_leader",
     "make_slot_distance",
+    "make_team_fewest",
     "make_v_angle",
     "make_vertical_variation",
     "min_distance",

@@ -197,7 +197,15 @@ def paper_metrics(
     """The paper's metrics of a formation of ``shape`` around ``leader``: ``errors`` and
     ``error_fraction`` (ε = ``eps`` m; p* oriented by the leader's true velocity, or while it
     stands still by the heading its block uses: ``leader_velocity``'s, north when zero) and
-    ``paper_metric = (name, fn)`` if given."""
+    ``paper_metric = (name, fn)`` if given.
+
+    p* is the slot the block assigns with ``allocation="id"`` (the reference's and the
+    default; every study of ``macroswarm reproduce`` uses it): the follower's rank in id order
+    among the followers the leader collects, which with perfect communication are the alive
+    ones, and ``shape(rank, count, heading)`` — :func:`~macroswarm.swarm.pattern.formation`'s
+    own call. With ``allocation="distance"`` the block's ranks come from where the followers
+    were when the membership last changed, which one frame does not hold: ``errors`` still
+    counts against the id-order slots there, so read the held-slot ``in_slot`` instead."""
     v = leader_velocity(p)
     speed = float(np.linalg.norm(v))
     still = np.asarray(v / speed if speed > 0 else (0.0, 1.0, 0.0), float)

@@ -27,7 +27,9 @@ Metrics: ``intra_team_distance`` (mean distance of the team members from their h
 "number of nodes in danger": the active alarms, found or not; → 0 after ``alarms_until``),
 ``in_danger`` (a diagnostic: devices within ``sense_radius`` of an active alarm),
 ``alarms_healed``, ``alarms_active``, ``formed`` (fraction of the devices whose team is
-formed). Recorded: ``team`` (the healer's id, −1 while forming),
+formed), ``team_healers`` / ``team_explorers`` (the fewest healers / explorers in one team,
+over the formed teams: the paper's "teams of at least one healer and several explorers").
+Recorded: ``team`` (the healer's id, −1 while forming),
 ``phase`` (the plan index, −1 while forming), ``heal``, ``healer``.
 """
 
@@ -161,6 +163,8 @@ def build(p: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         "alarms_healed": paper.alarms_healed,
         "alarms_active": paper.alarms_active,
         "formed": formed,
+        "team_healers": paper.make_team_fewest(healers=True),
+        "team_explorers": paper.make_team_fewest(healers=False),
     }
     return build_run(
         p,
@@ -215,6 +219,10 @@ SCENARIO = register(
             "alarms_healed": "number of alarms healed so far",
             "alarms_active": "number of alarms spawned and not yet healed",
             "formed": "fraction of the devices whose team is formed, 0..1",
+            "team_healers": "the fewest healers in one team, over the formed teams "
+            "(the paper: at least one; NaN while none is formed)",
+            "team_explorers": "the fewest explorers in one team, over the formed teams "
+            "(the paper: several; NaN while none is formed)",
         },
         columns={
             "team": "the device's team: its healer's id (-1 while forming)",

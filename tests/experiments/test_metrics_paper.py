@@ -119,6 +119,20 @@ def test_rescue_metrics():
     )
 
 
+def test_team_fewest_healers_and_explorers():
+    # teams 0 (healer 0, explorers 1, 2) and 3 (healer 3, explorer 4); 5 in no team; 6 dead
+    pos = [[0, 0], [3, 4], [0, 10], [100, 0], [100, 6], [50, 50], [1, 1]]
+    outputs = {
+        "team": np.array([[0, 0, 0, 3, 3, -1, 3]]),
+        "healer": np.array([[True, False, False, True, False, False, False]]),
+    }
+    f = frame(pos, outputs=outputs, alive=[True] * 6 + [False])
+    assert paper.make_team_fewest(healers=True)(f, np).tolist() == [1.0]
+    assert paper.make_team_fewest(healers=False)(f, np).tolist() == [1.0]  # team 3: one
+    outputs["team"] = np.full((1, 7), -1)
+    assert np.isnan(paper.make_team_fewest(healers=False)(frame(pos, outputs=outputs), np)).all()
+
+
 @pytest.mark.parametrize("artifact", [False, True])
 def test_metrics_are_traceable_on_jax(artifact):
     jnp = pytest.importorskip("jax.numpy")
@@ -140,3 +154,39 @@ def test_metrics_are_traceable_on_jax(artifact):
             ),
             fn(f, np),
         )
+
+
+@pytest.mark.parametrize("scenario", ["v-shape", "circle"])
+def test_perfect_slots_are_the_slots_the_block_allocates(scenario):
+    # the block (id-based allocation, perfect communication) and desired_positions agree on
+    # every follower's slot, failures included: the held offset a follower steers to is p*
+    import tempfile
+
+    from macroswarm.metrics import Frame
+    from macroswarm.scenarios import get
+    from macroswarm.scenarios._formation import centre_id
+    from macroswarm.swarm.pattern import Circle
+
+    sc = get(scenario)
+    over = {"size": 4, "step": 40.0, "jitter": 2.0, "radius": 60.0, "record_every": 2.0}
+    over.update(failure_fraction=0.25, failure_at=10.0)
+    p = sc.resolve(over)
+    sim, kw = sc.build({**p, "seed": 0, "replicas": 1, "duration": 30.0, "backend": "numpy"})
+    kw = {k: v for k, v in dict(kw).items() if k not in ("seed", "replicas", "duration", "out")}
+    with tempfile.TemporaryDirectory() as tmp:
+        r = sim.run(duration=30.0, **kw, out=f"{tmp}/r")
+        pos, alive = np.asarray(r.positions), np.asarray(r.alive)  # (T, B, N, 3), (T, B, N)
+        offset = np.asarray(r.outputs["offset"])
+    lead = centre_id(p)
+    if scenario == "v-shape":
+        from macroswarm.scenarios.swarm_vshape import v_of
+
+        shape = v_of(p)
+    else:
+        shape = Circle(p["circle_radius"])
+    last = -1  # 20 s after the failures: the membership has settled
+    f = Frame(pos[last], np.zeros_like(pos[last]), alive[last], {}, {}, 0.0)
+    want = paper.desired_positions(f, shape, lead, np) - pos[last][:, lead : lead + 1]
+    followers = alive[last] & (np.arange(pos.shape[2]) != lead)[None]
+    assert followers.sum() < pos.shape[2] - 1  # some removed
+    np.testing.assert_allclose(offset[last][followers], want[followers], atol=1e-9)

@@ -91,7 +91,9 @@ def test_new_studies_of_the_contract():
     s = _by(studies("paper"))
     for fam in ("v", "line", "circle"):
         kd = s[f"{fam}-kd"].experiment
-        assert kd.grid["failure_fraction"] == [0.1, 0.2, 0.3] and kd.grid["loss"] == [0, 0.1, 0.4]
+        # the paper's K × D figure: D = 0, 0.2, 0.4, 0.7 with the failures at T_k
+        assert kd.grid["failure_fraction"] == [0.1, 0.2, 0.3]
+        assert kd.grid["loss"] == [0.0, 0.2, 0.4, 0.7]
         assert kd.base["failure_at"] == s[f"{fam}-k"].experiment.base["failure_at"]
         attr = s[f"attr-{fam}"]
         variants = attr.settings["variants"]
@@ -101,8 +103,36 @@ def test_new_studies_of_the_contract():
         # every attribution cell names every varied parameter: a variant selects its cells
         for cell in attr.experiment.grid:
             assert set(variants["paper"]) <= set(cell)
+        # the recovery and K × D rows: the failure cells per variant, failing at T_k
+        ak = s[f"attr-{fam}-k"]
+        assert ak.experiment.base["failure_at"] == 2000.0
+        assert {c["failure_fraction"] for c in ak.experiment.grid} == {0.2}
+        assert {c["loss"] for c in ak.experiment.grid} == {0.0, 0.2, 0.4}
+        assert set(ak.settings["variants"]) == set(variants)
+        # equal parameters are one cell: eps-5 is the paper preset's eps
+        assert len(attr.experiment.grid) == len(
+            {tuple(sorted(c.items())) for c in attr.experiment.grid}
+        )
+    assert set(s["attr-separation"].settings["variants"]) == {"paper", "artifact-platform"}
+    assert s["attr-consensus"].settings["variants"]["artifact-platform"] == {"radius": 350.0}
+    assert s["line-dp"].settings["claim_value"] == 10.0  # "stable [...] at 10m"
     assert s["rescue-p"].experiment.grid == {"loss": [0.0], "noise": [0.0, 1.0, 5.0, 10.0]}
     dp = [(c["loss"], c["noise"]) for c in s["rescue-dp"].experiment.grid]
     assert dp == [(0.0, 0.0), (0.4, 10.0), (0.7, 10.0)]
     tiny, quick = _by(studies("paper", "tiny")), _by(studies("paper", "quick"))
-    assert set(s) == set(tiny) and set(s) == set(quick)
+    assert set(s) == set(tiny)
+    # --quick: no attribution (its cells are the full paper preset's), the rest as full
+    assert set(quick) == {n for n in s if not n.startswith("attr-")}
+    # --quick observes "nodes in danger tend to zero after S_k": alarms until half the run
+    r = quick["rescue"].experiment
+    assert r.base["alarms_until"] == r.duration / 2
+
+
+@pytest.mark.parametrize("preset", ["paper", "artifact"])
+def test_every_formation_cell_allocates_slots_by_id(preset):
+    # the paper's error count compares a follower with its slot in id order (metrics.paper:
+    # desired_positions), the block's id-based allocation: no study may choose another one
+    for st in studies(preset):
+        if st.family in ("v", "line", "circle", "sizes"):
+            for cell in st.experiment.cells():
+                assert cell.params.get("allocation", "id") == "id", (st.name, cell.key)

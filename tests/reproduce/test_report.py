@@ -67,6 +67,8 @@ def _evidence(lossy_converges: bool = True) -> tuple[Evidence, dict]:
             "min_distance": np.full(t.shape, 3.0),
             "danger_nodes": np.where(t < 300, 3.0, 0.0),
             "formed": np.ones(t.shape),
+            "team_healers": np.where(t > 50, 1.0, np.nan),
+            "team_explorers": np.where(t > 50, 3.0 + si, np.nan),
         }
 
     ev = Evidence(
@@ -98,6 +100,8 @@ def test_known_answers_hold_and_differ():
     assert v["rescue-intra"] == HOLDS and v["rescue-min"] == HOLDS
     assert v["rescue-danger"] == HOLDS and v["rescue-teams"] == HOLDS
     assert v["rescue-3min"] == HOLDS  # within 50 ± 5 m from 110 s
+    # α of a V formed at sweep 60 is 30°: the v-dp fixture records none, so not testable
+    assert v["v-angle"] == UNTESTABLE and "metric alpha not recorded" in f["v-angle"].why
     # what the synthetic run lacks is not testable, with the reason
     assert v["v-angles"] == UNTESTABLE and v["line-k"] == UNTESTABLE
     assert "not in this run" in f["line-k"].why
@@ -180,3 +184,73 @@ def test_render_json_and_tables(tmp_path):
 def test_steady():
     s = Series(TIMES, np.vstack([np.where(TIMES < 100, 1.0, 0.0), np.ones(len(TIMES))]), "x")
     assert list(steady(s)) == [0.0, 1.0]
+
+
+def test_v_angle_separation_and_teams_against_their_targets():
+    cells = [{"sweep": a, "loss": 0.0, "noise": 0.0} for a in (30.0, 60.0)]
+
+    def alpha(cell, si, t):  # sweep / 2 once formed, ± 0.5° between seeds
+        return {"alpha": np.where(t < 100, 80.0, cell["sweep"] / 2 + 0.25 * (si - 2))}
+
+    sep = [
+        {"distance": 60.0, "loss": d, "noise": p}
+        for d, p in ((0.0, 0.0), (0.1, 5.0), (0.4, 10.0), (0.7, 10.0))
+    ]
+
+    def delta(cell, si, t):  # 62 m ideal, worse at D 0.7 + P 10
+        rise = {0.0: 0.0, 0.1: 0.5, 0.4: 1.0, 0.7: 5.0}[cell["loss"]]
+        return {"delta": np.full(t.shape, 62.0 + rise + 0.1 * si)}
+
+    ev = Evidence({"v-dp": _table(cells, alpha), "separation-dp": _table(sep, delta)})
+    ctx = {
+        "v-dp": {"shape_key": "sweep", "values": [60.0], "angles": [30.0, 60.0]},
+        "separation-dp": {"shape_key": "distance", "values": [60.0]},
+    }
+    f = _found(ev, ctx)
+    assert f["v-angle"].verdict == HOLDS and "target 15°" in f["v-angle"].measured
+    assert f["sep-ideal"].verdict == HOLDS  # 62 m within 60 ± 5 m (the paper's rounding)
+    assert f["sep-resilient"].verdict == HOLDS  # D 0.7 + P 10 worse than every other cell
+    ev.tables["v-dp"]["alpha"] = ev.tables["v-dp"]["alpha"] + 10.0  # 10° off: beyond ± 2.5°
+    ev.tables["separation-dp"]["delta"] = ev.tables["separation-dp"]["delta"] + 10.0
+    f = _found(ev, ctx)
+    assert f["v-angle"].verdict == DIFFERS and f["sep-ideal"].verdict == DIFFERS
+
+
+def test_teams_need_a_healer_and_several_explorers():
+    ev, ctx = _evidence()
+    cols = ev.tables["rescue"]
+    assert _found(ev, ctx)["rescue-teams"].verdict == HOLDS
+    cols["team_explorers"] = np.where(cols["seed"] == SEEDS[0], 1.0, cols["team_explorers"])
+    assert _found(ev, ctx)["rescue-teams"].verdict == DIFFERS  # one team of one explorer
+    cols["team_healers"] = np.full(cols["time"].shape, np.nan)  # no team ever formed
+    f = _found(ev, ctx)["rescue-teams"]
+    assert f.verdict == UNTESTABLE and "premise failed" in f.why
+
+
+def test_attribution_reruns_the_row_on_each_variant_and_names_the_cause():
+    from macroswarm.experiments.reproduce.lmcs2025.claims import attribution, cause
+
+    ev, ctx = _evidence()
+    cols = ev.tables["v-dp"]
+    cell = np.isclose(cols["loss"], 0.1) & np.isclose(cols["noise"], 5.0) & (cols["time"] > 120)
+    cols["error_fraction"] = np.where(cell, 0.6, cols["error_fraction"])  # v-20 differs
+    claim = next(c for c in CLAIMS if c.id == "v-20")
+    assert claim.check(ev, ctx).verdict == DIFFERS
+    attr = [
+        {"sweep": 60.0, "loss": d, "noise": p, "max_speed": s}
+        for s in (5.5, 1.0)
+        for d, p in ((0.0, 0.0), (0.1, 5.0))
+    ]
+
+    def err(c, si, t):  # at 1 m/s the error rate is the paper's 20 %
+        e = 0.0 if c["loss"] == 0 else (0.6 if c["max_speed"] > 1 else 0.2 + 0.01 * (si - 2))
+        return {"error_fraction": np.where(t < 100, 1.0, e)}
+
+    ev.tables["attr-v"] = _table(attr, err)
+    variants = {"paper": {"max_speed": 5.5}, "artifact-platform": {"max_speed": 1.0}}
+    ctx["attr-v"] = {"values": [60.0], "variants": {**variants, "eps-2": {"max_speed": 9.0}}}
+    table = attribution(claim, ev, ctx)
+    assert table["paper"] == DIFFERS and table["artifact-platform"] == HOLDS
+    assert table["eps-2"].startswith(UNTESTABLE) and "no cell of attr-v" in table["eps-2"]
+    assert cause(table).startswith("It holds with the platform")
+    assert cause({"paper": DIFFERS, "eps-2": DIFFERS}).startswith("No single change")

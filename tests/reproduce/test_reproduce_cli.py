@@ -20,7 +20,11 @@ def test_tiny_end_to_end_then_resume(tmp_path, capsys):
     assert set(first["findings"]) == {c.id for c in CLAIMS}
     assert (out / "figures" / "v-dp-heatmap.png").stat().st_size > 1000
     assert (out / "figures" / "rescue-panels.png").exists()
-    assert (out / "figures" / "v-dp-trajectories-0.png").exists()
+    assert (out / "figures" / "trajectories-ideal.png").exists()  # a row per shape
+    assert (out / "figures" / "attr-v-k-variants.png").exists()  # the recovery's attribution
+    data = json.loads((out / "report.json").read_text())["claims"]
+    differing = [c for c in data if c["verdict"].startswith("differs") and c["attribution"]]
+    assert differing and all(c["cause"] for c in differing)  # each names its cause
     # the separation's failure figure plots what its recovery claim reads: rho
     assert "<!-- delta (m) -->" in (out / "figures" / "separation-k-error.svg").read_text()
     assert all(s["done"] == s["cells"] for s in first["studies"].values())
@@ -30,6 +34,12 @@ def test_tiny_end_to_end_then_resume(tmp_path, capsys):
     # interrupted: one study lost entirely, another one part; the same command does the rest
     shutil.rmtree(out / "rescue")
     next((out / "line-dp" / "timeseries").glob("*.parquet")).unlink()
+    # --report-only runs nothing: the report of what is finished, marked partial
+    argv = ["reproduce", "lmcs2025", "--tiny", "--out", str(out), "--json", "--no-figures"]
+    assert run([*argv, "--report-only"]) == 0
+    part = json.loads(capsys.readouterr().out)
+    assert part["run_s"] == 0.0 and part["findings"]["rescue-intra"] == "not testable"
+    assert "**partial**" in (out / "report.md").read_text() and not (out / "rescue").exists()
     assert (
         run(["reproduce", "lmcs2025", "--tiny", "--out", str(out), "--json", "--no-figures"]) == 0
     )
@@ -70,10 +80,14 @@ def _series(folder):
     """Every study's time series, as sorted rows (cell, seed, time, metrics...)."""
     import pyarrow.parquet as pq
 
+    def same(v):  # NaN (a metric not defined yet, e.g. no team formed) equals NaN, sorts last
+        return (1, 0.0) if isinstance(v, float) and v != v else (0, v)
+
     out = {}
     for study in sorted(p for p in folder.iterdir() if (p / "timeseries").is_dir()):
         t = pq.read_table(study / "timeseries").to_pydict()
-        out[study.name] = sorted(zip(*(t[k] for k in sorted(t)), strict=True))
+        rows = zip(*(t[k] for k in sorted(t)), strict=True)
+        out[study.name] = sorted(tuple(same(v) for v in r) for r in rows)
     return out
 
 

@@ -41,7 +41,9 @@ def _small_world(seed: int = 2):
         return frame.env["alarms_active"].sum(axis=1) * 1.0
 
     return sim.run(
-        240.0, record=("phase", "team", "heal"), metrics={"healed_at": healed_at, "active": active}
+        240.0,
+        record=("phase", "team", "heal", "healer"),
+        metrics={"healed_at": healed_at, "active": active},
     )
 
 
@@ -54,6 +56,13 @@ def test_team_finds_reaches_heals_and_explores_again():
     r = _small_world()
     phase = r.outputs["phase"][:, 0]  # (T, N)
     assert np.all(r.outputs["team"][-1, 0] == 6)  # one team, around the healer
+    # the paper's "teams of at least one healer and several explorers", as recorded
+    from macroswarm.metrics import Frame, paper
+
+    last = {k: np.asarray(r.outputs[k][-1]) for k in ("team", "healer")}
+    f = Frame(np.asarray(r.positions[-1]), None, np.asarray(r.alive[-1]), last, {}, 0.0)
+    assert paper.make_team_fewest(healers=True)(f, np).tolist() == [1.0]
+    assert paper.make_team_fewest(healers=False)(f, np).tolist() == [6.0]
     seq = _runs(phase[:, 6])
     # forming, circle, explore, go to the danger, heal, circle, explore (and it stays exploring)
     assert seq == [-1, 0, 1, 2, 3, 0, 1], [PHASES[i] if i >= 0 else "forming" for i in seq]
@@ -80,3 +89,6 @@ def test_rescue_scenario_runs_with_the_paper_metrics(backend):
     assert m["min_distance"].shape == (3, 2) and np.all(m["min_distance"] > 0)
     assert np.all(m["alarms_active"] + m["alarms_healed"] <= 10)
     assert np.all((m["formed"] >= 0) & (m["formed"] <= 1))
+    # a formed team is led by its healer: at least one healer in it (NaN while none formed)
+    assert np.all(np.isnan(m["team_healers"]) | (m["team_healers"] >= 1))
+    assert np.all(np.isnan(m["team_explorers"]) | (m["team_explorers"] >= 0))

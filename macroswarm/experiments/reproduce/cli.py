@@ -1,4 +1,4 @@
-"""The ``macroswarm reproduce`` command (parsing and printing only; see :mod:`.reproduce`).
+"""The ``macroswarm reproduce`` command (parsing and printing only; see :mod:`.driver`).
 
 Usage::
 
@@ -6,7 +6,8 @@ Usage::
                          [--workers N | --scheduler ADDR | --threads N] [--max-replicas B]
                          [--out DIR]
                          [--backend numpy|jax]
-                         [--no-figures] [--publish DOC.md [--img-dir DIR] [--force]] [--json]
+                         [--no-figures] [--report-only]
+                         [--publish DOC.md [--img-dir DIR] [--force]] [--json]
 
 Exit status: 0 all done (the verdicts are in ``report.md``), 1 some cell raised (listed; the
 rest is kept and the report written), 2 bad input (nothing run), 130 interrupted, 143
@@ -75,6 +76,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("numpy", "jax"), default="jax", help="array backend")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: the figures and report of the cells OUT holds so far (marked partial)",
+    )
+    p.add_argument(
         "--publish",
         default=None,
         metavar="DOC.md",
@@ -130,6 +136,7 @@ def main(args: argparse.Namespace) -> int:
             progress=None if args.json and not sys.stderr.isatty() else sys.stderr,
             figures=not args.no_figures,
             max_replicas=args.max_replicas,
+            run=not args.report_only,
         )
         if args.publish:
             prefix = f"repro-{args.preset}" + ("" if subset == "full" else f"-{subset}")

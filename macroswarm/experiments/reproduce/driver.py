@@ -3,15 +3,16 @@
 Layout of ``OUT``::
 
     OUT/reproduce.json      which reproduction this is (paper, preset, subset): a resume must match
-    OUT/<study>/            one sweep dataset per study (see :mod:`.dataset`), each resumable
+    OUT/<study>/            one sweep dataset per study (see ``sweeps.dataset``), resumable
     OUT/figures/            the figures (PNG + SVG), named by study and kind
     OUT/report.md           one row per claim (see :mod:`.report`), then the attributions
     OUT/report.json         per claim: id, paper, metric, cells, per-seed values, verdict, why
     OUT/tables/             the per-cell CSV tables behind the rows (study-metric.csv)
     OUT/side-by-side.md     both presets' verdicts, when a sibling folder holds the other one
 
-Every study is a :func:`~.sweep.run_sweep`, so running the same command again skips what is
-done: an interrupted reproduction resumes where it stopped.
+Every study is a sweep (:func:`~macroswarm.experiments.sweeps.sweep.run_sweep`), so running
+the same command again skips what is done: an interrupted reproduction resumes where it
+stopped.
 """
 
 from __future__ import annotations
@@ -40,9 +41,10 @@ THREADS = 2
 """Batches at once on JAX (overlapping one's compilation with another's run); the command
 runs each in a worker process pinned to a core of its own."""
 REPLICAS = 64
-"""Replicas per batch at most on JAX (on numpy: :data:`~.batching.MAX_REPLICAS`). A batch's
-``(B, N, K)`` neighbour arrays then stay near a core's L2 cache (2 MiB here): measured per
-device-round after compilation, the paper's V (N = 49, K = 33) costs 1.1 µs at B = 64 and
+"""Replicas per batch at most on JAX (on numpy:
+:data:`~macroswarm.experiments.sweeps.batching.MAX_REPLICAS`). A batch's ``(B, N, K)``
+neighbour arrays then stay near a core's L2 cache (2 MiB here): measured per device-round
+after compilation, the paper's V (N = 49, K = 33) costs 1.1 µs at B = 64 and
 2.1 µs at B = 368, the rescue (N = 55, K = 50) 4-6 µs at B = 32-64 and 10 µs at B = 448
 (``bench/results/reproduce-paper-full.md``); the batches of one planned group and size run one
 compiled program (``batching._share_compiled``)."""
@@ -123,19 +125,23 @@ def reproduce(
     progress: TextIO | None = None,
     figures: bool = True,
     max_replicas: int | None = None,
+    run: bool = True,
 ) -> dict[str, Any]:
     """Run every study of ``paper`` under ``preset`` / ``subset`` into ``out`` (resuming).
 
     The studies are planned together (cells of the same structure share batches, hence JAX
-    compilations; see :func:`~.sweep.run_sweeps`). Without ``workers`` / ``scheduler`` the
-    batches run in this process, ``threads`` at a time (default: :data:`THREADS` on JAX,
-    whose compilations are single-threaded, 1 on numpy), in threads of this process, or with
-    ``processes`` (on JAX with 2+ threads; what ``macroswarm reproduce`` does) each in a
-    worker process of its own pinned to a core (:class:`~.runners.LocalRunner`; a script
-    that calls this with ``processes=True`` needs the usual ``if __name__ == "__main__":``
-    guard, as the spawned workers import it). ``max_replicas``:
-    replicas per batch at most (default :data:`REPLICAS` on JAX,
-    :data:`~.batching.MAX_REPLICAS` on numpy).
+    compilations; see :func:`~macroswarm.experiments.sweeps.sweep.run_sweeps`). Without
+    ``workers`` / ``scheduler`` the batches run in this process, ``threads`` at a time
+    (default: :data:`THREADS` on JAX, whose compilations are single-threaded, 1 on numpy), in
+    threads of this process, or with ``processes`` (on JAX with 2+ threads; what
+    ``macroswarm reproduce`` does) each in a worker process of its own pinned to a core
+    (:class:`~macroswarm.experiments.sweeps.runners.LocalRunner`; a script that calls this
+    with ``processes=True`` needs the usual ``if __name__ == "__main__":`` guard, as the
+    spawned workers import it). ``max_replicas``: replicas per batch at most (default
+    :data:`REPLICAS` on JAX, :data:`~macroswarm.experiments.sweeps.batching.MAX_REPLICAS` on
+    numpy). ``run=False`` runs nothing: the figures and the report of the cells finished so
+    far in an existing ``out`` (a run still going, or interrupted), the report's header
+    marking it partial with what is missing.
 
     Returns:
         A summary: ``out``, ``studies`` (name → the sweep's summary), ``failed`` (study →
@@ -151,6 +157,8 @@ def reproduce(
     if paper not in PAPERS:
         raise ExperimentError(f"unknown paper {paper!r}; registered: {', '.join(PAPERS)}")
     sts = PAPERS[paper](preset, subset, backend)
+    if not run:
+        return _report_only(paper, preset, subset, Path(out), sts, figures, t0)
     on_jax = any(s.experiment.backend == "jax" for s in sts)
     if max_replicas is None:
         max_replicas = REPLICAS if on_jax else MAX_REPLICAS
@@ -202,21 +210,12 @@ def reproduce(
 
         files = draw_all(out, sts)
     ev = Evidence.from_folder(out, [s.name for s in sts])
-    seeds = sorted({s.experiment.seeds for s in sts})
-    durations = ", ".join(f"{d:g}" for d in sorted({s.experiment.duration for s in sts}))
-    header = {
-        "title": f"preset `{preset}`, subset `{subset}`",
-        "command": f"`macroswarm reproduce {paper} --preset {preset}"
-        + ("" if subset == "full" else f" --{subset}")
-        + "`",
-        "studies": f"{len(sts)} ({sum(len(s.experiment.cells()) for s in sts)} cells; seeds "
-        f"per cell {', '.join(map(str, seeds))}; durations {durations} s"
-        f"; backend {sts[0].experiment.backend})",
-        # elapsed, not the studies' walls summed (studies overlap when batches run at once)
-        "simulation wall time": f"{run_s:.0f} s elapsed this run "
-        f"({sum(s['skipped'] for s in summaries.values())} cells done before)",
-        "macroswarm": __version__,
-    }
+    header = _header(paper, preset, subset, sts)
+    # elapsed, not the studies' walls summed (studies overlap when batches run at once)
+    header["simulation wall time"] = (
+        f"{run_s:.0f} s elapsed this run "
+        f"({sum(s['skipped'] for s in summaries.values())} cells done before)"
+    )
     rel = {k: str(Path(v).relative_to(out)) for k, v in files.items()}
     findings = write_report(out / "report.md", ev, context_of(sts), header, rel)
     _side_by_side(out, preset)
@@ -229,6 +228,75 @@ def reproduce(
         "report": str(out / "report.md"),
         "wall_s": round(time.perf_counter() - t0, 3),
         "run_s": round(run_s, 3),
+    }
+
+
+def _report_only(
+    paper: str, preset: str, subset: str, out: Path, sts: list[Study], figures: bool, t0: float
+) -> dict[str, Any]:
+    """``reproduce(run=False)``: the figures and the report of what ``out`` holds so far."""
+    from ..sweeps.dataset import Dataset
+
+    meta = {"paper": paper, "preset": preset, "subset": subset, "format": 1}
+    if not (out / MARKER).exists():
+        raise ExperimentError(
+            f"--out {out} holds no reproduction ({MARKER} missing): nothing to report; run it"
+        )
+    _check_out(out, meta)
+    summaries: dict[str, Any] = {}
+    missing = []
+    for s in sts:
+        keys = {c.key for c in s.experiment.cells()}
+        folder = out / s.name
+        done = set(Dataset(folder).done_cells()) & keys if folder.is_dir() else set()
+        n = len(done)
+        summaries[s.name] = {"cells": len(keys), "done": n, "skipped": n, "failed": {}}
+        if n < len(keys):
+            missing.append(f"{s.name} {n}/{len(keys)}")
+    files: dict[str, str] = {}
+    if figures:
+        from .lmcs2025.figures import draw_all
+
+        files = draw_all(out, sts)
+    ev = Evidence.from_folder(out, [s.name for s in sts])
+    n_done = sum(v["done"] for v in summaries.values())
+    n_all = sum(v["cells"] for v in summaries.values())
+    header = _header(paper, preset, subset, sts)
+    header["simulation wall time"] = "— (a report of the finished cells; nothing was run)"
+    if missing:
+        header["partial"] = (
+            f"**{n_done} of {n_all} cells finished**; the rows that read an unfinished study's "
+            f"missing cells are `not testable` — unfinished: {', '.join(missing)}"
+        )
+    rel = {k: str(Path(v).relative_to(out)) for k, v in files.items()}
+    findings = write_report(out / "report.md", ev, context_of(sts), header, rel)
+    _side_by_side(out, preset)
+    return {
+        "out": str(out),
+        "studies": summaries,
+        "failed": {},
+        "figures": files,
+        "findings": {c.id: f.verdict for c, f in findings},
+        "report": str(out / "report.md"),
+        "wall_s": round(time.perf_counter() - t0, 3),
+        "run_s": 0.0,
+    }
+
+
+def _header(paper: str, preset: str, subset: str, sts: list[Study]) -> dict[str, Any]:
+    """The report's header: title, command, studies, version (the caller adds the wall
+    time)."""
+    seeds = sorted({s.experiment.seeds for s in sts})
+    durations = ", ".join(f"{d:g}" for d in sorted({s.experiment.duration for s in sts}))
+    return {
+        "title": f"preset `{preset}`, subset `{subset}`",
+        "command": f"`macroswarm reproduce {paper} --preset {preset}"
+        + ("" if subset == "full" else f" --{subset}")
+        + "`",
+        "studies": f"{len(sts)} ({sum(len(s.experiment.cells()) for s in sts)} cells; seeds "
+        f"per cell {', '.join(map(str, seeds))}; durations {durations} s"
+        f"; backend {sts[0].experiment.backend})",
+        "macroswarm": __version__,
     }
 
 

@@ -1,8 +1,11 @@
-"""``report.md`` of a reproduction: one row per claim of Sect. 6 (see :mod:`.report_claims`).
+"""``report.md`` of a reproduction: one row per claim of Sect. 6 (see
+:mod:`.lmcs2025.claims`).
 
 Columns: the claim, what the paper says, what we measured (mean ± std over seeds, with the
-cell), the verdict (holds / differs / not testable) with one sentence why, and the figure.
-Its last line is :data:`MARKER`, by which ``reproduce --publish`` knows a file it may replace.
+cell), the verdict (holds / differs / differs (better) / not testable) with why — for a row
+that differs, the change that makes it hold, from its attribution — and the figure; then per
+differing row its attribution table (variant → verdict). Its last line is :data:`MARKER`, by
+which ``reproduce --publish`` knows a file it may replace.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ...files import atomic
-from .lmcs2025.claims import CLAIMS, VERDICTS, Claim, Finding, attribution
+from .lmcs2025.claims import CAUSES, CLAIMS, VERDICTS, Claim, Finding, attribution, cause
 from .report_data import Evidence
 
 TITLE = "# Reproduction of MacroSwarm (LMCS 2025) Sect. 6:"
@@ -76,18 +79,26 @@ def render(
         "| figure |",
         "|---|---|---|---|---|---|",
     ]
+    attrs = attrs or {}
     for i, (c, f) in enumerate(findings, 1):
         fig = f"[{c.figure}]({figures[c.figure]})" if c.figure in figures else "—"
+        why = f.why + (f" Attribution: {cause(attrs[c.id])}" if c.id in attrs else "")
         lines.append(
             f"| {i} | {c.family} | {_cell(c.paper)} | {_cell(f.measured)} | "
-            f"**{f.verdict}**: {_cell(f.why)} | {fig} |"
+            f"**{f.verdict}**: {_cell(why)} | {fig} |"
         )
-    attrs = attrs or {}
     if attrs:
         lines += ["", "## Attribution of the rows that differ", ""]
-        lines += ["The row's check rerun on each variant's cells of `attr-FAMILY`.", ""]
+        lines += [
+            "The row's check rerun with every study it reads replaced by the same cells under "
+            "each variant (`attr-FAMILY`, `attr-FAMILY-k`, `attr-consensus`; the claims' shape "
+            "value; the failure rows at K = 0.2): `paper` is the preset's own parameters; "
+            + "; ".join(f"`{k}`: {v}" for k, v in CAUSES.items())
+            + ".",
+            "",
+        ]
         for cid, table in attrs.items():
-            lines += [f"**{cid}**", "", "| variant | verdict |", "|---|---|"]
+            lines += [f"**{cid}**: {cause(table)}", "", "| variant | verdict |", "|---|---|"]
             lines += [f"| {k} | {_cell(v)} |" for k, v in table.items()]
             lines.append("")
     lines += [
@@ -125,7 +136,8 @@ def to_json(
     findings: list[tuple[Claim, Finding]], attrs: dict[str, dict[str, str]], header: dict
 ) -> dict[str, Any]:
     """``report.json``: the header and, per claim, id, family, the paper's statement (our
-    words), metric, cells, per-seed values (cell → list), verdict, why, attribution."""
+    words), metric, cells, per-seed values (cell → list), verdict, why, attribution (variant →
+    verdict) and cause (which change makes it hold; "" without an attribution)."""
     return {
         "header": {k: str(v) for k, v in header.items()},
         "claims": [
@@ -141,6 +153,7 @@ def to_json(
                 "verdict": f.verdict,
                 "why": f.why,
                 "attribution": attrs.get(c.id, {}),
+                "cause": cause(attrs.get(c.id, {})),
             }
             for c, f in findings
         ],
@@ -180,12 +193,13 @@ def write_tables(folder: str | Path, used: list) -> list[str]:
         w = s.times >= s.times[-1] * 0.75
         seeds = s.seeds if s.seeds is not None else range(len(s.values))
         for seed, row in zip(seeds, s.values, strict=True):
+            fin = row[w][np.isfinite(row[w])]  # NaN: not defined at that sample (no team yet)
             rows.setdefault((study, metric), {})[(s.cell, seed)] = [
                 study,
                 metric,
                 s.cell,
                 int(seed),
-                float(np.nanmean(row[w])),
+                float(fin.mean()) if fin.size else float("nan"),
                 float(row[-1]),
             ]
     files = []

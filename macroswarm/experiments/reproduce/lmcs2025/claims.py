@@ -14,17 +14,22 @@ Verdict rules (no tolerance invented for a test):
   paper's rounding (half a unit of x's last non-zero digit, :func:`rounding`: 20 % → ±5 %,
   5 m → ±0.5 m, 1000 s → ±500 s), must contain x; an interval entirely on the good side is
   ``differs (better)``, on the bad side ``differs``;
-- **times** (formation, recovery) compared within one sample interval count as equal;
+- **times** (formation, recovery) compared within one sample interval count as equal; "later"
+  needs more than one sample and an interval above zero;
 - **"no misplaced node"**: the paper's error count (``errors``, followers farther than ε from
   the slot the block assigns with perfect communication) is 0 at every sample of the last
   quarter, for every seed;
-- a **premise** that fails (the formation was never in place before T_k, a shape that never
-  forms) makes its dependent claim ``not testable``, saying why; so does a run too short to
-  observe the claim ("the run ends at X s before S_k = Y s") or a metric not recorded;
+- a **premise** that fails makes its dependent claim ``not testable``, saying why, rather than
+  letting it hold vacuously: a comparison with a cell needs that cell to form (:func:`formed`:
+  its error count reaches 0, before T_k for a failure study), "sometimes not at D = 0.4" needs
+  every seed to converge at D = 0, the rescue's convergence rows need the ideal teams to reach
+  50 ± 5 m; so does a run too short to observe the claim ("the run ends at X s before
+  S_k = Y s") or a metric or cell not recorded;
 - **collisions**: two drones nearer than :data:`COLLISION_FRACTION` of the separation distance.
 
 The steady state of a cell is the mean over the last quarter of the run (of ``[0, T_k]``
-before failures).
+before failures). A row that differs is re-decided on the attribution studies' cells, one
+variant at a time (:func:`attribution`), and :func:`cause` names the change that makes it hold.
 """
 
 from __future__ import annotations
@@ -159,13 +164,20 @@ def rounding(x: float) -> float:
     return 0.5 * 10.0**e
 
 
-def against_paper(x: Any, paper: float, lower_is_better: bool = True) -> tuple[str, str]:
-    """The verdict of per-seed values ``x`` against the paper's number: (verdict, why)."""
-    tol = rounding(paper)
+def against_paper(
+    x: Any, paper: float, lower_is_better: bool | None = True, tol: float | None = None
+) -> tuple[str, str]:
+    """The verdict of per-seed values ``x`` against the paper's number: (verdict, why).
+
+    ``tol``: the paper's rounding (default :func:`rounding` of ``paper``); ``lower_is_better``
+    None: a deviation either way differs (a target, not a score)."""
+    tol = rounding(paper) if tol is None else tol
     lo, hi = bootstrap_ci(x)
     span = f"95 % interval [{lo:.3g}, {hi:.3g}] vs the paper's {paper:g} ± {tol:g} (its rounding)"
     if lo - tol <= paper <= hi + tol:
         return HOLDS, span + "."
+    if lower_is_better is None:
+        return DIFFERS, span + "."
     better = (hi + tol < paper) == lower_is_better
     return (BETTER if better else DIFFERS), span + "."
 
@@ -233,9 +245,11 @@ def _ctx(ctx: dict[str, Any], study: str) -> dict[str, Any]:
 
 
 def _mid(ctx: dict[str, Any], study: str) -> tuple[str, Any]:
+    """(shape key, the shape value the claims read): the study's ``claim_value`` (line: the
+    paper's 10 m; else the middle value)."""
     c = _ctx(ctx, study)
     vals = c["values"]
-    return c["shape_key"], vals[len(vals) // 2]
+    return c["shape_key"], c.get("claim_value", vals[len(vals) // 2])
 
 
 def _dt(s: Series) -> float:
@@ -254,13 +268,16 @@ def _guard(fn: Callable[[Evidence, dict], Finding]) -> Callable[[Evidence, dict]
 
 
 def _fast(ctx: dict, study: str) -> str:
-    """The measured cause of a differing V / line / circle cell flown at the paper's 20 km/h
-    (docs/reproduction.md, "Why the rows that differ differ"), or "" at the artifact's ~1 m/s;
-    the attribution table of the row is the measurement for this run."""
+    """A note on a differing V / line / circle cell flown faster than the artifact's ~1 m/s:
+    its cause is measured by the row's attribution (the same cells at the artifact's speed and
+    range, with the reference controller, at other ε; :func:`attribution`)."""
     speed = ctx.get(study, {}).get("max_speed")
-    if speed is None or speed <= 1.0 or study.split("-")[0] not in ("v", "line", "circle"):
+    fam = study.split("-")[0]
+    if speed is None or speed <= 1.0 or fam not in ("v", "line", "circle"):
         return ""
-    return f" (flown at {speed:g} m/s; see the row's attribution.)"
+    if f"attr-{fam}" not in ctx:
+        return f" (flown at {speed:g} m/s; the attribution runs in the full paper preset.)"
+    return f" (flown at {speed:g} m/s: see the row's attribution.)"
 
 
 def _settle(s: Series, level: np.ndarray, tol: np.ndarray, after: float = 0.0) -> np.ndarray:
@@ -279,14 +296,16 @@ def _settle(s: Series, level: np.ndarray, tol: np.ndarray, after: float = 0.0) -
 
 
 def _band(s: Series, until: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Per seed: the steady level and half the range of the values over the steady window
-    (the seed's own fluctuation)."""
+    """Per seed: the centre and half the width of the range of the values over the steady
+    window (the last quarter of the run, or of ``[0, until]``): the seed's own fluctuation,
+    every sample of the window inside."""
     end = s.times[-1] if until is None else until
     w = (s.times >= end * 0.75) & (s.times <= end)
     if not w.any():
         w = s.times <= end
     v = s.values[:, w]
-    return np.nanmean(v, axis=1), (np.nanmax(v, axis=1) - np.nanmin(v, axis=1)) / 2
+    hi, lo = np.nanmax(v, axis=1), np.nanmin(v, axis=1)
+    return (hi + lo) / 2, (hi - lo) / 2
 
 
 def formation_time(s: Series) -> np.ndarray:
@@ -310,6 +329,27 @@ def _f(measured: str, verdict_why: tuple[str, str], values: dict, extra: str = "
 
 
 # --- formation checks -------------------------------------------------------------------------
+
+
+def formed(ev: Evidence, study: str, until: float | None = None, **where: Any) -> None:
+    """The premise of a comparison with a cell: it forms — the paper's error count reaches 0
+    at some sample (before ``until``, s) in every seed ("no misplaced node after the
+    transient"). Raises :class:`NotTestableError` when it does not; a study that records no
+    error count (the separation: no slots) has no such premise."""
+    try:
+        s = ev.series(study, "errors", **where)
+    except MissingError as e:
+        if "not recorded" in str(e):
+            return
+        raise
+    w = s.times <= (s.times[-1] if until is None else until)
+    ok = np.any(s.values[:, w] == 0, axis=1)
+    if not ok.all():
+        when = "" if until is None else f" before {until:g} s"
+        raise NotTestableError(
+            f"premise failed: at {s.cell} the formation never forms{when} in {int((~ok).sum())} "
+            f"of {ok.size} seed(s) (its error count never reaches 0)"
+        )
 
 
 def _cell(key: str, v: Any, d: float, p: float) -> dict[str, Any]:
@@ -352,6 +392,7 @@ def unchanged_below(study: str, axis: str, vals: list[float], metric: str = "err
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v = _mid(ctx, study)
+        formed(ev, study, **_cell(key, v, 0.0, 0.0))
         b0 = ev.series(study, metric, **{key: v, axis: 0.0, other: 0.0})
         base = steady(b0)
         present = [x for x in vals if x in ev.values_of(study, axis)]
@@ -380,6 +421,7 @@ def worse_at(study: str, cells: list[tuple[float, float]], metric: str = "error_
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v = _mid(ctx, study)
+        formed(ev, study, **_cell(key, v, 0.0, 0.0))
         b0 = ev.series(study, metric, **_cell(key, v, 0.0, 0.0))
         base = steady(b0)
         rows, values, whys, verdicts = [], {}, [], []
@@ -411,12 +453,19 @@ def near(study: str, metric: str, d: float, p: float, paper: float, target: str 
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v = _mid(ctx, study)
+        formed(ev, study, **_cell(key, v, 0.0, 0.0))
         s = ev.series(study, metric, **_cell(key, v, d, p))
         x = steady(s)
         label = metric
         if target == "value":
             x, label = np.abs(x - float(v)), f"|{metric} − {v:g}|"
         m = f"steady {label} {ms(x)} ({_n(s)})"
+        if target == "value":  # how much of it the ideal cell has already
+            try:
+                i = ev.series(study, metric, **_cell(key, v, 0.0, 0.0))
+                m += f"; ideal cell {ms(np.abs(steady(i) - float(v)))}"
+            except MissingError:
+                pass
         return _f(m, against_paper(x, paper), {s.cell: x}, _fast(ctx, study))
 
     return check
@@ -441,6 +490,7 @@ def shape_trend(study: str, metric: str, faster_when: str, deviation: bool = Fal
             present.reverse()
         ts, es, ss, values, rows = [], [], [], {}, []
         for x in present:
+            formed(ev, study, **_cell(key, x, 0.0, 0.0))
             s = ev.series(study, metric, **_cell(key, x, 0.0, 0.0))
             t = formation_time(s)
             e = steady(s)
@@ -471,12 +521,157 @@ def shape_trend(study: str, metric: str, faster_when: str, deviation: bool = Fal
     return check
 
 
+def v_target(study: str = "v-dp") -> Callable:
+    """ "consistent achievement of the target angle across various scenarios": in the ideal
+    cell of every V angle of the run, the steady α (°) against the angle the V's parameter
+    sets: each arm ``sweep / 2`` behind the line perpendicular to the heading (``opening``:
+    (180° − opening) / 2), within the paper's rounding of its angle, halved (60° ± 5° →
+    30° ± 2.5°)."""
+
+    @_guard
+    def check(ev: Evidence, ctx: dict) -> Finding:
+        c = _ctx(ctx, study)
+        key = c["shape_key"]
+        vals = sorted(set(c.get("angles", [])) | set(c["values"]))
+        present = [x for x in vals if x in ev.values_of(study, key)]
+        if not present:
+            raise MissingError(f"no V angle of {vals} in this run of {study}")
+        rows, values, verdicts, whys = [], {}, [], []
+        for x in present:
+            s = ev.series(study, "alpha", **_cell(key, x, 0.0, 0.0))
+            a = steady(s)
+            target = x / 2 if key == "sweep" else (180.0 - x) / 2
+            verd, why = against_paper(a, target, None, rounding(x) / 2)
+            verdicts.append(verd)
+            whys.append(f"{key} {x:g}: {why}")
+            rows.append(f"{key} {x:g}: α {ms(a, '°')} (target {target:g}°)")
+            values[s.cell] = a
+        verdict = HOLDS if all(v == HOLDS for v in verdicts) else DIFFERS
+        return _f("steady α, ideal: " + "; ".join(rows), (verdict, " ".join(whys)), values)
+
+    return check
+
+
+def sep_ideal(study: str = "separation-dp") -> Callable:
+    """ "Under ideal conditions [...] the drones achieved the desired formation" (the evolution
+    of δ̄): the steady δ̄ of every separation distance s of the run, ideal cell, against s within
+    the paper's rounding of s (60 m ± 5 m)."""
+
+    @_guard
+    def check(ev: Evidence, ctx: dict) -> Finding:
+        key = _ctx(ctx, study)["shape_key"]
+        present = ev.values_of(study, key)
+        if not present:
+            raise MissingError(f"no separation distance in this run of {study}")
+        rows, values, verdicts, whys = [], {}, [], []
+        for x in present:
+            s = ev.series(study, "delta", **_cell(key, x, 0.0, 0.0))
+            d = steady(s)
+            verd, why = against_paper(d, float(x), None)
+            verdicts.append(verd)
+            whys.append(f"{key} {x:g}: {why}")
+            rows.append(f"{key} {x:g}: δ̄ {ms(d, ' m')}")
+            values[s.cell] = d
+        verdict = HOLDS if all(v == HOLDS for v in verdicts) else DIFFERS
+        return _f("steady δ̄, ideal: " + "; ".join(rows), (verdict, " ".join(whys)), values)
+
+    return check
+
+
+def sep_resilient(study: str = "separation-dp") -> Callable:
+    """ "the formation proved resilient to both message loss and perception noise, even when
+    combined. However, with a very high message loss rate (D=0.7) and significant perception
+    error (P=10), the formation degraded considerably": the steady ``|δ̄ − s|`` at D = 0.7,
+    P = 10 above that of every other cell of the run with D or P > 0 (paired per seed)."""
+
+    @_guard
+    def check(ev: Evidence, ctx: dict) -> Finding:
+        key, v = _mid(ctx, study)
+        worst = ev.series(study, "delta", **_cell(key, v, 0.7, 10.0))
+        xw = np.abs(steady(worst) - float(v))
+        cells = [
+            (d, p)
+            for d in ev.values_of(study, "loss")
+            for p in ev.values_of(study, "noise")
+            if (d, p) not in ((0.0, 0.0), (0.7, 10.0))
+        ]
+        rows, values, whys, ok = [], {worst.cell: xw}, [], True
+        for d, p in cells:
+            try:
+                s = ev.series(study, "delta", **_cell(key, v, d, p))
+            except MissingError:
+                continue
+            x = np.abs(steady(s) - float(v))
+            verd, why = worse_than(
+                diff(worst, xw, s, x), f"D 0.7 + P 10 minus D = {d:g}, P = {p:g}"
+            )
+            ok &= verd == HOLDS
+            rows.append(f"D = {d:g}, P = {p:g}: {ms(x, ' m')}")
+            whys.append(why)
+            values[s.cell] = x
+        if not rows:
+            raise MissingError(f"no cell with D or P > 0 besides D = 0.7, P = 10 in {study}")
+        m = f"steady |δ̄ − {v:g}| {ms(xw, ' m')} at D = 0.7, P = 10; " + "; ".join(rows)
+        return _f(m, (HOLDS if ok else DIFFERS, " ".join(whys)), values)
+
+    return check
+
+
+LOSS_TRANSIENT = {"v-dp": "error_fraction", "separation-dp": "delta", "line-dp": "error_fraction",
+                  "circle-dp": "error_fraction"}  # fmt: skip
+"""The metric whose formation time each D × P study's "longer transient" row compares."""
+
+
+@_guard
+def loss_transient(ev: Evidence, ctx: dict) -> Finding:
+    """Caption of Fig. "depth-message-loss": "In all structures, the message loss introduces a
+    longer transient phase": per shape, the formation time at the lowest D > 0 of the run
+    (P = 0) later than at D = 0 (by more than one sample; paired per seed)."""
+    rows, values, ok, seen = [], {}, True, False
+    for study, metric in LOSS_TRANSIENT.items():
+        if not ev.has(study) or study not in ctx:
+            continue
+        key, v = _mid(ctx, study)
+        losses = [d for d in ev.values_of(study, "loss") if d > 0]
+        if not losses:
+            continue
+        try:
+            b = ev.series(study, metric, **_cell(key, v, losses[0], 0.0))
+        except MissingError:
+            continue
+        formed(ev, study, **_cell(key, v, 0.0, 0.0))
+        formed(ev, study, **_cell(key, v, losses[0], 0.0))
+        a = ev.series(study, metric, **_cell(key, v, 0.0, 0.0))
+        ta, tb = formation_time(a), formation_time(b)
+        if not (np.all(np.isfinite(ta)) and np.all(np.isfinite(tb))):
+            raise NotTestableError(f"premise failed: {study} does not form at D = 0 or D > 0")
+        order, why = time_order(diff(b, tb, a, ta), _dt(a), f"{study} D = {losses[0]:g} minus 0")
+        ok &= order > 0
+        seen = True
+        rows.append(why)
+        values[f"{study} {a.cell}"], values[f"{study} {b.cell}"] = ta, tb
+    if not seen:
+        raise MissingError("no D × P study with an ideal and a lossy cell (P = 0) in this run")
+    why = "every shape forms later with loss." if ok else "not every shape forms later."
+    return _f("formation time: " + " ".join(rows), (HOLDS if ok else DIFFERS, why), values)
+
+
 def _failure(ev: Evidence, ctx: dict, study: str) -> tuple[str, Any, float, list]:
     c = _ctx(ctx, study)
     ks = ev.values_of(study, "failure_fraction")
     if not ks:
         raise MissingError(f"no failure cell in this run of {study}")
     return c["shape_key"], _mid(ctx, study)[1], float(c["failure_at"]), ks
+
+
+def disturbed(s: Series, t_k: float) -> np.ndarray:
+    """``(S,)`` bool per seed: some sample after T_k leaves the band of the seed's level before
+    T_k (the wider half-range of the windows before T_k and at the end)."""
+    before, hb = _band(s, until=t_k)
+    _, he = _band(s)
+    after = s.values[:, s.times > t_k]
+    tol = np.maximum(hb, he)[:, None] + 1e-12
+    return np.any(~(np.abs(after - before[:, None]) <= tol), axis=1)
 
 
 def _recoveries(s: Series, t_k: float, within: float | None) -> np.ndarray:
@@ -504,6 +699,7 @@ def recovers(study: str, within: float | None, metric: str, every_value: bool = 
         rows, values, worst = [], {}, None
         for x in vals:
             for k in ks:
+                formed(ev, study, t_k, **{key: x, "failure_fraction": k})
                 s = ev.series(study, metric, **{key: x, "failure_fraction": k})
                 r = _recoveries(s, t_k, within)
                 values[s.cell] = r
@@ -513,6 +709,8 @@ def recovers(study: str, within: float | None, metric: str, every_value: bool = 
                 ):
                     worst = r
         m = f"{metric} recovery after T_k = {t_k:g} s: " + "; ".join(rows)
+        if not np.any(np.isfinite(worst) & (worst > 0)):
+            m += f" (back within one sample, {_dt(s):g} s)"
         if not np.all(np.isfinite(worst)):
             return _f(m, (DIFFERS, "some seed never recovers before the run ends."), values)
         if within is None:
@@ -523,9 +721,10 @@ def recovers(study: str, within: float | None, metric: str, every_value: bool = 
 
 
 def kd_moderate(study: str, metric: str = "error_fraction") -> Callable:
-    """Caption (failures and loss): "resilience to moderate message loss, a longer convergence
-    but ultimately the desired shape": with failures, the lowest D > 0 recovers later than D = 0
-    (or equally) and ends at D = 0's steady value (paired)."""
+    """Caption (failures and loss): "resilience to moderate message loss (e.g., D=0.2),
+    exhibiting a longer convergence time but ultimately achieving the desired shape": with
+    failures, D = 0.2 (else the lowest 0 < D < 0.4) recovers after T_k later than D = 0 (by
+    more than one sample) and ends at D = 0's steady value (paired per seed)."""
 
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
@@ -533,35 +732,91 @@ def kd_moderate(study: str, metric: str = "error_fraction") -> Callable:
         losses = [d for d in ev.values_of(study, "loss") if 0 < d < 0.4]
         if not losses:
             raise MissingError(f"no moderate D (0 < D < 0.4) in this run of {study}")
-        d, k = losses[0], ks[len(ks) // 2]
+        d = 0.2 if 0.2 in losses else losses[0]
+        k = ks[len(ks) // 2]
+        for dd in (0.0, d):
+            formed(ev, study, t_k, **{key: v, "failure_fraction": k, "loss": dd})
         a = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": 0.0})
         b = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": d})
         verd, why = same_as(
             diff(b, steady(b), a, steady(a)), f"steady {metric} at D = {d:g} minus D = 0"
         )
-        m = f"K = {k:g}: steady {metric} {ms(steady(b))} at D = {d:g}, {ms(steady(a))} at D = 0"
-        return _f(m, (verd, why), {a.cell: steady(a), b.cell: steady(b)})
+        ra, rb = _recoveries(a, t_k, None), _recoveries(b, t_k, None)
+        m = (
+            f"K = {k:g}: steady {metric} {ms(steady(b))} at D = {d:g}, {ms(steady(a))} at "
+            f"D = 0; recovery after T_k {ms(rb, ' s')} at D = {d:g}, {ms(ra, ' s')} at D = 0"
+        )
+        values = {a.cell: steady(a), b.cell: steady(b)}
+        if not (np.all(np.isfinite(ra)) and np.all(np.isfinite(rb))):
+            return _f(m, (DIFFERS, why + " Some seed never recovers."), values)
+        order, twhy = time_order(diff(b, rb, a, ra), _dt(a), f"recovery at D = {d:g} minus D = 0")
+        later = order > 0
+        verdict = HOLDS if verd == HOLDS and later else DIFFERS
+        extra = "" if later else " Not a longer convergence."
+        return _f(m, (verdict, f"{why} {twhy}{extra}"), values)
 
     return check
 
 
 def kd_high(study: str, metric: str = "error_fraction") -> Callable:
-    """Caption: "higher message loss (D = 0.4 and 0.7) results in increased positional errors
-    (V and line)": with failures, D = 0.4's steady ``metric`` above D = 0's (paired)."""
+    """Caption: "higher message loss (D=0.4 and D=0.7) results in increased positional errors
+    (V and line formations)": with failures, the steady ``metric`` at D = 0.4 and at D = 0.7
+    (those in the run) above D = 0's (paired per seed)."""
 
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v, t_k, ks = _failure(ev, ctx, study)
-        if 0.4 not in ev.values_of(study, "loss"):
-            raise MissingError(f"cell D = 0.4 not in this run of {study}")
+        high = [d for d in (0.4, 0.7) if d in ev.values_of(study, "loss")]
+        if not high:
+            raise MissingError(f"neither D = 0.4 nor D = 0.7 in this run of {study}")
         k = ks[len(ks) // 2]
+        formed(ev, study, t_k, **{key: v, "failure_fraction": k, "loss": 0.0})
         a = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": 0.0})
-        b = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": 0.4})
-        verd = worse_than(
-            diff(b, steady(b), a, steady(a)), f"steady {metric} at D = 0.4 minus D = 0"
-        )
-        m = f"K = {k:g}: steady {metric} {ms(steady(b))} at D = 0.4, {ms(steady(a))} at D = 0"
-        return _f(m, verd, {a.cell: steady(a), b.cell: steady(b)})
+        rows, whys, values, ok = [], [], {a.cell: steady(a)}, True
+        for d in high:
+            b = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": d})
+            verd, why = worse_than(
+                diff(b, steady(b), a, steady(a)), f"steady {metric} at D = {d:g} minus D = 0"
+            )
+            ok &= verd == HOLDS
+            whys.append(why)
+            rows.append(f"{ms(steady(b))} at D = {d:g}")
+            values[b.cell] = steady(b)
+        m = f"K = {k:g}: steady {metric} {'; '.join(rows)}; {ms(steady(a))} at D = 0"
+        return _f(m, (HOLDS if ok else DIFFERS, " ".join(whys)), values)
+
+    return check
+
+
+def kd_extreme(metric: str = "error_fraction") -> Callable:
+    """Caption: "Even at the highest loss rate (D=0.7), a pattern is formed, albeit with
+    significant positional inaccuracies": with failures at D = 0.7, for V, line and circle, the
+    steady error fraction above D = 0's (inaccuracies) and below 1 (a pattern: some followers
+    in their slots), both paired / bootstrapped over the seeds."""
+
+    @_guard
+    def check(ev: Evidence, ctx: dict) -> Finding:
+        rows, whys, values, ok, seen = [], [], {}, True, False
+        for fam in ("v", "line", "circle"):
+            study = f"{fam}-kd"
+            if not ev.has(study) or 0.7 not in ev.values_of(study, "loss"):
+                continue
+            key, v, t_k, ks = _failure(ev, ctx, study)
+            k = ks[len(ks) // 2]
+            formed(ev, study, t_k, **{key: v, "failure_fraction": k, "loss": 0.0})
+            a = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": 0.0})
+            b = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": 0.7})
+            worse, why = worse_than(diff(b, steady(b), a, steady(a)), f"{fam}: D = 0.7 minus 0")
+            below = bootstrap_ci(steady(b))[1] < 1.0
+            ok &= worse == HOLDS and below
+            seen = True
+            whys.append(why + ("" if below else " No follower in place (no pattern)."))
+            rows.append(f"{fam} {ms(steady(b))} at D = 0.7, {ms(steady(a))} at D = 0")
+            values[f"{study} {b.cell}"], values[f"{study} {a.cell}"] = steady(b), steady(a)
+        if not seen:
+            raise MissingError("no K × D study with D = 0.7 in this run")
+        m = f"steady {metric} with failures: " + "; ".join(rows)
+        return _f(m, (HOLDS if ok else DIFFERS, " ".join(whys)), values)
 
     return check
 
@@ -574,6 +829,7 @@ def stable_at(study: str, d: float, p: float, metric: str, value: Any = None) ->
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v = _mid(ctx, study)
         v = v if value is None else value
+        formed(ev, study, **_cell(key, v, 0.0, 0.0))
         s = ev.series(study, metric, **_cell(key, v, d, p))
         last, prev = steady(s), steady(s, until=s.times[-1] * 0.75)
         verd, why = same_as(last - prev, f"{metric} last quarter minus the quarter before")
@@ -590,6 +846,7 @@ def combined_worse(study: str, d: float, p: float, metric: str = "error_fraction
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v = _mid(ctx, study)
+        formed(ev, study, **_cell(key, v, 0.0, 0.0))
         both = ev.series(study, metric, **_cell(key, v, d, p))
         values, whys, ok = {both.cell: steady(both)}, [], True
         for dd, pp in ((d, 0.0), (0.0, p)):
@@ -623,6 +880,7 @@ def smaller_less_affected(study: str, d: float, p: float, metric: str = "error_f
             raise MissingError(f"one spacing only in this run ({key} = {vals})")
         rise = {}
         for x in (vals[0], vals[-1]):
+            formed(ev, study, **_cell(key, x, 0.0, 0.0))
             s = ev.series(study, metric, **_cell(key, x, d, p))
             s0 = ev.series(study, metric, **_cell(key, x, 0.0, 0.0))
             rise[x] = diff(s, steady(s), s0, steady(s0))
@@ -635,22 +893,38 @@ def smaller_less_affected(study: str, d: float, p: float, metric: str = "error_f
     return check
 
 
+CONTRADICTION = (
+    " The paper contradicts itself here (text: robust, minimal deviation; caption of Fig. "
+    '"depth-errors-both": strongly affected, ~10 errors out of 50 drones): both are tested.'
+)
+
+
 def circle_dp(text: bool) -> Callable:
-    """The circle at D = 0.4, P = 10: the text says "robust ... minimal deviation" (``text``:
-    ``|ρ̄ − r|`` not above the ideal cell's), a caption "strongly affected" (worse)."""
+    """The circle at D = 0.4, P = 10. The text: "robust [...] exhibiting low error and minimal
+    deviation from the desired formation even with substantial message loss (0.4) and
+    perception noise (10.0)" (``text``: ``|ρ̄ − r|`` not above the ideal cell's, paired); a
+    caption: "also the circle formation is strongly affected (~10 errors out of 50 drones)"
+    (the steady error count against the paper's 10)."""
 
     @_guard
     def check(ev: Evidence, ctx: dict) -> Finding:
         key, v = _mid(ctx, "circle-dp")
+        formed(ev, "circle-dp", **_cell(key, v, 0.0, 0.0))
+        if not text:
+            s = ev.series("circle-dp", "errors", **_cell(key, v, 0.4, 10.0))
+            x = steady(s)
+            m = f"steady error count {ms(x)} (the paper: ~10 of its 50 drones; {_n(s)})"
+            return _f(
+                m, against_paper(x, 10.0), {s.cell: x}, CONTRADICTION + _fast(ctx, "circle-dp")
+            )
         a = ev.series("circle-dp", "rho_bar", **_cell(key, v, 0.0, 0.0))
         b = ev.series("circle-dp", "rho_bar", **_cell(key, v, 0.4, 10.0))
         ea, eb = np.abs(steady(a) - float(v)), np.abs(steady(b) - float(v))
         what = "|ρ̄ − r| at D = 0.4, P = 10 minus ideal"
-        d = diff(b, eb, a, ea)
-        verd = same_as(d, what) if text else worse_than(d, what)
+        verd = same_as(diff(b, eb, a, ea), what)
         m = f"|ρ̄ − {v:g}| {ms(eb, ' m')} at D = 0.4, P = 10, {ms(ea, ' m')} ideal"
-        note = " The paper contradicts itself here (text: robust; caption: strongly affected)."
-        return _f(m, verd, {a.cell: ea, b.cell: eb}, note)
+        extra = CONTRADICTION + _fast(ctx, "circle-dp") * (verd[0] != HOLDS)
+        return _f(m, verd, {a.cell: ea, b.cell: eb}, extra)
 
     return check
 
@@ -691,6 +965,8 @@ def sizes_longer(ev: Evidence, ctx: dict) -> Finding:
         sizes = ev.values_of(n, "size")
         if len(sizes) < 2:
             continue
+        formed(ev, n, size=sizes[0])
+        formed(ev, n, size=sizes[-1])
         a = ev.series(n, "error_fraction", size=sizes[0])
         b = ev.series(n, "error_fraction", size=sizes[-1])
         ta, tb = formation_time(a), formation_time(b)
@@ -704,7 +980,8 @@ def sizes_longer(ev: Evidence, ctx: dict) -> Finding:
         values[f"{n} {a.cell}"], values[f"{n} {b.cell}"] = ta, tb
     if not rows:
         raise MissingError("fewer than two sizes per shape in this run")
-    return _f("formation time: " + " ".join(rows), (HOLDS if ok else DIFFERS, ""), values)
+    why = "every shape forms later at the larger size." if ok else "not every shape is slower."
+    return _f("formation time: " + " ".join(rows), (HOLDS if ok else DIFFERS, why), values)
 
 
 @_guard
@@ -714,6 +991,7 @@ def sizes_less_stable(ev: Evidence, ctx: dict) -> Finding:
     sizes = ev.values_of("sizes-line", "size")
     if len(sizes) < 2:
         raise MissingError("fewer than two line sizes in this run")
+    formed(ev, "sizes-line", size=sizes[0])
     a = ev.series("sizes-line", "error_fraction", size=sizes[0])
     b = ev.series("sizes-line", "error_fraction", size=sizes[-1])
     verd = worse_than(diff(b, steady(b), a, steady(a)), f"{int(sizes[-1])}² minus {int(sizes[0])}²")
@@ -766,7 +1044,14 @@ def consensus_all(loss: float) -> Callable:
 
 @_guard
 def consensus_lossy(ev: Evidence, ctx: dict) -> Finding:
-    """ "with D = 0.4, in some runs the drones do not converge to the leader's preference"."""
+    """ "with D = 0.4, in some runs the drones do not converge to the leader's preference".
+    Premise: at D = 0 every seed converges (else a split at D = 0.4 is not the loss's)."""
+    ok0, s0 = _on_leader(ev, 0.0)
+    if not ok0.all():
+        raise NotTestableError(
+            f"premise failed: at D = 0 already {ok0.size - ok0.sum()} of {ok0.size} seeds do "
+            "not converge to the leader's choice"
+        )
     ok, s = _on_leader(ev, 0.4)
     m = f"{ok.sum()} of {ok.size} seeds all on the leader's choice at {s.times[-1]:g} s"
     vals = {s.cell: s.values[:, -1]}
@@ -804,12 +1089,31 @@ def rescue_three_minutes(ev: Evidence, ctx: dict) -> Finding:
     observable(float(s.times[-1]), 180.0, "three minutes")
     t = _intra_time(s)
     m = f"within 50 ± 5 m from {ms(t, ' s')} ({_n(s)})"
+    cause = _teams_late(ev)
     if not np.all(np.isfinite(t)):
-        return _f(m, (DIFFERS, "some seed never settles within 50 ± 5 m."), {s.cell: t})
+        why = "some seed never settles within 50 ± 5 m." + cause
+        return _f(m, (DIFFERS, why), {s.cell: t})
     hi = bootstrap_ci(t)[1]
     ok = hi <= 180.0 + _dt(s)
     why = f"95 % interval upper end {hi:.0f} s vs 180 s (+ one sample {_dt(s):g} s)."
-    return _f(m, (HOLDS if ok else DIFFERS, why), {s.cell: t})
+    return _f(m, (HOLDS if ok else DIFFERS, why + ("" if ok else cause)), {s.cell: t})
+
+
+def _teams_late(ev: Evidence) -> str:
+    """The measured cause of a late intra-team convergence: the share of nodes whose team has
+    formed at 180 s and when half of them have (the intra-team distance averages the formed
+    teams only, and each team that forms later joins it from its own distance)."""
+    try:
+        f = ev.series("rescue", "formed", loss=0.0, noise=0.0)
+    except MissingError:
+        return ""
+    at = f.values[:, np.searchsorted(f.times, 180.0, side="right") - 1]
+    half = np.array([f.times[np.argmax(r >= 0.5)] if np.any(r >= 0.5) else np.inf
+                     for r in f.values])  # fmt: skip
+    return (
+        f" Teams form late: at 180 s {ms(at)} of the nodes are in a formed team; half of them "
+        f"from {ms(half, ' s')}."
+    )
 
 
 @_guard
@@ -841,22 +1145,51 @@ def rescue_danger(ev: Evidence, ctx: dict) -> Finding:
     return _f(m, (DIFFERS, f"{int(np.sum(end > 0))} seed(s) end with alarms left."), {s.cell: end})
 
 
+SEVERAL = 2
+"""The fewest explorers that are "several" (the paper's word; more than one)."""
+
+
 @_guard
 def rescue_teams(ev: Evidence, ctx: dict) -> Finding:
-    """ "teams of at least one healer and several explorers": every node ends in a team (led by
-    a healer by construction, more than ``min_members`` members to count as formed)."""
-    s = ev.series("rescue", "formed", loss=0.0, noise=0.0)
-    x = 1.0 - s.values[:, -1]  # the share of nodes in no team
-    m = f"fraction of nodes in no team at {s.times[-1]:g} s: {ms(x)} ({_n(s)})"
-    verd, why = same_as(x, "nodes outside any team")
-    return _f(m, (verd, why), {s.cell: x})
+    """ "The node should form teams of at least one healer and several explorers": at the end
+    of every seed, every formed team holds ≥ 1 healer and ≥ :data:`SEVERAL` explorers
+    (``team_healers`` / ``team_explorers``: the fewest over the teams). Premise: some team has
+    formed in every seed. The share of nodes in no team is reported beside."""
+    h = ev.series("rescue", "team_healers", loss=0.0, noise=0.0)
+    e = ev.series("rescue", "team_explorers", loss=0.0, noise=0.0)
+    f = ev.series("rescue", "formed", loss=0.0, noise=0.0)
+    hv, evv, out = h.values[:, -1], e.values[:, -1], 1.0 - f.values[:, -1]
+    if not (np.all(np.isfinite(hv)) and np.all(np.isfinite(evv))):
+        raise NotTestableError(
+            f"premise failed: no team formed by {h.times[-1]:g} s in some seed ({_n(h)})"
+        )
+    m = (
+        f"at {h.times[-1]:g} s, the fewest healers in a team {ms(hv)}, the fewest explorers "
+        f"{ms(evv)}; nodes in no team {ms(out)} ({_n(h)})"
+    )
+    vals = {f"healers {h.cell}": hv, f"explorers {e.cell}": evv, f"no team {f.cell}": out}
+    if np.all(hv >= 1) and np.all(evv >= SEVERAL):
+        why = f"every team of every seed has a healer and {SEVERAL} or more explorers."
+        return _f(m, (HOLDS, why), vals)
+    return _f(m, (DIFFERS, "some team lacks a healer or several explorers."), vals)
+
+
+def _alarms_left(ev: Evidence, ctx: dict, study: str, d: float, p: float) -> tuple[Any, Any]:
+    """(cell's alarms left at the end, ideal's) of ``study`` as a paired / unpaired
+    difference and the cell's per-seed values."""
+    b, end_b = _danger_end(ev, ctx, study, d, p)
+    a, end_a = _danger_end(ev, ctx, study, 0.0, 0.0)
+    return diff(b, end_b, a, end_a), end_b
 
 
 @_guard
 def rescue_p(ev: Evidence, ctx: dict) -> Finding:
-    """Under P: "slight misalignment and increased convergence time; detection and recovery
-    remain functional": the intra-team convergence later than ideal (or equal) and no alarm
-    left at the end."""
+    """Under P: "still allows the system to form the desired shape, but with slight
+    misalignment and increased convergence time. Crucially, node in danger detection and
+    recovery remain functional": per P > 0 of the run, the steady intra-team distance within
+    the paper's 50 m ± its rounding, the convergence (within 50 ± 5 m for good) later than the
+    ideal cell's by more than one sample, and no more alarms left at the end than ideal
+    (paired per seed)."""
     ps = [p for p in ev.values_of("rescue-p", "noise") if p > 0]
     if not ps:
         raise MissingError("no P > 0 in this run of rescue-p")
@@ -864,24 +1197,40 @@ def rescue_p(ev: Evidence, ctx: dict) -> Finding:
     ta = _intra_time(a)
     if not np.all(np.isfinite(ta)):
         raise NotTestableError("premise failed: the ideal cell's teams never reach 50 ± 5 m")
-    rows, values, ok = [], {a.cell: ta}, True
+    rows, values, bad = [], {a.cell: ta}, []
     for p in ps:
         b = ev.series("rescue-p", "intra_team_distance", loss=0.0, noise=p)
         tb = _intra_time(b)
-        order, why = time_order(diff(b, tb, a, ta), _dt(a), f"P = {p:g} minus ideal")
-        _, end = _danger_end(ev, ctx, "rescue-p", 0.0, p)
-        rows.append(f"{why} Alarms left {ms(end)}.")
-        ok &= order >= 0 and bool(np.all(end == 0))
         values[b.cell] = tb
-    return _f("convergence time: " + " ".join(rows), (HOLDS if ok else DIFFERS, ""), values)
+        if not np.all(np.isfinite(tb)):
+            rows.append(f"P = {p:g}: some seed never settles within 50 ± 5 m.")
+            bad.append(f"P = {p:g} never converges in some seed")
+            continue
+        order, why = time_order(diff(b, tb, a, ta), _dt(a), f"P = {p:g} minus ideal")
+        shape, swhy = against_paper(steady(b), 50.0, lower_is_better=None)
+        left, end = _alarms_left(ev, ctx, "rescue-p", 0.0, p)
+        worse = excludes_zero(left) > 0
+        rows.append(
+            f"{why} Steady intra-team distance {ms(steady(b), ' m')} ({swhy[:-1]}); alarms "
+            f"left {ms(end)}."
+        )
+        bad += [f"P = {p:g}: {w}" for w, x in (("not later", order <= 0), ("not the shape",
+                shape != HOLDS), ("more alarms left than ideal", worse)) if x]  # fmt: skip
+    why = "; ".join(bad) + "." if bad else "the shape, a longer convergence, alarms healed."
+    return _f("convergence time: " + " ".join(rows), (DIFFERS if bad else HOLDS, why), values)
 
 
 @_guard
 def rescue_dp(ev: Evidence, ctx: dict) -> Finding:
-    """Combined high D + P: "convergence time doubles and endangered node recovery fails":
-    the ratio of the intra-team convergence times against the paper's 2, and alarms left."""
+    """Combined high D + P: "Convergence time doubles and endangered node recovery fails":
+    per (D, P) of (0.4, 10) and (0.7, 10) in the run, the ratio of the intra-team convergence
+    time to the ideal cell's against the paper's 2 (± its rounding), and more alarms left at the
+    end than ideal (paired per seed). Both must hold; a ratio far below 2 is ``differs
+    (better)``."""
     a = ev.series("rescue-dp", "intra_team_distance", loss=0.0, noise=0.0)
     ta = _intra_time(a)
+    if not np.all(np.isfinite(ta)):
+        raise NotTestableError("premise failed: the ideal cell's teams never reach 50 ± 5 m")
     rows, values, verdicts = [], {a.cell: ta}, []
     for d, p in ((0.4, 10.0), (0.7, 10.0)):
         try:
@@ -889,24 +1238,25 @@ def rescue_dp(ev: Evidence, ctx: dict) -> Finding:
         except MissingError:
             continue
         tb = _intra_time(b)
-        if not np.all(np.isfinite(ta)):
-            raise NotTestableError("premise failed: the ideal cell's teams never reach 50 ± 5 m")
         ratio = np.where(np.isfinite(tb), tb / np.maximum(ta, _dt(a)), np.inf)
         verd, why = against_paper(ratio, 2.0, lower_is_better=True)
         if not np.all(np.isfinite(ratio)):
-            verd, why = HOLDS, "some seed never converges (more than doubles)."
-        _, end = _danger_end(ev, ctx, "rescue-dp", d, p)
-        fails = excludes_zero(end) > 0
+            verd, why = DIFFERS, "some seed never converges (worse than doubling)."
+        left, end = _alarms_left(ev, ctx, "rescue-dp", d, p)
+        fails = excludes_zero(left) > 0
         verdicts.append(
             HOLDS if verd == HOLDS and fails else (BETTER if verd == BETTER else DIFFERS)
         )
-        rows.append(f"D = {d:g}, P = {p:g}: time ratio {ms(ratio)} ({why}) alarms left {ms(end)}")
+        rows.append(
+            f"D = {d:g}, P = {p:g}: time ratio {ms(ratio)} ({why}) alarms left {ms(end)} "
+            f"({'more' if fails else 'not more'} than ideal)"
+        )
         values[b.cell] = ratio
     if not rows:
         raise MissingError("no combined high D + P cell in this run of rescue-dp")
     verdict = HOLDS if all(v == HOLDS for v in verdicts) else verdicts[-1]
     if verdict == HOLDS:
-        return _f("; ".join(rows), (HOLDS, "time doubles or more and alarms are left."), values)
+        return _f("; ".join(rows), (HOLDS, "time doubles and more alarms are left."), values)
     return _f("; ".join(rows), (verdict, "not both doubled time and failed recovery."), values)
 
 
@@ -925,6 +1275,15 @@ CLAIMS: list[Claim] = [
         "v-dp-error",
         no_misplaced("v-dp"),
         "errors",
+        "v-dp",
+    ),
+    _c(
+        "v-angle",
+        "V",
+        "consistent achievement of the target angle (ideal, every angle)",
+        "v-dp-shapes",
+        v_target(),
+        "alpha",
         "v-dp",
     ),
     _c(
@@ -1002,11 +1361,20 @@ CLAIMS: list[Claim] = [
     _c(
         "v-kd-high",
         "V",
-        "with failures, D = 0.4 increases the positional errors",
+        "with failures, D = 0.4 and 0.7 increase the positional errors",
         "",
         kd_high("v-kd"),
         "error_fraction",
         "v-kd",
+    ),
+    _c(
+        "sep-ideal",
+        "separation",
+        "ideal: the drones achieve the desired separation",
+        "separation-dp-shapes",
+        sep_ideal(),
+        "delta",
+        "separation-dp",
     ),
     _c(
         "sep-shapes",
@@ -1032,6 +1400,15 @@ CLAIMS: list[Claim] = [
         "with D = 0.7 and P = 10 an average error of 5 m",
         "separation-dp-heatmap",
         near("separation-dp", "delta", 0.7, 10.0, 5.0, target="value"),
+        "delta",
+        "separation-dp",
+    ),
+    _c(
+        "sep-resilient",
+        "separation",
+        "resilient to D and P, even combined (below D = 0.7 + P = 10)",
+        "separation-dp-heatmap",
+        sep_resilient(),
         "delta",
         "separation-dp",
     ),
@@ -1065,7 +1442,7 @@ CLAIMS: list[Claim] = [
     _c(
         "line-kd-high",
         "line",
-        "with failures, D = 0.4 increases the positional errors",
+        "with failures, D = 0.4 and 0.7 increase the positional errors",
         "",
         kd_high("line-kd"),
         "error_fraction",
@@ -1146,10 +1523,10 @@ CLAIMS: list[Claim] = [
     _c(
         "circle-dp-caption",
         "circle",
-        "caption: at D = 0.4, P = 10 strongly affected",
+        "caption: at D = 0.4, P = 10 strongly affected, ~10 errors",
         "circle-dp-error",
         circle_dp(text=False),
-        "rho_bar",
+        "errors",
         "circle-dp",
     ),
     _c(
@@ -1160,6 +1537,26 @@ CLAIMS: list[Claim] = [
         near("circle-dp", "rho_bar", 0.7, 10.0, 5.0, target="value"),
         "rho_bar",
         "circle-dp",
+    ),
+    _c(
+        "loss-transient",
+        "all shapes",
+        "message loss introduces a longer transient phase",
+        "v-dp-metric",
+        loss_transient,
+        "error_fraction / delta",
+        *LOSS_TRANSIENT,
+    ),
+    _c(
+        "kd-07",
+        "all shapes",
+        "with failures at D = 0.7 a pattern forms, with large errors",
+        "v-kd-error",
+        kd_extreme(),
+        "error_fraction",
+        "v-kd",
+        "line-kd",
+        "circle-kd",
     ),
     _c(
         "sizes",
@@ -1209,10 +1606,10 @@ CLAIMS: list[Claim] = [
     _c(
         "rescue-teams",
         "rescue",
-        "nodes form teams of a healer and several explorers",
+        "nodes form teams of at least one healer and several explorers",
         "rescue-panels",
         rescue_teams,
-        "formed",
+        "team_healers, team_explorers",
         "rescue",
     ),
     _c(
@@ -1254,7 +1651,7 @@ CLAIMS: list[Claim] = [
     _c(
         "rescue-p",
         "rescue",
-        "under P: longer convergence, detection and recovery still work",
+        "under P: the shape, longer convergence, detection and recovery still work",
         "",
         rescue_p,
         "intra_team_distance",
@@ -1273,29 +1670,108 @@ CLAIMS: list[Claim] = [
 """The claims, in the order of Sect. 6."""
 
 
+def attr_study(study: str) -> str | None:
+    """The attribution study that reruns ``study``'s cells per variant (None: none):
+    ``{family}-dp`` → ``attr-{family}``; ``{family}-k`` and ``-kd`` → ``attr-{family}-k``;
+    ``consensus`` → ``attr-consensus``."""
+    if study == "consensus":
+        return "attr-consensus"
+    fam, _, kind = study.partition("-")
+    if fam not in ("v", "separation", "line", "circle"):
+        return None
+    return {"dp": f"attr-{fam}", "k": f"attr-{fam}-k", "kd": f"attr-{fam}-k"}.get(kind)
+
+
 def attribution(claim: Claim, ev: Evidence, ctx: dict[str, Any]) -> dict[str, str]:
-    """For a V / line / circle claim read on a ``-dp`` study: attribution variant → the
-    claim's verdict on that variant's cells of ``attr-{family}`` (empty: none run)."""
-    if not claim.studies or not claim.studies[0].endswith("-dp"):
+    """Attribution variant → the claim's verdict with every study it reads replaced by that
+    variant's cells of the study's attribution study (:func:`attr_study`; a ``-k`` study by
+    those at D = 0), read at the attribution's shape value; empty when none was run.
+
+    A variant that its study lacks, or whose cells do not hold what the claim needs, is
+    ``not testable`` with the reason."""
+    pairs = [(s, attr_study(s)) for s in claim.studies]
+    pairs = [(s, a) for s, a in pairs if a is not None and ev.has(a) and a in ctx]
+    if not pairs:
         return {}
-    study = claim.studies[0]
-    attr = f"attr-{study.split('-')[0]}"
-    if not ev.has(attr) or attr not in ctx:
-        return {}
+    names: list[str] = []
+    for _, a in pairs:
+        names += [n for n in ctx[a].get("variants", {}) if n not in names]
     out = {}
-    for name, params in ctx[attr].get("variants", {}).items():
+    for name in names:
+        if name.startswith("eps-") and not reads_eps(claim):
+            out[name] = f"n/a: ε does not enter the row's metric ({claim.metric})"
+            continue
+        view, vctx = ev, dict(ctx)
         try:
-            view = ev.view(study, attr, **params)
+            for study, a in pairs:
+                params = ctx[a]["variants"].get(name)
+                if params is None:
+                    raise MissingError(f"{a} has no variant {name}")
+                where = {**params, **({"loss": 0.0} if study.endswith("-k") else {})}
+                view = view.view(study, a, **where)
+                vctx[study] = {**ctx.get(study, {}), "values": ctx[a].get("values", [])}
+                if "claim_value" in ctx[a]:
+                    vctx[study]["claim_value"] = ctx[a]["claim_value"]
         except MissingError as e:
             out[name] = f"{UNTESTABLE}: {e}"
             continue
-        f = claim.check(view, ctx)
+        f = claim.check(view, vctx)
         out[name] = f.verdict if f.verdict != UNTESTABLE else f"{UNTESTABLE}: {f.why}"
     return out
 
 
+EPS_METRICS = ("errors", "error_fraction")
+"""The metrics that read ε (the error threshold): only their rows have ``eps-E`` variants."""
+
+
+def reads_eps(claim: Claim) -> bool:
+    """Whether ε enters the row's metric (the error count and fraction); for any other
+    metric an ``eps-E`` cell differs from ``paper``'s only by its seeds (a cell's seeds come
+    from its parameters, ε included)."""
+    return any(m.strip() in EPS_METRICS for m in claim.metric.split("/"))
+
+
+CAUSES = {
+    "artifact-platform": "the platform (the artifact's 1 m/s and 350 m range, circle 250 m, "
+    "instead of the text's 20 km/h and 200 m)",
+    "reference-controller": "the follower controller (ScaFi's unit-speed rule, confidence "
+    "5 m, instead of this project's proportional one)",
+    "eps-2": "the error threshold (ε = 2 m instead of 5 m)",
+    "eps-10": "the error threshold (ε = 10 m instead of 5 m)",
+}
+"""What each attribution variant changes against the paper preset's cells."""
+
+
+def cause(table: dict[str, str]) -> str:
+    """One sentence naming which change makes a differing row hold (from its attribution
+    ``table``: variant → verdict), or that none does; "" without a table."""
+    if not table:
+        return ""
+    holds = [n for n, v in table.items() if v == HOLDS and n in CAUSES]
+    # a row already better than the paper says: "better" under a variant says nothing new
+    better = [n for n, v in table.items() if v == BETTER and n in CAUSES]
+    better = better if table.get("paper") != BETTER else []
+    out = []
+    if holds:
+        out.append("It holds with " + "; with ".join(CAUSES[n] for n in holds) + ".")
+    if better:
+        out.append(
+            "It is better than the paper says with "
+            + "; with ".join(CAUSES[n] for n in better)
+            + "."
+        )
+    if out:
+        return " ".join(out)
+    tested = [n for n, v in table.items() if n in CAUSES and v in (DIFFERS, BETTER, HOLDS)]
+    if not tested:
+        return "No variant's cells could test it."
+    return "No single change tested (" + ", ".join(tested) + ") makes it hold."
+
+
 __all__ = [
     "BETTER",
+    "CAUSES",
+    "EPS_METRICS",
     "BOOT_SEED",
     "CLAIMS",
     "COLLISION_FRACTION",
@@ -1309,13 +1785,18 @@ __all__ = [
     "NotTestableError",
     "Unpaired",
     "diff",
+    "formed",
     "against_paper",
+    "attr_study",
     "attribution",
     "bootstrap_ci",
+    "cause",
+    "disturbed",
     "excludes_zero",
     "formation_time",
     "ms",
     "observable",
+    "reads_eps",
     "recovery_time",
     "rounding",
     "same_as",

@@ -15,7 +15,6 @@ Per D × P study (``{family}-dp``, the middle shape value):
 - ``-error``: the error count over time, the same three panels (Figs. "depth-errors-*");
 - ``-heatmap``: the final ``error_fraction`` (separation: δ) over D × P;
 - ``-shapes``: per shape value (ideal): the shape metric (and the error count);
-- ``-trajectories-i``: each kept trajectory (ideal, with P, with D + P).
 
 ``trajectories-ideal|noise|both``: one grid, a row per family (V, separation, line, circle), a
 column per shape value, of the kept trajectories of that condition (the paper's Fig.
@@ -95,7 +94,8 @@ def _has(ds: Dataset, metric: str) -> bool:
 
 
 def _rows(ds: Dataset, metric: str) -> list[dict[str, Any]]:
-    """:func:`~.aggregate.summarise` by every grid key (none where the metric is missing)."""
+    """:func:`~macroswarm.experiments.sweeps.aggregate.summarise` by every grid key (none where
+    the metric is missing)."""
     from ...sweeps.aggregate import summarise
 
     if not _has(ds, metric):
@@ -174,9 +174,14 @@ def _save(out: dict[str, str], fig: Any, folder: Path, stem: str) -> None:
         out[stem] = _png(save(fig, folder / stem))
 
 
+def _value(st: Study) -> Any:
+    """The shape value the study's claims read (``claim_value``; else the middle one)."""
+    vals = st.settings["values"]
+    return st.settings.get("claim_value", vals[len(vals) // 2])
+
+
 def _dp(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
-    key, vals = st.shape_key, st.settings["values"]
-    mid = vals[len(vals) // 2]
+    key, mid = st.shape_key, _value(st)
     shape_m = SHAPE_METRIC[st.family]
     out: dict[str, str] = {}
     where = f"{st.name}, {key} = {_fmt(mid)}"
@@ -206,16 +211,11 @@ def _dp(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
         fig.suptitle(f"{st.name}: per shape value, ideal (D = P = 0)", fontsize=9)
         fig.tight_layout()
         _save(out, fig, folder, f"{st.name}-shapes")
-    traces = ds.folder / "traces"
-    for i, p in enumerate(sorted(traces.glob("[!.]*.parquet")) if traces.is_dir() else []):
-        stem = f"{st.name}-trajectories-{i}"
-        out[stem] = _png(save(plot_trajectories(ds, p.stem), folder / stem))
     return out
 
 
 def _k(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
-    vals = st.settings["values"]
-    key, mid = st.shape_key, vals[len(vals) // 2]
+    key, mid = st.shape_key, _value(st)
     m = ERRORS if _has(ds, ERRORS) else SHAPE_METRIC[st.family]
     rows = sorted((r for r in _rows(ds, m) if r[key] == mid), key=lambda r: r["failure_fraction"])
     t_k = st.settings.get("failure_at")
@@ -263,21 +263,31 @@ def _variant_of(row: dict[str, Any], variants: dict[str, dict[str, Any]]) -> str
     return "?"
 
 
+ATTR_METRIC = ("error_fraction", "delta", "on_leader")
+"""What an attribution figure plots: the first of these its study records (V / line / circle,
+separation, consensus)."""
+
+
 def _attr(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
+    """``error_fraction`` (separation δ, consensus the fraction on the leader's choice) over time
+    per variant, a panel per cell (D, P; or K, D for ``attr-*-k``, T_k dashed)."""
     variants = st.settings.get("variants", {})
-    m = "error_fraction"
-    rows = _rows(ds, m)
-    cells = sorted({(r["loss"], r["noise"]) for r in rows})
+    m = next((x for x in ATTR_METRIC if _has(ds, x)), None)
+    rows = _rows(ds, m) if m else []
+    keys = [k for k in ("failure_fraction", "loss", "noise") if rows and k in rows[0]]
+    cells = sorted({tuple(r[k] for k in keys) for r in rows})
+    names = {"failure_fraction": "K", "loss": "D", "noise": "P"}
     panels = [
         (
-            f"D = {d:g}, P = {p:g}",
-            [r for r in rows if (r["loss"], r["noise"]) == (d, p)],
+            ", ".join(f"{names[k]} = {v:g}" for k, v in zip(keys, c, strict=True)),
+            [r for r in rows if tuple(r[k] for k in keys) == c],
             lambda r: _variant_of(r, variants),
         )
-        for d, p in cells
+        for c in cells
     ]
     out: dict[str, str] = {}
-    _save(out, _panels(f"{st.name}: {m} per variant", m, panels), folder, f"{st.name}-variants")
+    fig = _panels(f"{st.name}: {m} per variant", m or "", panels, st.settings.get("failure_at"))
+    _save(out, fig, folder, f"{st.name}-variants")
     return out
 
 
@@ -310,7 +320,7 @@ def _draw_paths(ax: Any, pos: np.ndarray, alive: np.ndarray) -> None:
             continue
         rgba = np.tile(cmap(i / max(1, n - 1)), (len(k), 1))
         rgba[:, 3] = 0.1 + 0.9 * (k + 1) / t
-        ax.scatter(pos[k, i, 0], pos[k, i, 1], s=4, c=rgba, lw=0)
+        ax.scatter(pos[k, i, 0], pos[k, i, 1], s=4, c=rgba, lw=0, rasterized=True)
     ax.set_aspect("equal", adjustable="datalim")
     ax.tick_params(labelsize=6)
 
@@ -471,7 +481,7 @@ def draw_all(out: str | Path, sts: list[Study]) -> dict[str, str]:
             files.update(_k(ds, st, folder))
         elif st.kind == "sizes":
             files.update(_sizes(ds, st, folder))
-        elif st.kind == "attr":
+        elif st.kind in ("attr", "attr-k"):
             files.update(_attr(ds, st, folder))
         elif st.kind == "consensus":
             files.update(_consensus(ds, st, folder))

@@ -66,8 +66,8 @@ class Study:
         shape_key: the scenario parameter of the shape (``sweep``, ``distance``, ...).
         experiment: the sweep.
         settings: the values the report needs (``failure_at``, the shape values, ...).
-        capacity: JAX: the neighbour capacity its batches start from
-            (:attr:`~.batching.BatchSpec.capacity`; see :data:`CAPACITY`).
+        capacity: JAX: the neighbour capacity its batches start from (see :data:`CAPACITY`;
+            :attr:`~macroswarm.experiments.sweeps.batching.BatchSpec.capacity`).
     """
 
     name: str
@@ -177,7 +177,12 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
                 "dp",
                 key,
                 Experiment(scenario, grid=grid, base=base, keep_traces=traces, **common),
-                {"values": values, "max_speed": base["max_speed"], **settings},
+                {
+                    "values": values,
+                    "claim_value": _attr_value(family, values),
+                    **settings,
+                    "max_speed": base["max_speed"],
+                },  # fmt: skip
                 CAPACITY[family],
             )
         )
@@ -191,14 +196,15 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
                 Experiment(
                     scenario, grid={key: values, "failure_fraction": k_vals}, base=kb, **common
                 ),
-                {"failure_at": fk, "values": values},
+                {"failure_at": fk, "values": values, "claim_value": _attr_value(family, values)},
                 CAPACITY[family],
             )
         )
         if family != "separation":
             out.append(_kd(family, scenario, key, values, kb, fk, subset, common))
-            if preset == "paper":
-                out.append(_attr(family, scenario, key, values, base, subset, common))
+        if preset == "paper" and subset != "quick":  # quick: the paper preset's full run
+            out.append(_attr(family, scenario, key, values, base, subset, common))
+            out.append(_attr_k(family, scenario, key, values, kb, fk, subset, common))
     base, duration, seeds = _platform(preset, "v", subset)
     # 7×7 beside the paper's 8×8 and 9×9: "larger swarms take longer" needs a smaller one
     sizes = [7, 8, 9] if subset == "full" else ([9] if subset == "quick" else [3, 4])
@@ -232,37 +238,60 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
         duration = 500.0 if subset == "full" else duration / 2
     base.update({"leader": True, "favourite": 1, "speed": 1.0})
     cd = [0.0, 0.1, 0.2, 0.4] if subset == "full" else [0.0, 0.4]
+    cexp = {"base": base, "seeds": seeds, "duration": duration, "backend": backend}
     out.append(
         Study(
             "consensus",
             "consensus",
             "consensus",
             None,
-            Experiment(
-                "consensus",
-                grid={"loss": cd},
-                base=base,
-                seeds=seeds,
-                duration=duration,
-                backend=backend,
-                keep_traces=[{"loss": 0.0}],
-            ),
+            Experiment("consensus", grid={"loss": cd}, keep_traces=[{"loss": 0.0}], **cexp),
             {"radius": base["radius"], "step": base["step"]},
         )
     )
+    if preset == "paper" and subset != "quick":  # the artifact's range, where it ran
+        variants = {"paper": {"radius": base["radius"]}, "artifact-platform": {"radius": 350.0}}
+        grid = [{"loss": d, **v} for v in variants.values() for d in ATTR_CONSENSUS if d in cd]
+        out.append(
+            Study(
+                "attr-consensus",
+                "consensus",
+                "attr",
+                None,
+                Experiment("consensus", grid=grid, **cexp),
+                {"variants": variants, "radius": base["radius"], "step": base["step"]},
+            )
+        )
     out += _rescue_studies(preset, subset, backend)
     return out
 
 
-KD_LOSS = [0.0, 0.1, 0.4]
-"""D of the failure-and-loss studies (``{family}-kd``), P = 0."""
-ATTR_CELLS = {"v": [(0.1, 5.0)], "line": [(0.4, 10.0)], "circle": [(0.4, 10.0), (0.7, 10.0)]}
-"""The (D, P) cells the claims name, rerun per attribution variant beside the ideal cell."""
+KD_LOSS = [0.0, 0.2, 0.4, 0.7]
+"""D of the failure-and-loss studies (``{family}-kd``), P = 0: the paper's Fig.
+"depth-errors-message-loss" (D = 0, 0.2, 0.4, 0.7 with the failures at T_k); ``--quick`` and
+``--tiny`` the first three."""
+ATTR_CELLS = {
+    "v": [(0.0, 5.0), (0.1, 5.0)],
+    "separation": [(0.7, 10.0)],
+    "line": [(0.4, 10.0), (0.7, 10.0)],
+    "circle": [(0.4, 10.0), (0.7, 10.0)],
+}
+"""The (D, P) cells the claims name, rerun per attribution variant beside the ideal cell
+(V: "P does not impact until P > 5" and "20 % at D = 0.1, P = 5"; separation: "5 m at D = 0.7,
+P = 10"; line: "stable at D = 0.4, P = 10" and "D + P destabilises"; circle: "robust at
+D = 0.4, P = 10", "5 m at D = 0.7, P = 10")."""
+ATTR_K = (0.2, [0.0, 0.2, 0.4])
+"""The failure cells rerun per attribution variant (``attr-{family}-k``): K = 0.2 (the middle
+K) at D = 0 (the recovery rows), 0.2 (moderate D) and 0.4 (high D), P = 0."""
+ATTR_CONSENSUS = [0.0, 0.1, 0.4]
+"""The D of the consensus cells rerun at the artifact's range (``attr-consensus``)."""
 ATTR_VARIANTS = ("paper", "artifact-platform", "reference-controller", "eps-2", "eps-5", "eps-10")
 """The attribution variants (``attr-{family}``): ``paper`` the preset's own cell,
 ``artifact-platform`` the artifact's speed (1 m/s) and range (350 m, circle 250 m),
 ``reference-controller`` ScaFi's unit-speed rule (``approach=unit``, its confidence 5 m),
-``eps-E`` the error threshold ε = E m."""
+``eps-E`` the error threshold ε = E m. The separation (``towards-leader``: no slots, no ε, no
+approach rule) has ``paper`` and ``artifact-platform`` only. Cells of equal parameters are run
+once (``eps-5`` is the paper preset's ε: its cells are ``paper``'s)."""
 
 
 def _kd(
@@ -277,7 +306,7 @@ def _kd(
 ) -> Study:
     """Failures K combined with message loss D (P = 0), failing at the ``-k`` studies' T_k."""
     ks = K_ALL if subset == "full" else [0.2]
-    ds = KD_LOSS
+    ds = KD_LOSS if subset == "full" else KD_LOSS[:3]
     grid = {key: values, "failure_fraction": ks, "loss": ds}
     return Study(
         f"{family}-kd",
@@ -285,7 +314,12 @@ def _kd(
         "kd",
         key,
         Experiment(scenario, grid=grid, base=kb, **common),
-        {"failure_at": fk, "values": values, "losses": ds},
+        {
+            "failure_at": fk,
+            "values": values,
+            "losses": ds,
+            "claim_value": _attr_value(family, values),
+        },
         CAPACITY[family],
     )
 
@@ -293,6 +327,10 @@ def _kd(
 def attr_variants(family: str, base: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Variant name → the parameters (``max_speed``, ``radius``, ``approach``, ``confidence``,
     ``eps``) of an attribution cell of ``family`` over the preset's ``base``."""
+    art_range = 250.0 if family == "circle" else 350.0
+    if family == "separation":  # no slots: speed and range only
+        plat = {"max_speed": base["max_speed"], "radius": base["radius"]}
+        return {"paper": plat, "artifact-platform": {"max_speed": 1.0, "radius": art_range}}
     paper = {
         "max_speed": base["max_speed"],
         "radius": base["radius"],
@@ -300,7 +338,6 @@ def attr_variants(family: str, base: dict[str, Any]) -> dict[str, dict[str, Any]
         "confidence": base["confidence"],
         "eps": base["eps"],
     }
-    art_range = 250.0 if family == "circle" else 350.0
     return {
         "paper": paper,
         "artifact-platform": {**paper, "max_speed": 1.0, "radius": art_range},
@@ -322,21 +359,75 @@ def _attr(
     of :data:`ATTR_CELLS` rerun under each of :data:`ATTR_VARIANTS` (``settings["variants"]``:
     variant → its parameters; every cell names them all, so a variant selects its cells)."""
     allv = attr_variants(family, {"approach": "proportional", **base})
-    names = list(ATTR_VARIANTS)
+    names = [n for n in ATTR_VARIANTS if n in allv]
     dp = [(0.0, 0.0), *ATTR_CELLS[family]]
-    if subset == "quick":  # few cells: the platform and the controller on the first named cell
-        names, dp = ["artifact-platform", "reference-controller"], ATTR_CELLS[family][:1]
-    elif subset == "tiny":
-        dp = dp[:2]
-    mid = values[len(values) // 2]
-    grid = [{key: mid, "loss": d, "noise": p, **allv[n]} for n in names for d, p in dp]
+    if subset == "tiny":  # the code path: two variants, the ideal and one named cell
+        names, dp = names[:2], dp[:2]
+    mid = _attr_value(family, values)
+    grid = _unique([{key: mid, "loss": d, "noise": p, **allv[n]} for n in names for d, p in dp])
     return Study(
         f"attr-{family}",
         family,
         "attr",
         key,
         Experiment(scenario, grid=grid, base=base, **common),
-        {"values": [mid], "variants": {n: allv[n] for n in names}, "cells": dp},
+        {"values": [mid], "claim_value": mid, "variants": {n: allv[n] for n in names}, "cells": dp},
+        "all",
+    )
+
+
+def _attr_value(family: str, values: list) -> Any:
+    """The shape value the attribution reruns: the one the claims read (line: the paper's
+    10 m of "stable at D = 0.4, P = 10"; else the middle one)."""
+    return values[0] if family == "line" else values[len(values) // 2]
+
+
+def _unique(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``cells`` without repeats (variants of equal parameters name the same cell)."""
+    out: list[dict[str, Any]] = []
+    for c in cells:
+        if c not in out:
+            out.append(c)
+    return out
+
+
+def _attr_k(
+    family: str,
+    scenario: str,
+    key: str,
+    values: list,
+    kb: dict[str, Any],
+    fk: float,
+    subset: str,
+    common: dict[str, Any],
+) -> Study:
+    """The failure cells of :data:`ATTR_K` rerun per attribution variant (the recovery rows and
+    the K × D rows): ``attr-{family}-k``, failing at the ``-k`` studies' T_k (separation: D = 0
+    only, it has no K × D study)."""
+    allv = attr_variants(family, {"approach": "proportional", **kb})
+    names = [n for n in ATTR_VARIANTS if n in allv]
+    k, ds = ATTR_K
+    if family == "separation":
+        ds = [0.0]
+    if subset == "tiny":
+        names = names[:2]
+    mid = _attr_value(family, values)
+    grid = _unique(
+        [{key: mid, "failure_fraction": k, "loss": d, **allv[n]} for n in names for d in ds]
+    )
+    return Study(
+        f"attr-{family}-k",
+        family,
+        "attr-k",
+        key,
+        Experiment(scenario, grid=grid, base=kb, **common),
+        {
+            "values": [mid],
+            "claim_value": mid,
+            "variants": {n: allv[n] for n in names},
+            "failure_at": fk,
+            "losses": ds,
+        },
         "all",
     )
 
@@ -388,8 +479,9 @@ def _rescue(preset: str, subset: str, backend: str) -> Study:
         }
         duration, seeds = 5400.0, 17
         grid = {"loss": [0.2, 0.4, 0.7], "noise": [5.0]}
-    if subset == "quick":
+    if subset == "quick":  # alarms until half the run: "tend to zero after S_k" observable
         duration, seeds, grid = 1800.0, 2, {"loss": [0.4], "noise": [10.0]}
+        base["alarms_until"] = duration / 2
     base.update({"loss": 0.0, "noise": 0.0, "alarms_until": base.get("alarms_until", 3000.0)})
     exp = Experiment(
         "rescue",
@@ -406,6 +498,8 @@ def _rescue(preset: str, subset: str, backend: str) -> Study:
 
 __all__ = [
     "ATTR_CELLS",
+    "ATTR_CONSENSUS",
+    "ATTR_K",
     "ATTR_VARIANTS",
     "CAPACITY",
     "KD_LOSS",
