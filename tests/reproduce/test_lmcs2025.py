@@ -113,7 +113,19 @@ def test_new_studies_of_the_contract():
         assert len(attr.experiment.grid) == len(
             {tuple(sorted(c.items())) for c in attr.experiment.grid}
         )
+        # the rows comparing shape values: the ideal cell at every value, per variant; the
+        # small-D transient: D = 0.1 at the claims' value
+        ideal = {c[attr.shape_key] for c in attr.experiment.grid if c["loss"] == c["noise"] == 0}
+        assert ideal == set(s[f"{fam}-dp"].experiment.grid[attr.shape_key])
+        assert any(c["loss"] == 0.1 and c["noise"] == 0.0 for c in attr.experiment.grid)
     assert set(s["attr-separation"].settings["variants"]) == {"paper", "artifact-platform"}
+    # the rescue's ideal cell with one of the artifact's settings at a time, the text's seeds
+    ar = s["attr-rescue"]
+    assert set(ar.settings["variants"]) == {"artifact-speed", "artifact-teams", "artifact-alarms"}
+    assert ar.experiment.seeds == s["rescue"].experiment.seeds == 64
+    cells = {tuple(sorted(c.items())) for c in ar.experiment.grid}
+    assert len(cells) == 3 and all(c["loss"] == c["noise"] == 0 for c in ar.experiment.grid)
+    assert {c["healers"] for c in ar.experiment.grid} == {5, 9}
     assert s["attr-consensus"].settings["variants"]["artifact-platform"] == {"radius": 350.0}
     assert s["line-dp"].settings["claim_value"] == 10.0  # "stable [...] at 10m"
     assert s["rescue-p"].experiment.grid == {"loss": [0.0], "noise": [0.0, 1.0, 5.0, 10.0]}

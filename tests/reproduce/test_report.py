@@ -254,3 +254,16 @@ def test_attribution_reruns_the_row_on_each_variant_and_names_the_cause():
     assert table["eps-2"].startswith(UNTESTABLE) and "no cell of attr-v" in table["eps-2"]
     assert cause(table).startswith("It holds with the platform")
     assert cause({"paper": DIFFERS, "eps-2": DIFFERS}).startswith("No single change")
+
+
+def test_seed_averaged_convergence_is_for_good_not_passing_through():
+    from macroswarm.experiments.reproduce.lmcs2025.claims import mean_convergence
+
+    t = np.arange(10.0, 410.0, 10.0)
+    rise = np.minimum(t / 4.0, 50.0)  # 45 m (inside 50 ± 5) at 180 s, then stays at 50
+    seeds = np.stack([rise + d for d in (-1.0, 0.0, 1.0)])
+    point, boot = mean_convergence(Series(t, seeds, "rescue"))
+    assert point == 180.0 and boot.min() >= 170.0 and boot.max() <= 190.0
+    overshoot = np.where(t < 200.0, rise, 60.0)  # through the band at 180-190 s, then 60 m
+    point, boot = mean_convergence(Series(t, np.stack([overshoot] * 3), "rescue"))
+    assert point == t[-1] and np.all(boot == t[-1])  # never converges: the run's end

@@ -97,6 +97,26 @@ class Unpaired(tuple):
     ``mean(b) − mean(a)`` is bootstrapped by resampling each cell's seeds on its own."""
 
 
+class Contrast(tuple):
+    """``((sign, values), ...)``: Σ sign · mean(values) over groups of per-seed values run on
+    different seeds, bootstrapped by resampling each group on its own (a difference of two
+    unpaired differences: the rise of one shape value over its ideal cell minus another's)."""
+
+
+def contrast(*terms: tuple[float, Any]) -> Contrast:
+    """``Σ sign · x`` for ``(sign, x)`` terms, each ``x`` a paired difference (one group), an
+    :class:`Unpaired` (two groups) or a :class:`Contrast`."""
+    groups: list[tuple[float, np.ndarray]] = []
+    for sign, x in terms:
+        if isinstance(x, Contrast):
+            groups += [(sign * g, v) for g, v in x]
+        elif isinstance(x, Unpaired):
+            groups += [(sign, np.asarray(x[0], float)), (-sign, np.asarray(x[1], float))]
+        else:
+            groups.append((sign, np.asarray(x, float)))
+    return Contrast(groups)
+
+
 def diff(sb: Series, xb: Any, sa: Series, xa: Any) -> Any:
     """``xb − xa`` per seed when both cells ran the same seeds (paired), else
     :class:`Unpaired`."""
@@ -106,17 +126,29 @@ def diff(sb: Series, xb: Any, sa: Series, xa: Any) -> Any:
 
 
 def _mean(x: Any) -> float:
+    """The mean of the finite per-seed values (of a difference or contrast: its value)."""
+    if isinstance(x, Contrast):
+        return float(sum(g * _mean(v) for g, v in x))
     if isinstance(x, Unpaired):
         return _mean(x[0]) - _mean(x[1])
     x = np.asarray(x, float)
-    x = x[~np.isnan(x)]
+    x = x[np.isfinite(x)]
     return float(np.mean(x)) if x.size else float("nan")
 
 
 def bootstrap_ci(x: Any, level: float = 0.95) -> tuple[float, float]:
     """The ``level`` bootstrap interval of the mean of the per-seed values ``x`` ``(S,)``
     (non-finite ones dropped; one seed: that value twice); of ``mean(b) − mean(a)`` for an
-    :class:`Unpaired` ``(b, a)``."""
+    :class:`Unpaired` ``(b, a)``; of Σ sign · mean for a :class:`Contrast`."""
+    if isinstance(x, Contrast):
+        groups = [(g, np.asarray(v, float)) for g, v in x]
+        groups = [(g, v[np.isfinite(v)]) for g, v in groups]
+        if any(v.size == 0 for _, v in groups):
+            return (np.nan, np.nan)
+        rng = np.random.default_rng(BOOT_SEED)
+        tot = sum(g * v[rng.integers(0, v.size, (N_BOOT, v.size))].mean(axis=1) for g, v in groups)
+        q = (1 - level) / 2
+        return (float(np.quantile(tot, q)), float(np.quantile(tot, 1 - q)))
     if isinstance(x, Unpaired):
         b, a = (np.asarray(v, float) for v in x)
         b, a = b[np.isfinite(b)], a[np.isfinite(a)]
@@ -678,6 +710,15 @@ def _recoveries(s: Series, t_k: float, within: float | None) -> np.ndarray:
     r, before = recovery_time(s, t_k)
     if not np.any(s.times < t_k):
         raise NotTestableError(f"premise failed: no sample before T_k = {t_k:g} s")
+    # in place before T_k: the last quarter before T_k level with the one before it (paired)
+    drift = steady(s, until=t_k) - steady(s, until=0.75 * t_k)
+    if excludes_zero(drift) != 0:
+        lo, hi = bootstrap_ci(drift)
+        raise NotTestableError(
+            f"premise failed: at {s.cell} the formation is still settling at T_k = {t_k:g} s "
+            f"(the quarter before T_k minus the one before: {_mean(drift):+.3g}, 95 % "
+            f"interval [{lo:.3g}, {hi:.3g}])"
+        )
     if not np.all(np.isfinite(r)):
         need = t_k + (within + rounding(within) if within else 0.0)
         observable(float(s.times[-1]), need, "T_k + the paper's recovery time")
@@ -884,11 +925,14 @@ def smaller_less_affected(study: str, d: float, p: float, metric: str = "error_f
             s = ev.series(study, metric, **_cell(key, x, d, p))
             s0 = ev.series(study, metric, **_cell(key, x, 0.0, 0.0))
             rise[x] = diff(s, steady(s), s0, steady(s0))
-        if any(isinstance(r, Unpaired) for r in rise.values()):
-            raise MissingError(f"{study}: the cells ran different seeds (no paired rise)")
-        verd = worse_than(rise[vals[-1]] - rise[vals[0]], f"rise at {vals[-1]:g} minus {vals[0]:g}")
-        m = "; ".join(f"{key} {x:g}: rise {ms(r)}" for x, r in rise.items())
-        return _f(m, verd, {f"{key} = {x:g}": r for x, r in rise.items()})
+        delta = contrast((1.0, rise[vals[-1]]), (-1.0, rise[vals[0]]))
+        verd = worse_than(delta, f"rise at {vals[-1]:g} minus {vals[0]:g}")
+        m = "; ".join(f"{key} {x:g}: rise {_mean(r):+.3g}" for x, r in rise.items())
+        values = {}
+        for x, r in rise.items():
+            for i, (_, v) in enumerate(contrast((1.0, r))):
+                values[f"{key} = {x:g}" + ("" if i == 0 else " (ideal)")] = v
+        return _f(m, verd, values)
 
     return check
 
@@ -1064,10 +1108,50 @@ def consensus_lossy(ev: Evidence, ctx: dict) -> Finding:
 
 
 def _intra_time(s: Series) -> np.ndarray:
-    """Time (s) from which the intra-team distance stays within the paper's 50 m ± its
-    rounding (5 m)."""
+    """``(S,)`` per seed: the time (s) from which the intra-team distance stays within the
+    paper's 50 m ± its rounding (5 m); inf when it never does."""
     n = len(s.values)
     return _settle(s, np.full(n, 50.0), np.full(n, rounding(50.0)))
+
+
+def _curve_settle(times: np.ndarray, curves: np.ndarray) -> np.ndarray:
+    """``(R,)``: for each curve of ``curves`` ``(R, T)``, the time from which it stays
+    within 50 ± 5 m to the run's end (converged for good, not merely passing through); a
+    curve outside the band at its last sample counts at the run's end (a lower bound)."""
+    bad = ~(np.abs(curves - 50.0) <= rounding(50.0))
+    t = curves.shape[1]
+    last_bad = np.where(bad.any(axis=1), t - 1 - np.argmax(bad[:, ::-1], axis=1), -1)
+    return np.where(last_bad >= t - 1, times[-1], times[np.minimum(last_bad + 1, t - 1)])
+
+
+def mean_convergence(s: Series, stream: int = 0) -> tuple[float, np.ndarray]:
+    """The paper's reading of its rescue figure (the average of its 64 runs, "the average team
+    distance in the first two minutes"; "after an initial adjustment phase, the system should
+    converge to an average distance of 50 meters"): when the intra-team distance averaged
+    over the seeds reaches 50 ± 5 m for good (s), and that time for :data:`N_BOOT` resamples of
+    the seeds (``stream`` picks an independent random stream, for comparing two cells run on
+    different seeds)."""
+    v = np.where(np.isfinite(s.values), s.values, np.nan)
+    point = float(_curve_settle(s.times, np.nanmean(v, axis=0)[None])[0])
+    rng = np.random.default_rng(BOOT_SEED + stream)
+    out = []
+    for _ in range(N_BOOT // 100):  # 100 resamples at a time: (100, S, T) at most in memory
+        idx = rng.integers(0, len(v), (100, len(v)))
+        out.append(_curve_settle(s.times, np.nanmean(v[idx], axis=1)))
+    return point, np.concatenate(out)
+
+
+def _settles(point: float, s: Series) -> None:
+    """Premise of a comparison with the ideal cell's convergence: it converges in the run."""
+    if point >= s.times[-1]:
+        raise NotTestableError(
+            f"premise failed: at {s.cell} the seed-averaged intra-team distance never reaches "
+            "50 ± 5 m"
+        )
+
+
+def _q(x: np.ndarray) -> tuple[float, float]:
+    return float(np.quantile(x, 0.025)), float(np.quantile(x, 0.975))
 
 
 @_guard
@@ -1087,16 +1171,18 @@ def rescue_three_minutes(ev: Evidence, ctx: dict) -> Finding:
     """ "convergence to the correct inter-peer distance in under three minutes" (ideal)."""
     s = ev.series("rescue", "intra_team_distance", loss=0.0, noise=0.0)
     observable(float(s.times[-1]), 180.0, "three minutes")
+    point, boot = mean_convergence(s)
+    lo, hi = _q(boot)
     t = _intra_time(s)
-    m = f"within 50 ± 5 m from {ms(t, ' s')} ({_n(s)})"
-    cause = _teams_late(ev)
-    if not np.all(np.isfinite(t)):
-        why = "some seed never settles within 50 ± 5 m." + cause
-        return _f(m, (DIFFERS, why), {s.cell: t})
-    hi = bootstrap_ci(t)[1]
+    m = (
+        f"the seed-averaged intra-team distance within 50 ± 5 m for good from {point:g} s "
+        f"(95 % interval [{lo:.0f}, {hi:.0f}] s); each seed on its own from {ms(t, ' s')} "
+        f"({_n(s)})"
+    )
     ok = hi <= 180.0 + _dt(s)
-    why = f"95 % interval upper end {hi:.0f} s vs 180 s (+ one sample {_dt(s):g} s)."
-    return _f(m, (HOLDS if ok else DIFFERS, why + ("" if ok else cause)), {s.cell: t})
+    why = f"the interval's upper end {hi:.0f} s vs 180 s (+ one sample, {_dt(s):g} s)."
+    cause = "" if ok else _teams_late(ev)
+    return _f(m, (HOLDS if ok else DIFFERS, why + cause), {s.cell: t})
 
 
 def _teams_late(ev: Evidence) -> str:
@@ -1187,26 +1273,31 @@ def rescue_p(ev: Evidence, ctx: dict) -> Finding:
     """Under P: "still allows the system to form the desired shape, but with slight
     misalignment and increased convergence time. Crucially, node in danger detection and
     recovery remain functional": per P > 0 of the run, the steady intra-team distance within
-    the paper's 50 m ± its rounding, the convergence (within 50 ± 5 m for good) later than the
-    ideal cell's by more than one sample, and no more alarms left at the end than ideal
-    (paired per seed)."""
+    the paper's 50 m ± its rounding, the convergence of the seed-averaged intra-team distance
+    (:func:`mean_convergence`) later than the ideal cell's by more than one sample (the
+    difference's bootstrap interval above zero), and no more alarms left at the end than
+    ideal."""
     ps = [p for p in ev.values_of("rescue-p", "noise") if p > 0]
     if not ps:
         raise MissingError("no P > 0 in this run of rescue-p")
     a = ev.series("rescue-p", "intra_team_distance", loss=0.0, noise=0.0)
     ta = _intra_time(a)
-    if not np.all(np.isfinite(ta)):
-        raise NotTestableError("premise failed: the ideal cell's teams never reach 50 ± 5 m")
     rows, values, bad = [], {a.cell: ta}, []
     for p in ps:
         b = ev.series("rescue-p", "intra_team_distance", loss=0.0, noise=p)
         tb = _intra_time(b)
         values[b.cell] = tb
-        if not np.all(np.isfinite(tb)):
-            rows.append(f"P = {p:g}: some seed never settles within 50 ± 5 m.")
-            bad.append(f"P = {p:g} never converges in some seed")
-            continue
-        order, why = time_order(diff(b, tb, a, ta), _dt(a), f"P = {p:g} minus ideal")
+        pa, ba = mean_convergence(a, 0)
+        _settles(pa, a)
+        pb, bb = mean_convergence(b, 1)
+        lo, hi = _q(bb - ba)
+        dt = _dt(a)
+        order = 0 if abs(pb - pa) <= dt else (1 if lo > 0 else (-1 if hi < 0 else 0))
+        why = (
+            f"P = {p:g}: the seed-averaged distance within 50 ± 5 m for good from {pb:g} s vs "
+            f"{pa:g} s ideal ({pb - pa:+g} s, 95 % interval [{lo:.0f}, {hi:.0f}] s; sample "
+            f"{dt:g} s)."
+        )
         shape, swhy = against_paper(steady(b), 50.0, lower_is_better=None)
         left, end = _alarms_left(ev, ctx, "rescue-p", 0.0, p)
         worse = excludes_zero(left) > 0
@@ -1223,14 +1314,13 @@ def rescue_p(ev: Evidence, ctx: dict) -> Finding:
 @_guard
 def rescue_dp(ev: Evidence, ctx: dict) -> Finding:
     """Combined high D + P: "Convergence time doubles and endangered node recovery fails":
-    per (D, P) of (0.4, 10) and (0.7, 10) in the run, the ratio of the intra-team convergence
-    time to the ideal cell's against the paper's 2 (± its rounding), and more alarms left at the
-    end than ideal (paired per seed). Both must hold; a ratio far below 2 is ``differs
-    (better)``."""
+    per (D, P) of (0.4, 10) and (0.7, 10) in the run, the ratio of the convergence time of the
+    seed-averaged intra-team distance (:func:`mean_convergence`) to the ideal cell's (each
+    cell's seeds resampled on their own) against the paper's 2 (± its rounding), and more
+    alarms left at the end than ideal. Both must hold; a ratio far below 2 is ``differs
+    (better)``, and an interval that includes 1 (no rise resolved) cannot show a doubling."""
     a = ev.series("rescue-dp", "intra_team_distance", loss=0.0, noise=0.0)
     ta = _intra_time(a)
-    if not np.all(np.isfinite(ta)):
-        raise NotTestableError("premise failed: the ideal cell's teams never reach 50 ± 5 m")
     rows, values, verdicts = [], {a.cell: ta}, []
     for d, p in ((0.4, 10.0), (0.7, 10.0)):
         try:
@@ -1238,23 +1328,42 @@ def rescue_dp(ev: Evidence, ctx: dict) -> Finding:
         except MissingError:
             continue
         tb = _intra_time(b)
-        ratio = np.where(np.isfinite(tb), tb / np.maximum(ta, _dt(a)), np.inf)
-        verd, why = against_paper(ratio, 2.0, lower_is_better=True)
-        if not np.all(np.isfinite(ratio)):
-            verd, why = DIFFERS, "some seed never converges (worse than doubling)."
+        values[b.cell] = tb
+        pa, ba = mean_convergence(a, 0)
+        _settles(pa, a)
+        pb, bb = mean_convergence(b, 1)
+        floor = max(_dt(a), 1e-9)
+        lo, hi = _q(bb / np.maximum(ba, floor))
+        tol = rounding(2.0)
+        ratio = pb / max(pa, floor)
+        why = (
+            f"the seed-averaged distance within 50 ± 5 m for good from {pb:g} s vs {pa:g} s "
+            f"ideal: ratio {ratio:.3g}, 95 % interval [{lo:.3g}, {hi:.3g}] vs the paper's "
+            f"2 ± {tol:g} (a curve that never gets there counts at the run's end)."
+        )
+        if hi + tol < 2.0:
+            verd = BETTER
+        elif lo <= 1.0:  # "doubles" needs a rise at least: an interval holding 1 shows none
+            verd = DIFFERS
+            why += " The interval includes 1: no change of the convergence time is resolved."
+        elif lo - tol <= 2.0:
+            verd = HOLDS
+        else:  # more than doubled even with the never-converging seeds' lower bounds
+            verd = DIFFERS
         left, end = _alarms_left(ev, ctx, "rescue-dp", d, p)
         fails = excludes_zero(left) > 0
         verdicts.append(
             HOLDS if verd == HOLDS and fails else (BETTER if verd == BETTER else DIFFERS)
         )
         rows.append(
-            f"D = {d:g}, P = {p:g}: time ratio {ms(ratio)} ({why}) alarms left {ms(end)} "
+            f"D = {d:g}, P = {p:g} ({verdicts[-1]}): {why} Alarms left {ms(end)} "
             f"({'more' if fails else 'not more'} than ideal)"
         )
-        values[b.cell] = ratio
     if not rows:
         raise MissingError("no combined high D + P cell in this run of rescue-dp")
-    verdict = HOLDS if all(v == HOLDS for v in verdicts) else verdicts[-1]
+    verdict = (
+        HOLDS if all(v == HOLDS for v in verdicts) else (DIFFERS if DIFFERS in verdicts else BETTER)
+    )
     if verdict == HOLDS:
         return _f("; ".join(rows), (HOLDS, "time doubles and more alarms are left."), values)
     return _f("; ".join(rows), (verdict, "not both doubled time and failed recovery."), values)
@@ -1673,9 +1782,11 @@ CLAIMS: list[Claim] = [
 def attr_study(study: str) -> str | None:
     """The attribution study that reruns ``study``'s cells per variant (None: none):
     ``{family}-dp`` → ``attr-{family}``; ``{family}-k`` and ``-kd`` → ``attr-{family}-k``;
-    ``consensus`` → ``attr-consensus``."""
+    ``consensus`` → ``attr-consensus``; ``rescue`` → ``attr-rescue``."""
     if study == "consensus":
         return "attr-consensus"
+    if study == "rescue":  # the ideal cell (rescue-p and rescue-dp have no attribution)
+        return "attr-rescue"
     fam, _, kind = study.partition("-")
     if fam not in ("v", "separation", "line", "circle"):
         return None
@@ -1738,6 +1849,9 @@ CAUSES = {
     "5 m, instead of this project's proportional one)",
     "eps-2": "the error threshold (ε = 2 m instead of 5 m)",
     "eps-10": "the error threshold (ε = 10 m instead of 5 m)",
+    "artifact-speed": "the artifact's ≈ 1 m/s (instead of the text's 20 km/h)",
+    "artifact-teams": "the artifact's 49 explorers and 9 healers (instead of the text's 50 and 5)",
+    "artifact-alarms": "the artifact's 36 alarms (instead of the text's 10)",
 }
 """What each attribution variant changes against the paper preset's cells."""
 
@@ -1747,6 +1861,12 @@ def cause(table: dict[str, str]) -> str:
     ``table``: variant → verdict), or that none does; "" without a table."""
     if not table:
         return ""
+    if table.get("paper") == HOLDS:  # the cells rerun do not show the row's difference
+        return (
+            "On the attribution's cells (the claims' shape value, the named cells) the paper "
+            "preset's own verdict is holds: the difference lies in cells not rerun, so no "
+            "change is measured."
+        )
     holds = [n for n, v in table.items() if v == HOLDS and n in CAUSES]
     # a row already better than the paper says: "better" under a variant says nothing new
     better = [n for n, v in table.items() if v == BETTER and n in CAUSES]

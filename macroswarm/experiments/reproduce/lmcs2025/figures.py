@@ -263,9 +263,9 @@ def _variant_of(row: dict[str, Any], variants: dict[str, dict[str, Any]]) -> str
     return "?"
 
 
-ATTR_METRIC = ("error_fraction", "delta", "on_leader")
+ATTR_METRIC = ("error_fraction", "delta", "on_leader", "intra_team_distance")
 """What an attribution figure plots: the first of these its study records (V / line / circle,
-separation, consensus)."""
+separation, consensus, rescue)."""
 
 
 def _attr(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
@@ -274,9 +274,11 @@ def _attr(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
     variants = st.settings.get("variants", {})
     m = next((x for x in ATTR_METRIC if _has(ds, x)), None)
     rows = _rows(ds, m) if m else []
-    keys = [k for k in ("failure_fraction", "loss", "noise") if rows and k in rows[0]]
+    sk = st.shape_key
+    shape = [sk] if sk and rows and len({r.get(sk) for r in rows}) > 1 else []
+    keys = [k for k in (*shape, "failure_fraction", "loss", "noise") if rows and k in rows[0]]
     cells = sorted({tuple(r[k] for k in keys) for r in rows})
-    names = {"failure_fraction": "K", "loss": "D", "noise": "P"}
+    names = {"failure_fraction": "K", "loss": "D", "noise": "P", **{k: k for k in shape}}
     panels = [
         (
             ", ".join(f"{names[k]} = {v:g}" for k, v in zip(keys, c, strict=True)),

@@ -280,6 +280,9 @@ ATTR_CELLS = {
 (V: "P does not impact until P > 5" and "20 % at D = 0.1, P = 5"; separation: "5 m at D = 0.7,
 P = 10"; line: "stable at D = 0.4, P = 10" and "D + P destabilises"; circle: "robust at
 D = 0.4, P = 10", "5 m at D = 0.7, P = 10")."""
+ATTR_TRANSIENT = (0.1, 0.0)
+"""The (D, P) cell rerun per attribution variant for "a small D lengthens the transient"
+(every family: D = 0.1 against the ideal cell's formation time)."""
 ATTR_K = (0.2, [0.0, 0.2, 0.4])
 """The failure cells rerun per attribution variant (``attr-{family}-k``): K = 0.2 (the middle
 K) at D = 0 (the recovery rows), 0.2 (moderate D) and 0.4 (high D), P = 0."""
@@ -360,18 +363,25 @@ def _attr(
     variant → its parameters; every cell names them all, so a variant selects its cells)."""
     allv = attr_variants(family, {"approach": "proportional", **base})
     names = [n for n in ATTR_VARIANTS if n in allv]
-    dp = [(0.0, 0.0), *ATTR_CELLS[family]]
-    if subset == "tiny":  # the code path: two variants, the ideal and one named cell
-        names, dp = names[:2], dp[:2]
+    dp = [(0.0, 0.0), *ATTR_CELLS[family], ATTR_TRANSIENT]
     mid = _attr_value(family, values)
-    grid = _unique([{key: mid, "loss": d, "noise": p, **allv[n]} for n in names for d, p in dp])
+    ideal = values  # the ideal cell at every shape value: the rows comparing shape values
+    if subset == "tiny":  # the code path: two variants, the ideal and one named cell
+        names, dp, ideal = names[:2], dp[:2], [mid]
+    cells = [(x, 0.0, 0.0) for x in ideal] + [(mid, d, p) for d, p in dp[1:]]
+    grid = _unique([{key: x, "loss": d, "noise": p, **allv[n]} for n in names for x, d, p in cells])
     return Study(
         f"attr-{family}",
         family,
         "attr",
         key,
         Experiment(scenario, grid=grid, base=base, **common),
-        {"values": [mid], "claim_value": mid, "variants": {n: allv[n] for n in names}, "cells": dp},
+        {
+            "values": list(ideal),
+            "claim_value": mid,
+            "variants": {n: allv[n] for n in names},
+            "cells": dp,
+        },
         "all",
     )
 
@@ -446,11 +456,44 @@ def _rescue_studies(preset: str, subset: str, backend: str) -> list[Study]:
     common = {"base": base, "seeds": e.seeds, "duration": e.duration, "backend": backend}
     p_exp = Experiment("rescue", grid={"loss": [0.0], "noise": ps}, seed=0, **common)
     dp_exp = Experiment("rescue", grid=[{"loss": d, "noise": p} for d, p in dps], seed=0, **common)
-    return [
+    out = [
         dataclasses.replace(r, settings={**r.settings, **settings}),
         Study("rescue-p", "rescue", "rescue-p", None, p_exp, settings, CAPACITY["rescue"]),
         Study("rescue-dp", "rescue", "rescue-dp", None, dp_exp, settings, CAPACITY["rescue"]),
     ]
+    if preset == "paper" and subset != "quick":  # quick: the paper preset's full run
+        names = list(RESCUE_VARIANTS) if subset != "tiny" else ["artifact-speed"]
+        # every cell names every varied parameter (the text's where not varied): a variant's
+        # parameters select its cell
+        own = {k: base.get(k, RESCUE_DEFAULTS[k]) for k in RESCUE_DEFAULTS}
+        variants = {n: {**own, **RESCUE_VARIANTS[n]} for n in names}
+        grid = [{"loss": 0.0, "noise": 0.0, **v} for v in variants.values()]
+        a_exp = Experiment("rescue", grid=grid, seed=0, **common)
+        out.append(
+            Study(
+                "attr-rescue",
+                "rescue",
+                "attr",
+                None,
+                a_exp,
+                {**settings, "variants": variants},
+                CAPACITY["rescue"],
+            )
+        )
+    return out
+
+
+RESCUE_DEFAULTS = {"max_speed": 5.5, "explorers": 50, "healers": 5, "alarms": 10}
+"""The rescue parameters the attribution varies, at the text's values."""
+RESCUE_VARIANTS = {
+    "artifact-speed": {"max_speed": 1.0},
+    "artifact-teams": {"explorers": 49, "healers": 9},
+    "artifact-alarms": {"alarms": 36},
+}
+"""The rescue's attribution variants (``attr-rescue``, the ideal cell, the paper preset's 64
+seeds): one of the artifact's settings at a time over the text's — its ≈ 1 m/s (the text: 20
+km/h), its 49 explorers and 9 healers (50 and 5), its 36 alarms (10). The paper variant is the
+``rescue`` study's own ideal cell."""
 
 
 def _rescue(preset: str, subset: str, backend: str) -> Study:
@@ -498,9 +541,11 @@ def _rescue(preset: str, subset: str, backend: str) -> Study:
 
 __all__ = [
     "ATTR_CELLS",
+    "ATTR_TRANSIENT",
     "ATTR_CONSENSUS",
     "ATTR_K",
     "ATTR_VARIANTS",
+    "RESCUE_VARIANTS",
     "CAPACITY",
     "KD_LOSS",
     "PAPER",
