@@ -29,7 +29,7 @@ ALLOWED: dict[str, set[str]] = {
     "scenarios": {"core", "lib", "swarm", "engine", "sim", "metrics"},
     "viz": {"core", "lib", "engine", "sim", "metrics"},
     "experiments": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "viz"},
-    "runtime": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "viz"},
+    "runtime": {"core", "lib", "swarm", "engine", "metrics", "scenarios", "viz"},
     # learning sits on the simulator and the scenarios; only the CLI imports it
     "learn": {"core", "lib", "swarm", "engine", "sim", "metrics", "scenarios", "experiments"},
 }

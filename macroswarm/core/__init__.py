@@ -33,6 +33,7 @@ from .errors import (
     UnknownSensorError,
 )
 from .round import evaluate, initial
+from .state import Kept, Sent
 from .types import Array, FieldLike, Namespace, NbrLike, Program, Scalar, Value
 from .values import Field, NbrField, apply, is_field
 from .vector import ZERO, angle, cross, dot, from_angle, norm, normalize, rotate, vec
@@ -48,11 +49,13 @@ __all__ = [
     "FieldLike",
     "FieldTruthError",
     "ImpureProgramError",
+    "Kept",
     "MacroswarmError",
     "Namespace",
     "NbrLike",
     "Program",
     "Scalar",
+    "Sent",
     "Value",
     "NbrField",
     "NestedNeighbourFieldError",

@@ -41,8 +41,8 @@ def to_numpy(tree: Any) -> Any:
 def take_rows(xp: Any, a: Any, index: Any) -> Any:
     """``a[index]`` (along axis 0) for indices known to be in bounds.
 
-    On JAX the gather is told so (no clamping, no negative-index wrapping): measured 2x faster
-    on CPU for the neighbour reads of a tick. Out-of-bounds indices are a bug of the caller.
+    On JAX the gather is told so (no clamping, no negative-index wrapping), which saves work in
+    the neighbour reads of a tick. Out-of-bounds indices are a bug of the caller.
     """
     if xp is np:
         return a[index]
@@ -100,7 +100,7 @@ def computed_once(xp: Any, fn: Any, *args: Any) -> Any:
     XLA fuses an elementwise producer into each of its consumers; when a consumer is a gather
     (a neighbour read) or when there are several, the producer is recomputed for every
     element read: the perceived positions' noise hashes were recomputed for each of the K
-    slots and in four fusions, a third of a noisy tick (``bench/results/tick.md``). XLA on CPU
+    slots and in four fusions (timings: ``bench/results/tick.md``). XLA on CPU
     drops ``optimization_barrier`` before fusing, so the value is computed inside a
     conditional, whose result is a buffer: both branches are ``fn`` (XLA keeps the
     conditional), its predicate ``args[0] >= 0`` only has to be traced — ``args[0]`` an
@@ -132,9 +132,9 @@ def computed_if(xp: Any, pred: Any, fn: Any, otherwise: Any, *args: Any) -> Any:
 def prefix_sum(xp: Any, a: Any, axis: int = -1) -> Any:
     """Inclusive prefix sums of ``a`` along ``axis`` (``cumsum``).
 
-    On JAX a parallel scan (``associative_scan``): XLA's CPU cumsum of ``(80, 49, 31)`` int32
-    took 720 µs, the scan 254 µs (the same integers; for floats the sums are associated
-    differently, so this is for exact types).
+    On JAX a parallel scan (``associative_scan``), quicker than XLA's CPU cumsum for the
+    slot-sized axes here (the same integers; for floats the sums are associated differently,
+    so this is for exact types).
     """
     if xp is np:
         return np.cumsum(a, axis=axis)

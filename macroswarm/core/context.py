@@ -16,6 +16,7 @@ from typing import Any, Protocol
 from .active import current, pop, push
 from .backend import widen
 from .errors import ContextError, FieldShapeError, NestedNeighbourFieldError
+from .state import Export, Kept, Sent, State
 from .tree import flatten
 from .types import Array, Namespace, Value
 from .values import Field, NbrField
@@ -123,12 +124,12 @@ class _Scope:
 class Context:
     """State of the round being evaluated (one per round; not thread-shared)."""
 
-    def __init__(self, env: RoundEnv, state: dict[str, Any]) -> None:
+    def __init__(self, env: RoundEnv, state: State) -> None:
         self.env = env
         self.xp = env.xp
         self.state_in = state
-        self.state_out: dict[str, Any] = {}
-        self.exports: dict[str, Any] = {}
+        self.state_out: State = {}
+        self.exports: Export = {}
         xp = env.xp
         b, n, k = env.nbr_valid.shape
         self.shape = (b, n)
@@ -218,7 +219,7 @@ class Context:
         ]
 
     def export(self, path: str, leaves: list[Field]) -> None:
-        self.exports[path] = (tuple(f.data for f in leaves), self.scope.domain)
+        self.exports[path] = Sent(tuple(f.data for f in leaves), self.scope.domain)
 
     def restore(self, path: str, init: list[Field]) -> list[Field]:
         """The state stored at ``path`` where it is still valid, else ``init``."""
@@ -226,21 +227,20 @@ class Context:
         st = self.state_in.get(path)
         if st is None:
             return init
-        ok = st["alive"]
+        ok = st.alive
         sig = self.scope.sig
         if sig is not None:
-            ok = ok & (st["sig"] == sig)
+            ok = ok & (st.sig == sig)
         out = []
-        for f, old in zip(init, st["v"], strict=True):
+        for f, old in zip(init, st.v, strict=True):
             m = ok.reshape(ok.shape + (1,) * (old.ndim - 2))
             out.append(Field(xp.where(m, old, f.data)))
         return out
 
     def store(self, path: str, leaves: list[Field]) -> None:
-        entry = {"alive": self.scope.domain, "v": tuple(f.data for f in leaves)}
-        if self.scope.sig is not None:
-            entry["sig"] = self.scope.sig
-        self.state_out[path] = entry
+        self.state_out[path] = Kept(
+            self.scope.domain, tuple(f.data for f in leaves), self.scope.sig
+        )
 
 
 def _cast(a: Any, dtype: Any) -> Any:

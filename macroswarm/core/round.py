@@ -1,10 +1,10 @@
 """The round: ``(state, inbox, sensors) -> (outputs, export, state')``, a pure function.
 
 :func:`evaluate` runs a program once for every device of every replica. The state and the
-export are plain dicts ``path -> arrays`` (pytrees), so a round can be jitted and a run scanned
-with JAX. :func:`discover` (and :func:`initial`, for a ready environment) learns the structure
-from one evaluation and returns a state and an export in which nothing is alive yet (every
-``rep`` starts from its init; no neighbour has sent anything).
+export are dicts ``path ->`` :class:`~.state.Kept` / :class:`~.state.Sent` (pytrees), so a round
+can be jitted and a run scanned with JAX. :func:`discover` (and :func:`initial`, for a ready
+environment) learns the structure from one evaluation and returns a state and an export in
+which nothing is alive yet (every ``rep`` starts from its init; no neighbour has sent anything).
 """
 
 from __future__ import annotations
@@ -15,13 +15,14 @@ from typing import Any
 from .context import Context, EmptyInbox, RoundEnv, pop, push
 from .errors import NestedNeighbourFieldError
 from .purity import discover as checked_discovery
+from .state import Export, Sent, State
 from .tree import flatten, unflatten
 from .values import Field, NbrField
 
 Program = Callable[[], Any]
 
 
-def evaluate(program: Program, env: RoundEnv, state: dict[str, Any]) -> tuple[Any, dict, dict]:
+def evaluate(program: Program, env: RoundEnv, state: State) -> tuple[Any, Export, State]:
     """Evaluate one round of ``program`` for all devices.
 
     Args:
@@ -30,8 +31,8 @@ def evaluate(program: Program, env: RoundEnv, state: dict[str, Any]) -> tuple[An
         state: the state after the previous round (``{}`` for none).
     Returns:
         ``(outputs, export, new_state)``: outputs is the program's result with every leaf an
-        array of leading axes ``(B, N)``; export maps path → (value leaves, domain mask);
-        new_state maps path → ``{"alive", "v"[, "sig"]}``.
+        array of leading axes ``(B, N)``; export maps path → :class:`~.state.Sent` (value
+        leaves, domain mask); new_state maps path → :class:`~.state.Kept`.
     """
     ctx = Context(env, state)
     push(ctx)
@@ -55,20 +56,16 @@ def evaluate(program: Program, env: RoundEnv, state: dict[str, Any]) -> tuple[An
     return unflatten(struct, out), ctx.exports, ctx.state_out
 
 
-def silence(xp: Any, export: dict, state: dict) -> tuple[dict, dict]:
+def silence(xp: Any, export: Export, state: State) -> tuple[Export, State]:
     """The same structure with nothing alive: masks false, state not alive."""
-    ex = {p: (vals, xp.zeros_like(m)) for p, (vals, m) in export.items()}
-    st = {}
-    for p, e in state.items():
-        e2 = dict(e)
-        e2["alive"] = xp.zeros_like(e["alive"])
-        st[p] = e2
+    ex = {p: Sent(e.leaves, xp.zeros_like(e.mask)) for p, e in export.items()}
+    st = {p: e._replace(alive=xp.zeros_like(e.alive)) for p, e in state.items()}
     return ex, st
 
 
 def discover(
     program: Program, xp: Any, make_env: Callable[..., tuple[RoundEnv, Any]], *args: Any
-) -> tuple[dict, dict, Any, Any]:
+) -> tuple[State, Export, Any, Any]:
     """The program's structure, from one round on an empty state: the one discovery of every
     runner.
 
@@ -110,7 +107,7 @@ def discover(
     return st, ex, out, extras
 
 
-def initial(program: Program, env: RoundEnv) -> tuple[dict, dict, Any]:
+def initial(program: Program, env: RoundEnv) -> tuple[State, Export, Any]:
     """Discover the program's structure in ``env``; return ``(state0, export0, outputs)``.
 
     :func:`discover` for a ready environment (its inbox is replaced by an empty one).

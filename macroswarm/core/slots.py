@@ -1,9 +1,9 @@
 """Reductions over the neighbour-slot axis (axis 2 of ``(B, N, K, ...)``).
 
-numpy reduces a short axis slowly when it is not the outermost one (measured here: ``min`` over
-``K = 8`` slots of ``(1, 10 000, 8)`` takes 0.9 ms, while folding ``np.minimum`` over the 8 slot
-slices takes 0.09 ms), so on numpy the slots are folded slice by slice — K whole-swarm ufunc
-calls, vectorised over every device. On JAX, XLA fuses the plain axis reduction.
+numpy reduces a short axis slowly when it is not the outermost one (folding ``np.minimum`` over
+the slot slices is much faster than ``min`` over a short axis; timings: bench/results/), so on
+numpy the slots are folded slice by slice — K whole-swarm ufunc calls, vectorised over every
+device. On JAX, XLA fuses the plain axis reduction.
 """
 
 from __future__ import annotations
@@ -90,8 +90,8 @@ def take(xp: Any, data: Any, index: Any) -> Any:
     if xp is np:
         return data[np.arange(b)[:, None], np.arange(n)[None, :], index]
     # one gather along the slot axis: XLA fuses it with the producer of ``data`` (often itself
-    # a gather from the inbox), touching one slot per device. (A chain of K selects was
-    # measured 40x slower at B=80, N=49, K=32 with a (49, 3) payload read from the inbox.)
+    # a gather from the inbox), touching one slot per device, where a chain of K selects
+    # touches every slot.
     idx = index.reshape(index.shape + (1,) * (data.ndim - 2))
     return take_along(xp, data, idx, axis=2)[:, :, 0]
 
@@ -130,14 +130,14 @@ def select(xp: Any, key: Any, mask: Any, largest: bool) -> tuple[Any, Any]:
 
 
 # Slots per run: each run is a chain of selects that depend on the one before (latency-bound
-# on CPU, one element at a time); runs are independent, so the CPU overlaps them. JAX at
-# B = 80, N = 49, K = 31: one chain 216 µs, runs of 16 164, of 8 162, of 4 143.
+# on CPU, one element at a time); runs are independent, so the CPU overlaps them (the run
+# length was chosen by timing JAX on CPU; see bench/results/).
 _RUN = 8
 
 
 def _chain_jax(xp: Any, key: Any, mask: Any, lo: int, hi: int, largest: bool) -> tuple:
     """``(best, idx, found)`` ``(B, N)`` of slots ``lo..hi-1``, unrolled: XLA fuses the chain
-    into one pass (3x faster on CPU than an axis reduction and an argmin-style search)."""
+    into one pass (on CPU, rather than an axis reduction and an argmin-style search)."""
     best, found = key[:, :, lo], mask[:, :, lo]
     idx = xp.full(found.shape, lo, dtype=np.int64)
     for j in range(lo + 1, hi):

@@ -54,12 +54,16 @@ def commit(xp: Any, fire: Any, new: Any, old: Any) -> Any:
 
 
 def tree_where(xp: Any, cond: Any, new: Any, old: Any) -> Any:
-    """Leaf-wise ``where(cond, new, old)`` with ``cond`` ``(B, N)`` broadcast over values."""
+    """Leaf-wise ``where(cond, new, old)`` with ``cond`` ``(B, N)`` broadcast over values (dicts,
+    tuples, named tuples such as :class:`~macroswarm.core.state.Kept` and lists; a None leaf
+    stays None)."""
     if isinstance(new, dict):
         check_structure(new, old)
         return {k: tree_where(xp, cond, new[k], old[k]) for k in new}
     if isinstance(new, tuple | list):
-        return type(new)(tree_where(xp, cond, a, b) for a, b in zip(new, old, strict=True))
+        return _rebuild(new, [tree_where(xp, cond, a, b) for a, b in zip(new, old, strict=True)])
+    if new is None:  # an empty field of a named tuple (a state's sig outside every align)
+        return None
     c = cond.reshape(cond.shape + (1,) * (new.ndim - 2))
     return xp.where(c, new, old)
 
@@ -71,6 +75,16 @@ def tree_replace(xp: Any, new: Any, old: Any) -> Any:
         check_structure(new, old)
         return {k: tree_replace(xp, new[k], old[k]) for k in new}
     if isinstance(new, tuple | list):
-        return type(new)(tree_replace(xp, a, b) for a, b in zip(new, old, strict=True))
+        return _rebuild(new, [tree_replace(xp, a, b) for a, b in zip(new, old, strict=True)])
+    if new is None:
+        return None
     a = xp.asarray(new, dtype=old.dtype)
     return a if a.shape == old.shape else xp.broadcast_to(a, old.shape)
+
+
+def _rebuild(like: Any, items: list[Any]) -> Any:
+    """A tuple, named tuple (:class:`~macroswarm.core.state.Kept`, ...) or list like ``like``
+    holding ``items``."""
+    if hasattr(like, "_make"):
+        return like._make(items)
+    return type(like)(items)

@@ -40,6 +40,7 @@ import numpy as np
 from ..core.backend import namespace_of, take_along, take_rows
 from ..core.context import EmptyInbox
 from ..core.random import hash_counters, stable_hash, to_uniform
+from ..core.state import Export, Sent
 from .commit import check_structure, missing_export
 
 NEVER = -(2**62)  # arrival tick of an edge that never received anything
@@ -62,12 +63,13 @@ class GatherInbox:
     """Neighbours' last exports, gathered through a neighbour table.
 
     Args:
-        export: path → (value leaves ``(B, N, ...)``, domain mask ``(B, N)``) of every device.
+        export: path → :class:`~macroswarm.core.state.Sent` (value leaves ``(B, N, ...)``,
+            domain mask ``(B, N)``) of every device.
         flat: ``(B, N, K-1)`` flat indices ``b * N + j`` of the neighbour in each slot.
         valid: ``(B, N, K)`` the real neighbours (slot 0, self, true): the in-range slots.
     """
 
-    def __init__(self, export: dict[str, Any], flat: Any, valid: Any) -> None:
+    def __init__(self, export: Export, flat: Any, valid: Any) -> None:
         self.export = export
         self.flat = flat
         self.in_range = valid[:, :, 1:]
@@ -101,7 +103,8 @@ class RingInbox:
     """What every device received, read through its edge slots.
 
     Args:
-        ring: path → (value leaves ``(H, B, N, ...)``, domain mask ``(H, B, N)``).
+        ring: path → :class:`~macroswarm.core.state.Sent` with a leading ``H`` axis (value
+            leaves ``(H, B, N, ...)``, domain mask ``(H, B, N)``).
         flat: ``(B, N, K-1)`` flat indices ``(h·B + b)·N + sender`` into the ring.
         fresh: ``(B, N, K-1)`` edges whose last arrival is within retention (in-range slots
             only: :func:`reading`'s).
@@ -111,9 +114,7 @@ class RingInbox:
             true wherever ``fresh`` is, and :meth:`read_root` skips gathering it.
     """
 
-    def __init__(
-        self, ring: dict[str, Any], flat: Any, fresh: Any, senders_active: bool = False
-    ) -> None:
+    def __init__(self, ring: Export, flat: Any, fresh: Any, senders_active: bool = False) -> None:
         self.ring, self.flat, self.fresh = ring, flat, fresh
         self.senders_active = senders_active
         self.xp = namespace_of(flat)
@@ -121,7 +122,7 @@ class RingInbox:
     def read(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """Neighbours' last received export at ``path``: ``(values (B,N,K-1,...), mask)``."""
         out = self._values(path)
-        return out, take_rows(self.xp, self.ring[path][1].reshape(-1), self.flat) & self.fresh
+        return out, take_rows(self.xp, self.ring[path].mask.reshape(-1), self.flat) & self.fresh
 
     def read_root(self, path: str, leaves: list[Any]) -> tuple[list[Any], Any]:
         """:meth:`read` of a path outside every ``branch`` / ``align`` (exported by every
@@ -139,14 +140,13 @@ class RingInbox:
             raise missing_export(path)
         return [
             take_rows(self.xp, v.reshape((-1,) + v.shape[3:]), self.flat)
-            for v in self.ring[path][0]
+            for v in self.ring[path].leaves
         ]
 
     def pickers(self, path: str, leaves: list[Any]) -> list[Any]:
         """Per leaf, ``pick(slot)``: the value at one slot ``(B, N)`` (0: ``leaves``' own),
         read from the ring directly (see :func:`one_slot`)."""
-        vals, _ = self.ring[path]
-        rows = [v.reshape((-1,) + v.shape[3:]) for v in vals]
+        rows = [v.reshape((-1,) + v.shape[3:]) for v in self.ring[path].leaves]
         return [one_slot(self.xp, r, self.flat, own) for r, own in zip(rows, leaves, strict=True)]
 
 
@@ -157,8 +157,8 @@ def one_slot(xp: Any, rows: Any, flat: Any, own: Any) -> Any:
     What a selection (``min_select``, :meth:`~macroswarm.core.values.NbrField.at`) reads of a
     received neighbour field: one row per device from the inbox, not the field's ``(B, N, K,
     ...)`` data, which XLA writes whole where it is built by concatenating the own value and
-    the received ones (a tree rank's two 32-wide messages: 2 × 17 MB a tick at B = 80,
-    N = 49, K = 33, for one slot read of each).
+    the received ones (a tree rank's two wide messages, written whole for one slot read of
+    each).
     """
 
     def pick(slot: Any) -> Any:
@@ -173,10 +173,11 @@ def one_slot(xp: Any, rows: Any, flat: Any, own: Any) -> Any:
     return pick
 
 
-def empty_ring(xp: Any, export: dict[str, Any], h: int) -> dict[str, Any]:
-    """A ring of ``h`` ticks shaped like ``export`` (path → (leaves, mask)), nothing valid."""
+def empty_ring(xp: Any, export: Export, h: int) -> Export:
+    """A ring of ``h`` ticks shaped like ``export`` (path → :class:`~macroswarm.core.state.Sent`,
+    each array with a leading ``h`` axis), nothing valid."""
     return {
-        p: (
+        p: Sent(
             tuple(xp.zeros((h,) + tuple(v.shape), v.dtype) for v in vals),
             xp.zeros((h,) + tuple(m.shape), bool),
         )
@@ -184,9 +185,7 @@ def empty_ring(xp: Any, export: dict[str, Any], h: int) -> dict[str, Any]:
     }
 
 
-def write_ring(
-    xp: Any, ring: dict[str, Any], export: dict[str, Any], slot: Any, fire: Any = None
-) -> dict:
+def write_ring(xp: Any, ring: Export, export: Export, slot: Any, fire: Any = None) -> Export:
     """The ring with slot ``slot`` replaced by this tick's ``export``.
 
     With ``fire`` ``(B, N)`` (the lossless one-slot ring), only the devices that fired replace
@@ -194,11 +193,12 @@ def write_ring(
     """
     if fire is not None:
         export = {
-            p: (
+            p: Sent(
                 tuple(
-                    _where_dev(xp, fire, v, r[slot]) for v, r in zip(vals, ring[p][0], strict=True)
+                    _where_dev(xp, fire, v, r[slot])
+                    for v, r in zip(vals, ring[p].leaves, strict=True)
                 ),
-                _where_dev(xp, fire, m, ring[p][1][slot]),
+                _where_dev(xp, fire, m, ring[p].mask[slot]),
             )
             for p, (vals, m) in export.items()
             if p in ring
@@ -211,12 +211,12 @@ def write_ring(
             for r, v in zip(vals, new_vals, strict=True):
                 r[slot] = v
             mask[slot] = new_mask
-            out[p] = (vals, mask)
+            out[p] = Sent(vals, mask)
         else:
             import jax
 
             upd = jax.lax.dynamic_update_index_in_dim
-            out[p] = (
+            out[p] = Sent(
                 tuple(
                     upd(r, v.astype(r.dtype), slot, 0) for r, v in zip(vals, new_vals, strict=True)
                 ),
@@ -275,9 +275,9 @@ def _carry_bits(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) -> An
     """JAX, ``N <= 512``: each receiver's old neighbours as a bitmask of ids (``W`` 64-bit
     words); a new sender ``q`` was an old neighbour iff its bit is set, and its old slot is
     ``1 +`` the number of old neighbours with smaller ids (valid slots are a prefix in
-    ascending id order, :mod:`macroswarm.sim.world.search.slots`): a popcount and one gather per new
-    slot instead of ``K - 1`` compares. Measured 0.47 ms against 0.93-1.19 ms for
-    :func:`_carry_compare` at B = 80, N = 49, K = 33 (bench/bench_tick.py).
+    ascending id order, :mod:`macroswarm.sim.world.search.slots`): a popcount and one gather per
+    new slot instead of the ``K - 1`` compares of :func:`_carry_compare` (timings:
+    bench/bench_tick.py, bench/results/).
     """
     import jax
 
@@ -316,9 +316,8 @@ def _carry_compare(xp: Any, old_idx, old_valid, old_tick, new_idx, new_valid) ->
     """JAX: find each new (receiver, sender) edge among the receiver's old slots.
 
     One select per old slot, unrolled: XLA fuses the chain into a single pass over the new
-    slots. Measured against an all-pairs ``(B, N, K-1, K-1)`` comparison and a per-row binary
-    search: 0.73 / 9.7 / 2.2 ms at B = 80, N = 49, K = 32 and 15 / 359 / 109 ms at
-    N = 100 000, K = 41 (the all-pairs tensor was materialised: 1.3 GB).
+    slots, where an all-pairs ``(B, N, K-1, K-1)`` comparison materialises its whole tensor and
+    a per-row binary search is a loop of gathers (timings: bench/results/).
     """
     q = new_idx[:, :, 1:]
     t = xp.full(q.shape, NEVER, dtype=np.int64)
@@ -387,7 +386,7 @@ def _count(edges: Any) -> Any:
     """``(B,)`` int64: the true entries of ``edges`` ``(B, N, K-1)`` per replica.
 
     Per device first, in int32: summed over both axes at once, XLA on CPU wrote the edges out
-    as int64 and reduced them in windows (87 µs at (80, 49, 31), against 32).
+    as int64 and reduced them in windows.
     """
     return edges.sum(axis=2, dtype=np.int32).sum(axis=1, dtype=np.int64)
 

@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 
 from ..core.context import RoundEnv
 from ..core.round import evaluate
+from ..core.state import Export, State
 from ..core.types import Array, Program
 from .commit import check_structure, commit
 
@@ -32,17 +33,18 @@ class Round(NamedTuple):
 
     Attributes:
         state: the program's state after the round, committed where fired: path →
-            ``{"alive", "v"[, "sig"]}``, leaves ``(B, N, ...)``.
-        export: this round's export of every device, path → (value leaves ``(B, N, ...)``,
-            domain mask ``(B, N)``); not committed: the runner sends or keeps it.
+            :class:`~macroswarm.core.state.Kept`, leaves ``(B, N, ...)``.
+        export: this round's export of every device, path →
+            :class:`~macroswarm.core.state.Sent` (value leaves ``(B, N, ...)``, domain mask
+            ``(B, N)``); not committed: the runner sends or keeps it.
         outputs: the program's result, every leaf ``(B, N, ...)``.
         velocity: the velocity goal, m/s (``(B, N, 3)`` in a swarm), or None.
         actuators: name → actuator goal ``(B, N, ...)``.
         others: the other named outputs, name → leaves ``(B, N, ...)``.
     """
 
-    state: dict[str, Any]
-    export: dict[str, Any]
+    state: State
+    export: Export
     outputs: Any
     velocity: Array | None
     actuators: dict[str, Array]
@@ -52,18 +54,18 @@ class Round(NamedTuple):
 def aggregate(
     program: Program,
     env: RoundEnv,
-    state: dict[str, Any],
+    state: State,
     *,
     fire: Array | None = None,
-    export: dict[str, Any] | None = None,
+    export: Export | None = None,
 ) -> Round:
     """One platform round of ``program`` in ``env``, from ``state``.
 
     Args:
         program: the aggregate program (a function of no arguments).
         env: what the round reads (:func:`~.env.round_env`).
-        state: the program's committed state before the round (path → entry, leaves
-            ``(B, N, ...)``).
+        state: the program's committed state before the round (path →
+            :class:`~macroswarm.core.state.Kept`, leaves ``(B, N, ...)``).
         fire: ``(B, N)`` bool, the devices that fire and commit; None: every device fires.
         export: the previous committed export, whose paths this round's must have (None: the
             runner checks the export where it stores it).

@@ -1,6 +1,7 @@
 """Exports on the wire: one fixed binary layout per program, versioned, no pickle.
 
-A device's export is ``path -> (value leaves, domain mask)`` with every array of leading axes
+A device's export is ``path ->`` :class:`~macroswarm.core.state.Sent` (value leaves, domain
+mask) with every array of leading axes
 ``(1, 1)`` (B = N = 1). The program's structure is static, so every device running the same
 program (the same program hash) exports the same paths with the same leaf dtypes and shapes:
 the :class:`Layout` discovered from the program fixes, once, a packed little-endian numpy
@@ -20,6 +21,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from ..core.state import Export, Sent
 
 FORMAT_VERSION = 1
 """Version of the payload layout (bumped on any change; part of the program hash)."""
@@ -47,7 +50,7 @@ class Layout:
     dtype: np.dtype
 
     @classmethod
-    def of(cls, export: dict[str, Any]) -> Layout:
+    def of(cls, export: Export) -> Layout:
         """The layout of an export ``path -> (leaves (1, 1, ...), mask (1, 1))``."""
         paths = tuple(sorted(export))
         leaves = []
@@ -87,7 +90,7 @@ class Layout:
         return hashlib.sha256(text.encode()).digest()
 
     # -- one export ---------------------------------------------------------------------------
-    def encode(self, export: dict[str, Any]) -> bytes:
+    def encode(self, export: Export) -> bytes:
         """The payload of ``export`` (the same paths and leaf shapes as the layout)."""
         if set(export) != set(self.paths):
             extra = sorted(set(export) ^ set(self.paths))
@@ -103,8 +106,9 @@ class Layout:
                 rec[f"v{i}_{j}"] = np.asarray(v)[0, 0]
         return rec.tobytes()
 
-    def decode(self, payload: bytes) -> dict[str, Any]:
-        """``path -> (leaves (1, 1, ...), mask (1, 1))`` from a payload (read-only views)."""
+    def decode(self, payload: bytes) -> Export:
+        """``path ->`` :class:`~macroswarm.core.state.Sent` (leaves ``(1, 1, ...)``, mask
+        ``(1, 1)``) from a payload (read-only views)."""
         rec = self.rows(payload)
         out = {}
         for i, p in enumerate(self.paths):
@@ -112,7 +116,7 @@ class Layout:
                 rec[f"v{i}_{j}"].reshape((1, 1) + rec[f"v{i}_{j}"].shape[1:])
                 for j in range(len(self.leaves[i]))
             )
-            out[p] = (vals, rec[f"m{i}"].reshape(1, 1))
+            out[p] = Sent(vals, rec[f"m{i}"].reshape(1, 1))
         return out
 
     def rows(self, payload: bytes) -> np.ndarray:

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..core.context import RoundEnv
 from ..core.round import initial
+from ..core.state import Export
 from ..core.tree import flatten
 from ..engine import round_env
 from ..engine.platform import aggregate
@@ -134,7 +135,7 @@ class Device:
         self.last_time: float | None = None
         self.neighbours = 0
         self.outputs: Any = None  # the last round's outputs, leaves (1, 1, ...)
-        self.export: dict[str, Any] = {}  # the last round's export, path -> (leaves, mask)
+        self.export: Export = {}  # the last round's export, path -> Sent(leaves, mask)
         self.latency: list[float] = []  # ages of the exports accepted for the last round, s
         self.message_bytes = 0  # size of the last message sent
 

@@ -314,6 +314,7 @@ def swarm_local(
                 file=sys.stderr,
             )
             return 1
+        from ..scenarios._runtime import save_merged
         from .log import merge
 
         cfg = sim.config(duration)
@@ -327,9 +328,8 @@ def swarm_local(
             "scenario": name,
             "params": params,
         }
-        result = merge(
+        merged = merge(
             logs,
-            folder,
             n=n,
             duration=started + duration,
             record_every=every,
@@ -338,6 +338,7 @@ def swarm_local(
             metrics=run.get("metrics"),
             stale=max(3 * period, every),
         )
+        result = save_merged(merged, folder)  # folder: the staging folder (renamed when done)
         write_json(folder / "runtime.json", cfg["runtime"])
         settings = {
             "devices": n,

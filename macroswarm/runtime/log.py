@@ -11,9 +11,12 @@ reason), ``latency`` (ages of the exports accepted for this round, s), ``bytes``
 message sent) and ``cpu`` (process CPU seconds so far). The swarm key is never written.
 
 :func:`merge` samples the logs of a swarm every ``record_every`` seconds (each device's last
-round at or before the sample time) into ``samples.parquet``, ``metrics.parquet``,
-``initial.parquet`` and ``config.json``: the layout of a simulation result, so
-:meth:`~macroswarm.sim.SimulationResult.load` and the viewers read it.
+round at or before the sample time) into plain arrays (:class:`Merged`: what a simulation
+result holds, with one replica). The runtime does not import the simulator: the scenarios layer
+turns them into a :class:`~macroswarm.sim.SimulationResult` and writes its files
+(``samples.parquet``, ``metrics.parquet``, ``initial.parquet``, ``config.json``: the layout of
+a simulation run, so :meth:`~macroswarm.sim.SimulationResult.load` and the viewers read it;
+:func:`macroswarm.scenarios._runtime.save_merged`).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import json
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -269,9 +273,33 @@ def sample(
     return {"positions": pos, "velocity": vel, "alive": alive, "outputs": outs}
 
 
+@dataclass(frozen=True)
+class Merged:
+    """A swarm's logs sampled like a simulation run with one replica (``B = 1``), numpy arrays:
+    the fields of a :class:`~macroswarm.sim.SimulationResult`.
+
+    Attributes:
+        times: ``(T,)`` sample times, s since the swarm's origin.
+        metrics: name → ``(T, 1)``.
+        config: the run's configuration, with its ``recording`` section.
+        initial_positions: ``(1, N, 3)`` positions at time 0, m.
+        positions: ``(T, 1, N, 3)`` m. alive: ``(T, 1, N)``.
+        outputs: name → ``(T, 1, N, ...)`` (the logged outputs and ``velocity``).
+        outcome: what the run came to (``outcome.json``; :func:`outcome_of`).
+    """
+
+    times: np.ndarray
+    metrics: dict[str, np.ndarray]
+    config: dict[str, Any]
+    initial_positions: np.ndarray
+    positions: np.ndarray
+    alive: np.ndarray
+    outputs: dict[str, np.ndarray]
+    outcome: dict[str, Any]
+
+
 def merge(
     logs_dir: str | Path,
-    folder: str | Path,
     *,
     n: int,
     duration: float,
@@ -280,12 +308,13 @@ def merge(
     initial: np.ndarray,
     metrics: dict[str, Callable[[Any, Any], Any]] | None = None,
     stale: float = math.inf,
-) -> Any:
-    """Write the result files of a swarm's logs into ``folder``; return the result.
+) -> Merged:
+    """A swarm's logs sampled every ``record_every`` seconds, with the metrics evaluated per
+    sample (plain arrays; :func:`macroswarm.scenarios._runtime.save_merged` makes them a result
+    folder).
 
     Args:
         logs_dir: the devices' ``--log`` folder.
-        folder: where to write (exists).
         n: devices. duration: seconds sampled. record_every: seconds between samples.
         config: the run's configuration (the recording section is added).
         initial: ``(N, 3)`` initial positions, m.
@@ -293,7 +322,6 @@ def merge(
         stale: seconds after its last round a device counts as no longer alive.
     """
     from ..metrics.frame import Frame
-    from ..sim import Samples, SimulationResult
 
     steps = max(1, int(math.floor(duration / record_every + 1e-9)))
     times = np.arange(1, steps + 1) * record_every
@@ -329,13 +357,13 @@ def merge(
     }
     if skipped:
         cfg["metrics_skipped"] = skipped
-    result = SimulationResult(
+    return Merged(
         times=times,
         metrics=mets,
         config=cfg,
         initial_positions=np.asarray(initial, float).reshape(1, n, 3),
-        samples=Samples(positions=s["positions"], alive=s["alive"], outputs=outs),
+        positions=s["positions"],
+        alive=s["alive"],
+        outputs=outs,
         outcome=outcome_of(logs, n, mets, s["alive"]),
     )
-    result.write_files(folder)  # folder: swarm-local's staging folder (renamed when done)
-    return result

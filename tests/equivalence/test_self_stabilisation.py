@@ -34,6 +34,7 @@ from hypothesis import strategies as st
 
 import macroswarm.core as mc
 from macroswarm import lib
+from macroswarm.core.state import Kept, Sent
 from macroswarm.sim import NetworkState
 
 B = 4  # graphs per example (replicas of one batch)
@@ -96,12 +97,13 @@ def corrupt(carry: NetworkState, rng: np.random.Generator, scale: float, n: int)
 
     st2 = {}
     for p, e in state.items():
-        e2 = {"alive": np.ones_like(np.asarray(e["alive"])), "v": tuple(junk(x) for x in e["v"])}
-        if "sig" in e:
-            e2["sig"] = junk(e["sig"])
-        st2[p] = e2
+        st2[p] = Kept(
+            alive=np.ones_like(np.asarray(e.alive)),
+            v=tuple(junk(x) for x in e.v),
+            sig=None if e.sig is None else junk(e.sig),
+        )
     ex2 = {
-        p: (tuple(junk(x) for x in vals), np.ones_like(np.asarray(m)))
+        p: Sent(tuple(junk(x) for x in vals), np.ones_like(np.asarray(m)))
         for p, (vals, m) in export.items()
     }
     return replace(carry, state=st2, export=ex2)
@@ -229,10 +231,10 @@ def test_s_recovers_from_a_dead_leader() -> None:
     (rep_path,) = [p for p in state if p.startswith("rep")]
     st2 = {}
     for p, e in state.items():
-        vals = tuple(np.full_like(np.asarray(x), np.inf if p != rep_path else 0.0) for x in e["v"])
-        st2[p] = {"alive": np.ones_like(np.asarray(e["alive"])), "v": vals}
+        vals = tuple(np.full_like(np.asarray(x), np.inf if p != rep_path else 0.0) for x in e.v)
+        st2[p] = Kept(alive=np.ones_like(np.asarray(e.alive)), v=vals)
     ex2 = {
-        p: (tuple(np.full_like(np.asarray(x), np.inf) for x in v), np.ones_like(np.asarray(m)))
+        p: Sent(tuple(np.full_like(np.asarray(x), np.inf) for x in v), np.ones_like(np.asarray(m)))
         for p, (v, m) in export.items()
     }
     res = net.run(program, 80, sensors=sens, state=replace(s0, state=st2, export=ex2))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from macroswarm.core import Field, branch, mid, mux, nbr, rep, share, timestamp, vec
+from macroswarm.core import Field, Sent, branch, mid, mux, nbr, rep, share, timestamp, vec
 from macroswarm.engine import RingInbox
 from macroswarm.lib import gradient
 from macroswarm.sim import Failures, Schedule, Simulation
@@ -82,7 +82,7 @@ def test_root_reads_equal_masked_reads_on_jax(monkeypatch) -> None:
 
 
 def test_a_ring_whose_senders_may_be_inactive_gathers_the_mask() -> None:
-    ring = {"p": ((np.arange(4.0).reshape(1, 1, 4),), np.array([[[True, False, True, True]]]))}
+    ring = {"p": Sent((np.arange(4.0).reshape(1, 1, 4),), np.array([[[True, False, True, True]]]))}
     flat = np.array([[[1, 2, 3]]])
     fresh = np.ones((1, 1, 3), bool)
     _, m = RingInbox(ring, flat, fresh).read_root("p", [np.zeros((1, 1))])

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from macroswarm.core import ZERO, mid, mux
+from macroswarm.core.state import Sent
 from macroswarm.scenarios import get
 from macroswarm.sim import Network, Simulation
 from macroswarm.swarm.pattern import (
@@ -116,9 +117,9 @@ def _corrupt(state, rng: np.random.Generator, n: int):
             return rng.integers(-3, n + 3, size=a.shape).astype(a.dtype)
         return rng.uniform(-5.0, 60.0, size=a.shape).astype(a.dtype)
 
-    stored = {p: {**e, "v": tuple(garble(v) for v in e["v"])} for p, e in state.state.items()}
+    stored = {p: e._replace(v=tuple(garble(v) for v in e.v)) for p, e in state.state.items()}
     export = {
-        p: (tuple(garble(v) for v in leaves), dom) for p, (leaves, dom) in state.export.items()
+        p: Sent(tuple(garble(v) for v in leaves), dom) for p, (leaves, dom) in state.export.items()
     }
     return dataclasses.replace(state, state=stored, export=export)
 

@@ -161,8 +161,8 @@ def strong(tree: Any) -> Any:
     The state a run starts from is numpy arrays (strongly typed); a tick may give a leaf back
     weakly typed (``last = where(fire, tick * dt, last)``: a Python float times an int64 array
     is a weak float64). Handed to the next chunk, that leaf is another input type, so JAX
-    traced and compiled the chunk a second time in every run (measured: the rescue mission,
-    ~12 s more per run). Casting the chunk's final state keeps one input signature.
+    traced and compiled the chunk a second time in every run. Casting the chunk's final state
+    keeps one input signature.
     """
     import jax
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ...core.round import discover
+from ...core.state import Export, State, map_kept
 from ...core.tree import tree_map
 from ...engine import inbox
 from ...engine.platform import split_outputs
@@ -32,15 +33,17 @@ class Structure:
     """What the first round says about a program (numpy arrays, nothing alive).
 
     Attributes:
-        state: the program's state (path → ``{"alive", "v"[, "sig"]}``, ``(B, N, ...)``).
-        export: path → (value leaves ``(B, N, ...)``, mask ``(B, N)``).
+        state: the program's state (path → :class:`~macroswarm.core.state.Kept`, leaves
+            ``(B, N, ...)``).
+        export: path → :class:`~macroswarm.core.state.Sent` (value leaves ``(B, N, ...)``,
+            mask ``(B, N)``).
         acts: actuator name → ``(B, N, ...)``. others: named output → ``(B, N, ...)``.
         sensors: sensor name → (shape, dtype) of what a round senses.
         env_state: the environment's initial state.
     """
 
-    state: Any
-    export: Any
+    state: State
+    export: Export
     acts: dict[str, Any]
     others: dict[str, Any]
     sensors: dict[str, tuple[tuple[int, ...], Any]]
@@ -158,7 +161,7 @@ def initial_state(
         last=np.full((b, n), -np.inf),
         rounds=np.zeros((b, n), np.int64),
         next=world.next0.copy(),
-        state=tree_map(lambda a: np.array(a), disc.state),
+        state=map_kept(np.array, disc.state),
         ring=inbox.empty_ring(np, disc.export, spec.h),
         out={kk: zeros_like(a) for kk, a in disc.others.items()},
         idx=idx,

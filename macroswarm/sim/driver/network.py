@@ -26,6 +26,7 @@ import numpy as np
 
 from ...core import backend as _backend
 from ...core.round import discover
+from ...core.state import Export, State
 from ...core.tree import tree_map
 from ...engine import schedule as _schedule
 from ...engine.checks import device_sensors, positive_dt, positive_int, replica_seeds
@@ -46,16 +47,18 @@ class NetworkState:
     """The runner state of a :class:`Network` between rounds (a pytree).
 
     Attributes:
-        state: the program's state, path → ``{"alive", "v"[, "sig"]}`` with ``(B, N, ...)``.
-        export: path → (value leaves ``(B, N, ...)``, domain mask ``(B, N)``).
+        state: the program's state, path → :class:`~macroswarm.core.state.Kept` with leaves
+            ``(B, N, ...)``.
+        export: path → :class:`~macroswarm.core.state.Sent` (value leaves ``(B, N, ...)``,
+            domain mask ``(B, N)``).
         outputs: the last committed outputs, leaves ``(B, N, ...)``.
         last_time: ``(B, N)`` time of each device's last round, s (``-inf``: none yet).
         tick: the number of ticks run so far (a scalar int64).
         next_time: ``(B, N)`` time of each device's next round, s (``-inf``: not started).
     """
 
-    state: Any
-    export: Any
+    state: State
+    export: Export
     outputs: Any
     last_time: Any
     tick: Any

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
+from ...core.state import Export, State
 from ...engine.pytree import pytree
 
 
@@ -99,13 +100,15 @@ class Memory:
     """What the program keeps, sends and outputs between rounds.
 
     Attributes:
-        state: the program's state (path → ``{"alive", "v"[, "sig"]}``, ``(B, N, ...)``).
-        ring: path → (leaves ``(H, B, N, ...)``, mask ``(H, B, N)``): the exports in flight.
+        state: the program's state (path → :class:`~macroswarm.core.state.Kept`, leaves
+            ``(B, N, ...)``).
+        ring: path → :class:`~macroswarm.core.state.Sent` with a leading ``H`` axis (leaves
+            ``(H, B, N, ...)``, mask ``(H, B, N)``): the exports in flight.
         out: name → ``(B, N, ...)`` the program's last committed named outputs.
     """
 
-    state: Any
-    ring: Any
+    state: State
+    ring: Export
     out: dict[str, Any]
 
 

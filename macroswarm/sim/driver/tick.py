@@ -193,8 +193,8 @@ def _dense_links(
     same = xp.array_equal(words, old)
 
     # a loop of zero or one pass rather than a conditional: a conditional's branch that hands
-    # its operands back is compiled to copies of them (the slots and arrival ticks, 85 µs a
-    # tick at B = 80, N = 49, K = 32, and 45 more after it), a loop's carry is updated in place
+    # its operands back is compiled to copies of them (the slots and arrival ticks, every
+    # tick), a loop's carry is updated in place
     def changed(c: tuple) -> tuple:
         _, idx0, valid0, edge0, flat = c
         idx, valid, _, _ = dense_jax.slots_of(words, degree, spec.plan.capacity)
@@ -226,7 +226,7 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
     alive, idx, valid = s.links.alive, s.links.idx, s.links.valid
     state = s.memory.state
     if spec.failures:
-        state = {p: {**e, "alive": e["alive"] & alive} for p, e in state.items()}
+        state = {p: e._replace(alive=e.alive & alive) for p, e in state.items()}
     # a device sends only in the rounds it computes (alive): see RingInbox's senders_active
     box = inbox.RingInbox(s.memory.ring, s.links.flat, s.links.fresh, senders_active=True)
 
@@ -300,7 +300,7 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
     )
     # the next tick's network, from the positions it will start at: computed here so that it
     # reaches that tick as loop-carried arrays (XLA would otherwise fuse the neighbour search
-    # into every consumer of the slots and recompute it per element: measured 9 ms of 38 ms)
+    # into every consumer of the slots and recompute it per element)
     new = evolve(new, **links(spec, xp, w, evolve(s, edge=edge), i + 1, pos2))
     values = {
         "velocity": v,

@@ -9,6 +9,7 @@ described in :mod:`.recording`.
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import shutil
@@ -22,8 +23,17 @@ import numpy as np
 
 from ...files import atomic, write_json
 from .metric_file import FILE as METRICS_FILE
-from .metric_file import MetricsFile, metric_columns
+from .metric_file import MetricsFile, last_values, metric_columns
 from .recorder import Samples, columns_of, sample_columns
+
+
+def _duration(result: SimulationResult) -> float:
+    """The simulated seconds of a run: its configuration's ``duration``, else its last sample
+    time (0 without samples)."""
+    d = result.config.get("duration")
+    if isinstance(d, int | float) and not isinstance(d, bool):
+        return float(d)
+    return float(result.times[-1]) if len(result.times) else 0.0
 
 
 class ResultError(ValueError):
@@ -167,14 +177,45 @@ class SimulationResult:
         return target
 
     # Jupyter ------------------------------------------------------------------------------
-    def _repr_html_(self) -> str | None:
-        """What Jupyter shows for the result: a summary table (B, N, samples, final metrics,
-        outputs, folder) and the trajectories of replica 0, drawn by
-        ``macroswarm.viz.notebook.result_html``. The viz layer plugs it in as the class's
-        ``html_renderer`` when ``macroswarm.viz.notebook`` is imported (sim imports no
-        layer above it); before that, None: Jupyter shows the plain repr."""
+    def _repr_html_(self) -> str:
+        """What Jupyter shows for the result: a plain summary table (:meth:`summary_html`: N,
+        B, samples, duration, the final metrics, the outputs, the folder). Where
+        ``macroswarm.viz.notebook`` was imported, the viz layer has plugged in a richer one as
+        the class's ``html_renderer`` (the same facts and the trajectories of replica 0,
+        ``macroswarm.viz.notebook.result_html``; sim imports no layer above it), shown
+        instead."""
         render = getattr(type(self), "html_renderer", None)
-        return None if render is None else render(self)
+        return self.summary_html() if render is None else render(self)
+
+    def summary_html(self) -> str:
+        """An HTML table of the result's facts (text escaped): devices N, replicas B, samples,
+        duration (s), every metric's final value (mean over the replicas), the recorded
+        outputs and the folder. Reads no samples (a streamed metric: its last row group)."""
+        b, n = self.shape
+        rows: list[tuple[str, str]] = [
+            ("devices N", str(n)),
+            ("replicas B", str(b)),
+            ("samples", str(len(self.times))),
+            ("duration", f"{_duration(self):g} s"),
+        ]
+        try:
+            finals = last_values(self.metrics)
+        except Exception as e:  # a summary never raises: say what could not be read
+            finals = {}
+            rows.append(("metrics", f"unreadable ({type(e).__name__}: {e})"))
+        for name, v in finals.items():
+            a = np.asarray(v, dtype=float).reshape(-1)
+            shown = f"{float(np.nanmean(a)):.6g}" if a.size and np.isfinite(a).any() else "-"
+            rows.append((f"metric {name}", shown + (f" (mean of {a.size})" if a.size > 1 else "")))
+        outputs = sorted(self._shapes())
+        if outputs:
+            rows.append(("outputs", ", ".join(outputs)))
+        if self.folder is not None:
+            rows.append(("folder", str(self.folder)))
+        body = "".join(
+            f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in rows
+        )
+        return f'<table class="macroswarm-result">{body}</table>'
 
     def show(self, **kwargs: Any) -> Any:
         """The run in the browser viewer, inline in Jupyter, with the controls of

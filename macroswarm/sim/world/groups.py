@@ -9,8 +9,7 @@ order: the same positions, outputs and counts as one batch, bit for bit
 XLA compiles each batch shape's reductions on their own (the 49-drone V's ``slot_error`` at
 B = 80 in groups of 20: 1.4e-14 m apart; in groups of 40: equal). XLA's own
 threads split each operation of one batch across the cores; independent batches keep the
-cores busier (the 49-drone V at B = 80 on two cores: 0.22 against 0.26 µs per device-round,
-bench/results/formations.md).
+cores busier (timings: bench/results/formations.md).
 
 Only the state a chunk needs and the samples are per group; the configuration, recorder and
 outcome stay the run's.

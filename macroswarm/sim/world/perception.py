@@ -88,7 +88,6 @@ def neighbour_vectors(
 
     # computed once (JAX): the programs read the vectors and ranges in many places, and XLA
     # would otherwise repeat the gathers (and the per-pair noise hashes) in each reader
-    # (measured 4x; a flock read them in enough places to run 1.8x slower)
     nv, nd = computed_once(xp, vectors, tick, pos, idx, valid, sigma, seeds, ids)
     if sigma is not None:
         return nv, nd, None

@@ -77,8 +77,7 @@ def lowest_ids(jnp: Any, ok: Any, slots: int) -> tuple[Any, Any]:
     the counts of true values per row.
 
     ``ok`` is packed into 64-bit words; the ``s``-th set bit is found by counting set bits
-    (a popcount per word, then a 6-step binary search inside the word) — no sort, no loop:
-    several times faster on CPU than sorting the candidate ids.
+    (a popcount per word, then a 6-step binary search inside the word) — no sort, no loop.
     """
     w, degree = pack_bits(jnp, ok)
     return lowest_in_words(jnp, w, degree, ok.shape[2], slots), degree
@@ -117,9 +116,8 @@ def _bit_sum(jnp: Any, ok: Any, axis: int, bit: Any) -> Any:
     """The sum (= the or) of the disjoint ``bit`` ``(C,)`` where ``ok`` holds along ``axis``.
 
     Along a major axis in runs of at most 32, or-ed: XLA on CPU rewrites a reduction over more
-    than 32 elements into a reduce-window that writes the bits out whole first (the 49-drone
-    pairs, (80, 49, 49) along the senders: 78 µs, in runs 46 µs). Along the minor axis the runs
-    were slower (88 against 115 µs), so it is one sum there.
+    than 32 elements into a reduce-window that writes the bits out whole first. Along the minor
+    axis the runs were slower than one sum, so it is one sum there (timings: bench/results/).
     """
     import jax
 
@@ -169,7 +167,7 @@ def _peeled(jnp: Any, word: Any, slots: int) -> Any:
 
     One pass per slot over ``(B, N)`` (the lowest bit ``x & -x``, its position the popcount
     of the bits below it, then ``x & (x - 1)`` clears it), not the binary search's six
-    popcounts per ``(B, N, slots)`` element: 2.9× faster at ``(80, 49, 32)`` on CPU.
+    popcounts per ``(B, N, slots)`` element.
     """
     import jax
 
