@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..metrics import Frame, FrameMetric, alive_mean, followers, relative_to
+from ..metrics import Frame, FrameMetric, alive_mean, followers, min_distance, relative_to
 
 
 def safe_length(v: Any, xp: Any) -> Any:
@@ -44,11 +44,6 @@ def nearest(frame: Frame, xp: Any) -> Any:
     """Mean nearest-neighbour distance of the alive devices, m (``metrics.nearest``)."""
     nn = pair_distances(frame, xp).min(axis=-1)
     return alive_mean(xp.where(xp.isfinite(nn), nn, 0.0), frame.alive, xp)
-
-
-def min_distance(frame: Frame, xp: Any) -> Any:
-    """The closest pair of alive devices, m (``metrics.min_distance``)."""
-    return pair_distances(frame, xp).min(axis=(-1, -2))
 
 
 def soft_min_distance(temperature: float = 1.0) -> FrameMetric:

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..core.backend import smallest
+from .spacing import min_distance  # the paper's min_{i≠j} ‖pᵢ − pⱼ‖ (rescue: stays > 0)
 
 Metric = Callable[[Any, Any], Any]
 
@@ -348,15 +349,6 @@ def make_team_fewest(healers: bool, team_output: str = "team", healer_output: st
         return xp.where(present.any(axis=-1), low, np.nan)
 
     return fewest
-
-
-def min_distance(frame: Any, xp: Any) -> Any:
-    """min_{i≠j} ‖pᵢ − pⱼ‖ over alive pairs, m (collision check: stays > 0)."""
-    p = frame.positions
-    n = p.shape[1]
-    d = _norm(p[:, :, None, :] - p[:, None, :, :], xp)
-    ok = frame.alive[:, :, None] & frame.alive[:, None, :] & ~xp.eye(n, dtype=bool)[None]
-    return xp.where(ok, d, xp.inf).min(axis=(-1, -2))
 
 
 def make_nodes_in_danger(radius: float) -> Metric:
