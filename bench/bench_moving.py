@@ -73,7 +73,7 @@ def build(program: str, n: int, b: int, seed: int = 0) -> Any:
 def row(program: str, n: int, b: int, ticks: int) -> dict[str, Any]:
     """One measured row (run in its own process by :func:`main`)."""
     from macroswarm.core.backend import get as backend
-    from macroswarm.experiments.runs.jax_cache import use_jax_cache
+    from macroswarm.engine.jax_cache import use_jax_cache
 
     backend("jax")
     use_jax_cache()

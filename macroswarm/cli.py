@@ -34,7 +34,7 @@ from types import FrameType
 from typing import Any, TextIO
 
 from . import __version__
-from .experiments.runs.jax_cache import jax_cache_dir
+from .engine.jax_cache import jax_cache_dir
 from .experiments.runs.live import LiveRun
 from .experiments.runs.progress import Terminated
 from .experiments.runs.run import BACKENDS, RunConfigError, prepare, read_run, rerun, run_scenario

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from macroswarm.experiments.runs.jax_cache import FAST_COMPILE, use_fast_compile
+from macroswarm.engine.jax_cache import FAST_COMPILE, use_fast_compile
 
 
 def test_the_flag_is_added_next_to_the_users_flags(monkeypatch):

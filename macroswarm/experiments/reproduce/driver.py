@@ -165,7 +165,7 @@ def reproduce(
     if max_replicas < 1:
         raise ExperimentError(f"max_replicas = {max_replicas}: must be >= 1")
     if on_jax:  # before JAX creates its backend: the flags are read then
-        from ..runs.jax_cache import use_fast_compile
+        from ...engine.jax_cache import use_fast_compile
 
         use_fast_compile()
     local = None
@@ -184,7 +184,7 @@ def reproduce(
         runner: Any = DaskRunner(workers=workers, scheduler=scheduler)
     else:
         if on_jax:  # once, here, rather than racing in the batches' threads
-            from ..runs.jax_cache import use_jax_cache
+            from ...engine.jax_cache import use_jax_cache
 
             use_jax_cache()
         runner = local

@@ -45,7 +45,7 @@ from ...scenarios import RUN_SETTINGS, Scenario, find, source
 from ...scenarios._template import DT
 from ...sim.recording.metric_file import last_values
 from ...sim.recording.recorder import chunk_plan, sample_bytes
-from .jax_cache import use_jax_cache
+from ...engine.jax_cache import use_jax_cache
 from .progress import run_with_progress
 
 if TYPE_CHECKING:

@@ -506,7 +506,7 @@ def run_batch(spec: BatchSpec) -> dict[str, Any]:
     me = threading.get_ident()
     if spec.backend == "jax":
         from ...core import backend as _backend
-        from ..runs.jax_cache import use_fast_compile, use_jax_cache
+        from ...engine.jax_cache import use_fast_compile, use_jax_cache
 
         use_fast_compile()  # (a Dask worker's first batch: before its JAX backend starts)
         _backend.get("jax")

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ...engine.checks import finite_float, positive_int, ticks_of
+from ...engine.jax_cache import use_jax_cache
 from ...engine.jit import JitCache
 from ...engine.pytree import ensure_registered
 from ...files import jsonable
@@ -201,6 +202,7 @@ def prepare(sim: Simulation, req: Request) -> Prepared:
     if sim.xp is not np:
         import jax
 
+        use_jax_cache()  # compiled chunks persist across processes (MACROSWARM_JAX_CACHE=off)
         ensure_registered()
         worlds, states = jax.device_put((worlds, states))
     return Prepared(world, spans, worlds, states, spec, shapes, plan)

@@ -1,5 +1,9 @@
-"""JAX settings for scenario runs: the persistent compilation cache (a second identical run skips
-compiling) and XLA flags that make the (first) compilation cheaper."""
+"""JAX settings for runs: the persistent compilation cache (a second identical run, in another
+process, skips compiling) and XLA flags that make the (first) compilation cheaper.
+
+Every JAX run turns the cache on — a :class:`~macroswarm.sim.Simulation` run directly as well as
+the CLI's — unless the user configured JAX's own ``jax_compilation_cache_dir`` or set
+``MACROSWARM_JAX_CACHE=off``. Measured effects: bench/results/ (simulation.md, reproduce-*)."""
 
 from __future__ import annotations
 
@@ -7,11 +11,13 @@ import os
 from pathlib import Path
 
 FAST_COMPILE = "--xla_llvm_disable_expensive_passes=true"
-"""XLA flag for experiment runs: skip LLVM's expensive optimisation passes. Measured on the
-paper's programs (2 cores, loaded, ``--quick`` cells; compile / run): a 7×7 V of B = 14,
-21.2 / 7.0 s → 12.9 / 4.1 s; the rescue mission of B = 6, ~100-127 / 20-35 s → 48 / 10.6 s
-(the large programs run faster too); the metrics came out identical (XLA's CPU code keeps
-IEEE semantics without fast-math, so skipping passes does not reassociate arithmetic)."""
+"""XLA flag for experiment runs: skip LLVM's expensive optimisation passes (compilation is
+cheaper; the metrics stay identical, since XLA's CPU code keeps IEEE semantics without
+fast-math, so skipping passes does not reassociate arithmetic)."""
+
+
+JAX_MIN_COMPILE_SECS = 1.0
+"""JAX's default ``jax_persistent_cache_min_compile_time_secs``."""
 
 
 def jax_cache_dir() -> Path | None:
@@ -19,8 +25,7 @@ def jax_cache_dir() -> Path | None:
 
     ``MACROSWARM_JAX_CACHE``: unset → ``$XDG_CACHE_HOME/macroswarm/jax`` (else
     ``~/.cache/macroswarm/jax``); ``off`` (or ``0``, or empty) → no cache; anything else → that
-    folder. A second run of the same scenario and shapes then skips compilation (measured: a
-    B = 80 v-shape run of 1000 s, 13.2 s → 7.7 s).
+    folder. A second run of the same program and shapes then skips compilation.
     """
     value = os.environ.get("MACROSWARM_JAX_CACHE")
     if value is not None:
@@ -43,7 +48,10 @@ def use_jax_cache() -> None:
     except OSError:  # an unwritable cache is no reason to fail a run: compile as usual
         return
     jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    if jax.config.jax_persistent_cache_min_compile_time_secs == JAX_MIN_COMPILE_SECS:
+        # JAX's default keeps only programs over 1 s; ours are kept from 0.5 s (a user's
+        # own threshold stays)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 
 def use_fast_compile() -> bool:
