@@ -16,6 +16,11 @@ lattice's neighbours one step away (4; fewer on a lattice of one or two rows) is
 (:func:`check_large`): a drone would drop them all at once, and the allocation would place
 (almost) nobody.
 
+``eager`` (default true; see :class:`~macroswarm.swarm.pattern.TreeRanked`): after failures
+the survivors fly to their new slots as soon as they count them rather than after the
+leader's *go* (re-forming near the travel time; ``bench/results/reform_bound.md``;
+``--set eager=false`` waits for the go).
+
 ``compensate`` (default true; see :func:`~macroswarm.swarm.leader.vector_to_leader`) corrects
 ``leader − me`` for the motion of the followers and of the leader since their last round.
 
@@ -82,6 +87,13 @@ def large_params(**extra: Param) -> dict[str, Param]:
         "the shape (false: the new tree is ranked afresh; a V with alternating arms always is)",
         bool,
     )
+    params["eager"] = Param(
+        True,
+        "tree allocation with keep_order: after a membership change the survivors fly to "
+        "their compacted slots as soon as they count them, each arm counted from its tip "
+        "(re-forming near the travel time; false: they wait for the leader's go)",
+        bool,
+    )
     params.update(platform("capacity", "adaptive_range"))
     params["compensate"] = Param(
         True,
@@ -141,11 +153,13 @@ def check_large(p: dict[str, Any]) -> None:
 
 def allocation_of(p: dict[str, Any], keep_order: bool = True) -> Any:
     """The allocation object named by ``p["allocation"]`` (the tree's keeps the survivors'
-    order if ``p["keep_order"]`` and ``keep_order``, the shape allowing it; see
+    order if ``p["keep_order"]`` and ``keep_order``, the shape allowing it, and flies the
+    survivors early if ``p["eager"]`` as well; see
     :class:`~macroswarm.swarm.pattern.TreeRanked`)."""
     from ..swarm.pattern import TreeRanked, distance_based, id_based
 
-    tree = TreeRanked(p["settle"], keep_order=bool(p["keep_order"] and keep_order))
+    keep = bool(p["keep_order"] and keep_order)
+    tree = TreeRanked(p["settle"], keep_order=keep, eager=bool(p.get("eager", False)) and keep)
     return {"tree": tree, "id": id_based, "distance": distance_based}[p["allocation"]]
 
 

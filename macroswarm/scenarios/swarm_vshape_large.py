@@ -5,7 +5,10 @@ density and the defaults): a V of ``spacing`` metres per slot, ``opening`` degre
 arms, oriented by the leader's heading, with the scalable ``tree`` allocation by default.
 After failures the survivors keep their order along the V (``keep_order``: compacted along the
 chain from one arm's tip through the leader to the other's; with ``arms=alternating``, whose
-consecutive ranks lie on opposite arms, the tree is ranked afresh).
+consecutive ranks lie on opposite arms, the tree is ranked afresh). ``--set eager=true``
+flies the survivors to their new slots as soon as they have counted them, each arm from its
+tip (``TreeRanked(eager=True)``): 300 drones re-form after 30 % failures in 1.26–1.27 × the
+travel-time bound, against 1.83–2.13 × by default (``bench/results/reform_bound.md``).
 """
 
 from __future__ import annotations

@@ -432,8 +432,10 @@ def formation(
     if scalable:  # O(K) ranks along the tree (ranking.TreeRanked): no id map at all
         follower = ~lead & (potential < np.inf)
         order = getattr(shape, "rank_order", "chain")  # for keep_order (ranking.ORDERS)
+        # eager re-forming (TreeRanked(eager=True)) reads whether the followers are settled
+        eager = {"relative": relative} if getattr(allocation, "eager", False) else {}
         tree_rank, tree_n = allocation.ranks(
-            potential, lead, follower, metric, descent=along, order=order
+            potential, lead, follower, metric, descent=along, order=order, **eager
         )
         message: Any = Field(xp.zeros(me.data.shape, dtype=bool))
     elif allocation.needs_positions:

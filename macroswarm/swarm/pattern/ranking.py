@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -54,6 +54,7 @@ from ...core import (
     mid,
     mux,
     nbr,
+    norm,
     rep,
     share,
     timestamp,
@@ -274,6 +275,8 @@ def stable_ranks(
     descent: Descent | None = None,
     keep_order: bool = False,
     order: str = "chain",
+    eager: bool = False,
+    relative: Field | None = None,
 ) -> tuple[Field, Field]:
     """Ranks that are frozen once formed and re-allocated only when they stop being valid.
 
@@ -307,6 +310,30 @@ def stable_ranks(
             their number, which the leader broadcasts (one integer more): everyone keeps its
             order along the chain, and only a few cross from one arm to the other, beside the
             leader.
+        eager: with ``keep_order``, re-form after a membership change at close to the
+            survivors' travel time (off by default: the reference timing). The followers
+            fly to their compacted rank (for the leader's count, which it broadcasts) as soon
+            as they have counted it while the new epoch is open, and to their latched rank as
+            soon as they latch it (a frozen epoch of kept or compacted ranks; on fresh live
+            ranks they still wait for the go, since moving changes the tree those latch from).
+            The counts never drop within an epoch (``compact_ranks(monotone=True)``), so the
+            moving survivors cannot make those still counting or latching take a wrong one,
+            and with ``order="halves"`` each arm is counted from its tip inward (two chains,
+            the second's places counted down from the leader's count), which halves the
+            rounds the counting takes: the farthest survivors, at the tips, know their slot
+            one trip along the tree's height after the epoch opens, rather than after the go
+            (six trips). The go is still what makes a rank the follower's slot for the next
+            epoch. The early flight in an open epoch happens only where the leader saw every
+            follower settled when the epoch opened (``relative`` still: see below), so that
+            spurious epochs while the swarm is still flying out move nobody: their counts,
+            along an order the flying swarm does not have yet, are too small; and for the
+            leader's count once it stayed the same a few rounds (:class:`Steady`: it jumps
+            while the survivors fly). Sent beside the default's, whatever N: the settled
+            followers' count (a float, summed along the tree) and, from the leader, its
+            count and its steady count (two int64).
+        relative: ``(B, N, 3)`` m, ``leader − me`` (the formation's estimate): a follower
+            whose estimate moved less than 0.5 m a second for 3 s is settled (``eager``;
+            None: never, and the followers fly early only once they latch).
     Returns:
         ``(rank, n)``: ``(B, N)`` int, my rank (−1 if none), and ``(B, N)`` int, the number
         of followers the ranks are for.
@@ -328,16 +355,32 @@ def stable_ranks(
     # two arms by halves: compacted along the chain through the leader, for the count the
     # leader has now (which it says too)
     halves = keep_order and order == "halves"
+    eager = eager and keep_order
+    seen: list[tuple] = []  # eager: what this round's step computed, for the aim
+    if eager:  # whether every follower the leader counts is settled
+        calm = mux(follower & _settled(relative), 1.0, 0.0)
+        n_calm = Field(collect_sum(parent, calm, children).data.astype(np.int64))
+        formed = (n_calm == n_now) & (n_now > 0)
 
     def check(valid: Field, rank: Field, n: Field) -> Field:
         return permutation_check(parent, valid, rank, n, children)
 
-    def step(state: RankingState) -> RankingState:
-        # what the leader says: its state of the previous round (and its count), along the
-        # potential
-        says = (state.leader, n_now) if halves else state.leader
-        heard_all = broadcast_along(potential, says, metric, descent=descent)
-        heard, n_said = heard_all if halves else (heard_all, None)
+    def step(full: Any) -> Any:
+        # eager: the state and the leader's count for an epoch opened on a settled swarm
+        state, steady = full if eager else (full, None)
+        # what the leader says: its state of the previous round (and its count, and the
+        # steady count), along the potential
+        if eager:
+            heard, n_said, n_open = broadcast_along(
+                potential, (state.leader, n_now, steady.n_open), metric, descent=descent
+            )
+            # a settled swarm's epoch is counted for the steady count once there is one
+            calm = n_open > 0
+            n_said = mux(calm, n_open, n_said)
+        else:
+            says = (state.leader, n_now) if halves else state.leader
+            heard_all = broadcast_along(potential, says, metric, descent=descent)
+            heard, n_said = heard_all if halves else (heard_all, None)
         frozen_ok = check(latched(follower, heard, state.latch), state.latch.rank, heard.n)
         clocks, expire = expiry(
             state.leader, state.clocks, n_now, frozen_ok, now, dt, settle, recheck, height
@@ -347,7 +390,9 @@ def stable_ranks(
         kept_ok = check(follower & (state.slot.rank >= 0), state.slot.rank, n_now)
         compact = None
         if keep_order:
-            compact = _compacted(follower, heard, state.latch, state.slot, n_said)
+            compact = _compacted(
+                follower, heard, state.latch, state.slot, n_said if halves else None, eager
+            )
             since = since_opened(state.clocks, now)
             # the check sums what the subtrees computed up to a height's rounds ago: it is
             # about this epoch's counts only once the epoch went down and the sums came back up
@@ -365,10 +410,121 @@ def stable_ranks(
             follower, heard, state.latch, latch_source(heard, state.slot, live, compact)
         )
         slot = next_slot(follower, heard, latch, state.slot)
-        return RankingState(*kept_at(root, mine, clocks, heard, now), latch, slot)
+        kept = RankingState(*kept_at(root, mine, clocks, heard, now), latch, slot)
+        if not eager:
+            return kept
+        seen.append((heard, calm, n_said, compact, latch, slot))
+        return kept, _steady(root, steady, expire, formed, mine.frozen, n_now)
 
-    slot = rep(INITIAL, step).slot
-    return slot.rank, slot.n
+    if not eager:
+        slot = rep(INITIAL, step).slot
+        return slot.rank, slot.n
+    rep((INITIAL, _STEADY), step)
+    return _aim(follower, *seen[-1])
+
+
+_STILL = 0.5
+"""m/s: ``eager``'s settled follower moves its ``leader − me`` by less than this."""
+
+_STEADY_ROUNDS = 5
+"""``eager``: the rounds the leader's count must stay the same to be the steady count."""
+
+
+class Steady(NamedTuple):
+    """``eager``: the leader's steady count for an epoch opened on a settled swarm, ``(B, N)``
+    each (elsewhere neutral: false and 0, so that a device that hears nobody hears none).
+
+    Attributes:
+        calm: bool, the epoch opened with every follower the leader counted settled.
+        n_open: int64, the steady count (0: none yet, or not calm), broadcast: the count the
+            survivors' compacted ranks and early slots are for. The leader's count jumps
+            while the survivors fly (subtrees change parents), so it is taken only once it
+            stayed the same :data:`_STEADY_ROUNDS` rounds, and kept until it does again at
+            another value.
+        run: int64, the rounds the count has stayed the same.
+        n_prev: int64, the count of the previous round.
+    """
+
+    calm: Field
+    n_open: Field
+    run: Field
+    n_prev: Field
+
+
+_STEADY = Steady(calm=False, n_open=0, run=0, n_prev=0)
+
+
+def _steady(
+    root: Field, steady: Steady, expire: Field, formed: Field, frozen: Field, n_now: Field
+) -> Steady:
+    """The leader's :class:`Steady` after this round: ``calm`` set when an epoch opens
+    (``expire``) on a ``formed`` swarm; the steady count taken while it is calm and the epoch
+    open (not ``frozen``), dropped when the next opens."""
+    calm = mux(expire, formed, steady.calm)
+    run = mux(n_now == steady.n_prev, steady.run + 1, 0)
+    take = calm & ~frozen & (run >= _STEADY_ROUNDS) & (n_now > 0)
+    n_open = mux(expire, 0, mux(take, n_now, steady.n_open))
+    return Steady(
+        root & calm,
+        mux(root & calm, n_open, 0),
+        mux(root, run, 0),
+        mux(root, n_now, 0),
+    )
+
+
+def _settled(relative: Field | None) -> Field:
+    """``(B, N)`` bool: ``relative`` moved less than :data:`_STILL` m/s over each of the last
+    3 s (None: false)."""
+    if relative is None:
+        return Field(mid().xp.zeros(mid().data.shape, dtype=bool))
+    dt = delta_time()
+
+    def step(state: tuple) -> tuple:
+        prev, still_for = state
+        still = norm(relative - prev) <= _STILL * dt
+        return relative, mux(still, still_for + dt, 0.0)
+
+    return rep((relative, 0.0), step)[1] >= 3.0
+
+
+def _aim(
+    follower: Field,
+    heard: Epoch,
+    calm: Field,
+    n_said: Field,
+    compact: Field,
+    latch: Latch,
+    slot: Slot,
+) -> tuple[Field, Field]:
+    """``eager``: the rank and count a follower flies to, ``(B, N)`` int each (−1 and 0 where
+    none): in a frozen epoch, its latched rank if the epoch's ranks are kept or compacted
+    (else its slot, holding still while others latch fresh ones); in an open epoch, its
+    compacted rank for the leader's count once it has counted it, if the leader says the
+    epoch opened on a settled swarm (``calm``, ``(B, N)`` bool; until then, what it flew to
+    before); its slot where it has no other aim.
+
+    A device that hears nobody hears its own state, an open epoch with its subtree's count:
+    the aim it takes then is not followed, since the formation keeps the slot it last heard
+    with news from the leader (:func:`~.formation.dead_reckoning`)."""
+    mine = (
+        (latch.epoch == heard.epoch)
+        & (latch.rank >= 0)
+        & (latch.rank < heard.n)
+        & (heard.source != LIVE)
+    )
+    counted = calm & (compact >= 0) & (compact < n_said) & (slot.rank >= 0)
+
+    def step(prev: tuple) -> tuple:
+        rank, n = prev
+        frozen = (mux(mine, latch.rank, slot.rank), mux(mine, heard.n, slot.n))
+        open_ = (mux(counted, compact, rank), mux(counted, n_said, n))
+        rank = mux(heard.frozen, frozen[0], open_[0])
+        n = mux(heard.frozen, frozen[1], open_[1])
+        return mux(follower, rank, -1), mux(follower, n, 0)
+
+    rank, n = rep((-1, 0), step)
+    has = rank >= 0
+    return mux(has, rank, slot.rank), mux(has, n, slot.n)
 
 
 def _height(potential: Field, children: NbrField) -> Field:
@@ -386,7 +542,12 @@ def _height(potential: Field, children: NbrField) -> Field:
 
 
 def _compacted(
-    follower: Field, heard: Epoch, latch: Latch, slot: Slot, n_said: Field | None
+    follower: Field,
+    heard: Epoch,
+    latch: Latch,
+    slot: Slot,
+    n_said: Field | None,
+    eager: bool = False,
 ) -> Field:
     """The followers' slots compacted in their order for the heard epoch, ``(B, N)`` int
     (:func:`~.ranking_order.compact_ranks`); with ``n_said`` (the leader's count, ``(B, N)``
@@ -398,9 +559,25 @@ def _compacted(
     batch-wide branch) once every device of the batch has."""
     wanted = ~heard.frozen | ((heard.source == COMPACT) & (latch.epoch != heard.epoch))
     if n_said is None:
-        return compact_ranks(slot.rank, follower, heard.epoch, wanted)
-    place = compact_ranks(along_halves(slot.rank, slot.n), follower, heard.epoch, wanted)
-    return halves_of(place, n_said)
+        return compact_ranks(slot.rank, follower, heard.epoch, wanted, monotone=eager)
+    if not eager:
+        place = compact_ranks(along_halves(slot.rank, slot.n), follower, heard.epoch, wanted)
+        return halves_of(place, n_said)
+    # eager: each arm from its tip inward, the second in ranks from _ARM on (its tip first):
+    # the first arm's places are the counts, the second's the leader's count less one less
+    # the survivors beyond me on my arm
+    second = slot.rank >= (slot.n + 1) // 2
+    place = along_halves(slot.rank, slot.n)
+    key = mux(slot.rank >= 0, mux(second, _ARM + slot.n - 1 - place, place), -1)
+    floor = mux(second, _ARM, 0)
+    count = compact_ranks(key, follower, heard.epoch, wanted, floor=floor, monotone=True)
+    new = mux(count >= 0, mux(second, n_said - 1 - count, count), -1)
+    return halves_of(new, n_said)
+
+
+_ARM = 1 << 30
+"""``eager`` counting on two arms: the second arm's ranks begin here (int32 keys; a swarm
+has far fewer than 2³⁰ followers)."""
 
 
 @dataclass(frozen=True)
@@ -419,6 +596,10 @@ class TreeRanked:
             rather than rank the new tree afresh (see :func:`stable_ranks`): for shapes whose
             ranks lie in order along one chain of neighbours (a ring) or two (a V's or a
             line's halves); :func:`~.formation.formation` passes the shape's ``rank_order``.
+        eager: with ``keep_order``, the survivors fly to their compacted slots as soon as
+            they have counted them, each arm of a V or a line counted from its tip inward
+            (see :func:`stable_ranks`): a re-formation close to the travel time. Off by
+            default.
 
     Example:
         >>> v = v_shape(mid() == 0, 30.0, np.pi / 2, 1.0, allocation=tree_ranked)
@@ -429,6 +610,7 @@ class TreeRanked:
     width: int = 32
     recheck: float = 20.0
     keep_order: bool = False
+    eager: bool = False
     needs_positions: ClassVar[bool] = False
     scalable: ClassVar[bool] = True
 
@@ -436,6 +618,11 @@ class TreeRanked:
         if not (self.settle >= 0 and self.recheck >= 0):
             raise ValueError(
                 f"settle and recheck must be >= 0 seconds, got {self.settle}, {self.recheck}"
+            )
+        if self.eager and not self.keep_order:
+            raise ValueError(
+                "TreeRanked(eager=True) flies the survivors to their compacted slots early: "
+                "it needs keep_order=True"
             )
         if not (isinstance(self.width, int) and self.width >= 1):
             raise ValueError(
@@ -450,10 +637,11 @@ class TreeRanked:
         metric: DistanceMetric | None,
         descent: Descent | None = None,
         order: str = "chain",
+        relative: Field | None = None,
     ) -> tuple[Field, Field]:
         """``(rank, n)`` per device, ``(B, N)`` int each (see :func:`stable_ranks`; ``order``:
         the shape's ``rank_order``, which ``keep_order`` needs to be one of
-        :data:`~.ranking_order.ORDERS`)."""
+        :data:`~.ranking_order.ORDERS`; ``relative``: ``leader − me``, for ``eager``)."""
         if self.keep_order and order not in ORDERS:
             raise ValueError(
                 f"TreeRanked(keep_order=True) keeps the survivors' order along a shape whose "
@@ -472,6 +660,8 @@ class TreeRanked:
             descent,
             self.keep_order,
             order if self.keep_order else "chain",
+            self.eager,
+            relative,
         )
 
     def __call__(self, present: Any, positions: Any, slots: Any, xp: Any) -> Any:

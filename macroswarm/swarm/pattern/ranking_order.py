@@ -22,7 +22,14 @@ ORDERS = ("chain", "halves")
 shape's ``rank_order``): one chain of consecutive neighbours, or two from the leader (halves)."""
 
 
-def compact_ranks(held: Field, follower: Field, tag: Any = 0, wanted: Field | None = None) -> Field:
+def compact_ranks(
+    held: Field,
+    follower: Field,
+    tag: Any = 0,
+    wanted: Field | None = None,
+    floor: Field | None = None,
+    monotone: bool = False,
+) -> Field:
     """My place among the followers that hold a rank, in the order of those ranks: ``(B, N)``
     int, the number of holders whose rank is below mine (−1 where I hold none, or do not know
     it yet).
@@ -50,6 +57,19 @@ def compact_ranks(held: Field, follower: Field, tag: Any = 0, wanted: Field | No
     only if every device with a tag whose counts will be read wants them, from the round its
     tag begins (then what a skipped round leaves is never read: a count is read only through
     neighbours of the same tag, and by devices that want it).
+
+    ``floor`` (``(B, N)`` int, None: 0): the lowest rank of my chain. Only the holders ranked
+    from it to below me count, so that several chains are counted at once with one message,
+    each in its own range of ranks (a V's two arms, each from its tip inward: ``eager``
+    re-forming in :func:`~.ranking.stable_ranks`). Computed where I am, not sent.
+
+    ``monotone``: a count never drops within a tag (the larger of the new count and my last
+    one of the same tag), so that once exact it stays exact while the holders move (a holder
+    out of range can only be missed, so no count is ever too large, whatever moved; a holder
+    that dies within the tag stays counted: the count is then never a permutation, and the
+    allocation falls back on fresh ranks). With ``wanted``, a replica where no device wants the
+    counts gets −1 everywhere in either branch, so that the memory does not depend on the
+    batch.
     """
     xp = follower.xp
     has = follower & (held >= 0)
@@ -59,10 +79,12 @@ def compact_ranks(held: Field, follower: Field, tag: Any = 0, wanted: Field | No
     tag = Field(as_field(tag).data.astype(i32))
     minus = Field(xp.full(has.data.shape, -1, dtype=i32))
 
-    def counts(kn: Any, valid: Any, gn: Any, tn: Any, k: Any, t: Any) -> Any:
+    def counts(kn: Any, valid: Any, gn: Any, tn: Any, k: Any, t: Any, *low: Any) -> Any:
         # self excluded: (B, N, K-1)
         r, g, v = kn[:, :, 1:], gn[:, :, 1:], valid[:, :, 1:]
         lo = v & (r >= 0) & (r < k[..., None])  # the holders in range ranked below me
+        if low:  # ... in my chain
+            lo = lo & (r >= low[0][..., None])
         ok = lo & (tn[:, :, 1:] == t[..., None]) & (g >= 0)  # ... with a count of my tag
         # through neighbour j: its count plus the holders in range ranked from it to below me
         between = (lo[:, :, None, :] & (r[:, :, None, :] >= r[:, :, :, None])).sum(
@@ -70,18 +92,26 @@ def compact_ranks(held: Field, follower: Field, tag: Any = 0, wanted: Field | No
         )
         through = xp.where(ok, g + between, -1).max(axis=-1, initial=-1)
         first = ~lo.any(axis=-1)  # no holder ranked below me in range
-        return xp.where(first, 0, through).astype(i32)
+        c = xp.where(first, 0, through).astype(i32)
+        if monotone:  # never below my own last count of this tag (slot 0: myself)
+            mine = valid[:, :, 0] & (tn[:, :, 0] == t) & (gn[:, :, 0] >= 0)
+            c = xp.where(mine, xp.maximum(c, gn[:, :, 0]), c).astype(i32)
+        return c
 
     def none(kn: Any, *_: Any) -> Any:
         return xp.full(kn.shape[:2], -1, dtype=i32)
 
+    low = () if floor is None else (as_field(floor).data.astype(i32),)
+
     def step(nb: tuple) -> tuple:
         kn, gn, tn = nb  # the neighbours' ranks, counts and tags (last round)
-        args = (kn.data, kn.mask, gn.data, tn.data, key.data, tag.data)
+        args = (kn.data, kn.mask, gn.data, tn.data, key.data, tag.data, *low)
         if wanted is None:
             c = counts(*args)
         else:
             c = computed_if(xp, xp.any(wanted.data), counts, none, *args)
+            if monotone:  # a replica nobody in which wants them: as if skipped
+                c = xp.where(xp.any(wanted.data, axis=-1, keepdims=True), c, -1)
         return key, Field(xp.where(has.data, c, -1).astype(i32)), tag
 
     return share((minus, minus, minus), step)[1]
