@@ -18,8 +18,9 @@ recorded every second:
 - ``bytes``: the exported leaves of the whole program per device after one round (numpy),
   also at a second, larger ``n`` (``--bytes-n``) to show it does not grow with N.
 
-Variants (``--variants``): ``default`` (the scenario as it is) and ``eager``
-(``--set eager=true``: the survivors count their new places from both tips of the V
+Variants (``--variants``): ``wait`` (``--set eager=false``: the survivors wait for the
+leader's *go*; the default before ``eager`` was) and ``eager`` (``--set eager=true``, the large
+scenarios' default: the survivors count their new places from both tips of the V
 inward, and fly to their latched slot as soon as they latch it rather than after the leader's
 *go*; see :func:`macroswarm.swarm.pattern.stable_ranks`).
 
@@ -45,7 +46,7 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FRACTION = 0.3
-VARIANTS = {"default": {}, "eager": {"eager": True}}
+VARIANTS = {"wait": {"eager": False}, "eager": {"eager": True}}
 
 
 def export_bytes(sim) -> float:
@@ -134,7 +135,7 @@ def run_one(n: int, seed: int, variant: str, fail_at: float, after: float, backe
 NOTES = """
 ## Where the time above the bound went, and the change
 
-The default's survivors fly straight at top speed once they have their new slot (`travel` =
+Waiting for the go, survivors fly straight at top speed once they have a new slot (`travel` =
 `T_bound` within a second or two: neither the approach near the slot nor detours cost
 anything); the whole excess is the wait before they hear it, 190–277 s at 300 drones for a
 245-s bound. The tree is about H ≈ 25 hops high (a 4.5-km arm, 200 m range), and the steps
@@ -160,7 +161,7 @@ freeze down, the latches up and the *go* down (H each): about 15 s + 7H.
   *go* stays what makes it the slot of record.
 
 The tips then hear their slot about 15 s + 2H after the failure (59–69 s), and the excess
-over the bound drops from 0.83–1.13 × to 0.26–0.27 ×; the final slots are the default's
+over the bound drops from 0.83–1.13 × to 0.26–0.27 ×; the final slots are the same
 (the same compacted ranks), and the initial formation is the same to within a second.
 Messages stay O(K): 16 bytes more per device at any N (the settled count, the steady count).
 
