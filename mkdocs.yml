@@ -120,4 +120,5 @@ nav:
       - The quick preset: reproduction-quick.md
       - The artifact preset: reproduction-artifact.md
       - The artifact, quick: reproduction-artifact-quick.md
+      - Side by side: reproduction-side-by-side.md
   - API reference: reference/index.md

@@ -267,3 +267,20 @@ def test_seed_averaged_convergence_is_for_good_not_passing_through():
     overshoot = np.where(t < 200.0, rise, 60.0)  # through the band at 180-190 s, then 60 m
     point, boot = mean_convergence(Series(t, np.stack([overshoot] * 3), "rescue"))
     assert point == t[-1] and np.all(boot == t[-1])  # never converges: the run's end
+
+
+def test_a_recovery_needs_a_formation_in_place_before_t_k_not_still_settling():
+    from macroswarm.experiments.reproduce.lmcs2025.claims import NotTestableError, _recoveries
+
+    t = np.arange(10.0, 4010.0, 10.0)
+    # each seed's own fluctuation: ± 0.5 m, alternating sample by sample
+    wobble = 0.5 * (-1.0) ** (np.arange(t.size) + np.arange(8)[:, None])
+    dip = np.where((t > 2000.0) & (t < 2300.0), 5.0, 0.0)  # the failure's transient
+    flat = 60.0 + wobble + dip
+    r = _recoveries(Series(t, flat, "in place"), 2000.0, None)
+    assert np.all(np.isfinite(r)) and np.all(r <= 310.0)
+    drifting = flat - np.minimum(t, 2000.0) * 0.01  # still falling 1 m per 100 s at T_k
+    with pytest.raises(NotTestableError, match="still settling"):
+        _recoveries(Series(t, drifting, "settling"), 2000.0, None)
+    # a formation known to be in place (its error count reached 0) is not asked again
+    _recoveries(Series(t, drifting, "formed"), 2000.0, None, settled=True)

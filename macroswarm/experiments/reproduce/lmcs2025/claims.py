@@ -363,16 +363,17 @@ def _f(measured: str, verdict_why: tuple[str, str], values: dict, extra: str = "
 # --- formation checks -------------------------------------------------------------------------
 
 
-def formed(ev: Evidence, study: str, until: float | None = None, **where: Any) -> None:
+def formed(ev: Evidence, study: str, until: float | None = None, **where: Any) -> bool:
     """The premise of a comparison with a cell: it forms — the paper's error count reaches 0
     at some sample (before ``until``, s) in every seed ("no misplaced node after the
     transient"). Raises :class:`NotTestableError` when it does not; a study that records no
-    error count (the separation: no slots) has no such premise."""
+    error count (the separation: no slots) has no such premise. Returns whether the error
+    count was checked."""
     try:
         s = ev.series(study, "errors", **where)
     except MissingError as e:
         if "not recorded" in str(e):
-            return
+            return False
         raise
     w = s.times <= (s.times[-1] if until is None else until)
     ok = np.any(s.values[:, w] == 0, axis=1)
@@ -382,6 +383,7 @@ def formed(ev: Evidence, study: str, until: float | None = None, **where: Any) -
             f"premise failed: at {s.cell} the formation never forms{when} in {int((~ok).sum())} "
             f"of {ok.size} seed(s) (its error count never reaches 0)"
         )
+    return True
 
 
 def _cell(key: str, v: Any, d: float, p: float) -> dict[str, Any]:
@@ -706,18 +708,26 @@ def disturbed(s: Series, t_k: float) -> np.ndarray:
     return np.any(~(np.abs(after - before[:, None]) <= tol), axis=1)
 
 
-def _recoveries(s: Series, t_k: float, within: float | None) -> np.ndarray:
+def _recoveries(s: Series, t_k: float, within: float | None, settled: bool = False) -> np.ndarray:
+    """``(S,)`` per seed: the recovery time after T_k (:func:`recovery_time`), after the
+    premises. ``settled``: the formation is known to be in place before T_k (its error count
+    reached 0: :func:`formed`); otherwise — a metric with no error count, the separation's δ̄ —
+    the level of the last quarter before T_k must not have moved from the quarter before it
+    by more than the seed's own fluctuation there (half its range), else the recovery would
+    be measured against a level still changing."""
     r, before = recovery_time(s, t_k)
     if not np.any(s.times < t_k):
         raise NotTestableError(f"premise failed: no sample before T_k = {t_k:g} s")
-    # in place before T_k: the last quarter before T_k level with the one before it (paired)
     drift = steady(s, until=t_k) - steady(s, until=0.75 * t_k)
-    if excludes_zero(drift) != 0:
-        lo, hi = bootstrap_ci(drift)
+    _, half = _band(s, until=t_k)
+    excess = np.abs(drift) - half
+    if not settled and excludes_zero(excess) > 0:
+        lo, hi = bootstrap_ci(excess)
         raise NotTestableError(
             f"premise failed: at {s.cell} the formation is still settling at T_k = {t_k:g} s "
-            f"(the quarter before T_k minus the one before: {_mean(drift):+.3g}, 95 % "
-            f"interval [{lo:.3g}, {hi:.3g}])"
+            f"(the quarter before T_k minus the one before: {_mean(drift):+.3g}, beyond the "
+            f"seeds' own fluctuation by {_mean(excess):.3g}, 95 % interval [{lo:.3g}, "
+            f"{hi:.3g}])"
         )
     if not np.all(np.isfinite(r)):
         need = t_k + (within + rounding(within) if within else 0.0)
@@ -740,9 +750,9 @@ def recovers(study: str, within: float | None, metric: str, every_value: bool = 
         rows, values, worst = [], {}, None
         for x in vals:
             for k in ks:
-                formed(ev, study, t_k, **{key: x, "failure_fraction": k})
+                ok = formed(ev, study, t_k, **{key: x, "failure_fraction": k})
                 s = ev.series(study, metric, **{key: x, "failure_fraction": k})
-                r = _recoveries(s, t_k, within)
+                r = _recoveries(s, t_k, within, settled=ok)
                 values[s.cell] = r
                 rows.append(f"{key} {x:g}, K = {k:g}: {ms(r, ' s')}")
                 if worst is None or np.nanmean(np.where(np.isfinite(r), r, np.inf)) > np.mean(
@@ -775,14 +785,15 @@ def kd_moderate(study: str, metric: str = "error_fraction") -> Callable:
             raise MissingError(f"no moderate D (0 < D < 0.4) in this run of {study}")
         d = 0.2 if 0.2 in losses else losses[0]
         k = ks[len(ks) // 2]
-        for dd in (0.0, d):
-            formed(ev, study, t_k, **{key: v, "failure_fraction": k, "loss": dd})
+        ok = all(
+            formed(ev, study, t_k, **{key: v, "failure_fraction": k, "loss": dd}) for dd in (0.0, d)
+        )
         a = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": 0.0})
         b = ev.series(study, metric, **{key: v, "failure_fraction": k, "loss": d})
         verd, why = same_as(
             diff(b, steady(b), a, steady(a)), f"steady {metric} at D = {d:g} minus D = 0"
         )
-        ra, rb = _recoveries(a, t_k, None), _recoveries(b, t_k, None)
+        ra, rb = _recoveries(a, t_k, None, ok), _recoveries(b, t_k, None, ok)
         m = (
             f"K = {k:g}: steady {metric} {ms(steady(b))} at D = {d:g}, {ms(steady(a))} at "
             f"D = 0; recovery after T_k {ms(rb, ' s')} at D = {d:g}, {ms(ra, ' s')} at D = 0"
