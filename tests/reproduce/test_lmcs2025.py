@@ -126,6 +126,13 @@ def test_new_studies_of_the_contract():
     cells = {tuple(sorted(c.items())) for c in ar.experiment.grid}
     assert len(cells) == 3 and all(c["loss"] == c["noise"] == 0 for c in ar.experiment.grid)
     assert {c["healers"] for c in ar.experiment.grid} == {5, 9}
+    # the rows on P and on D + P per variant: their cells on fewer seeds
+    high = {(0.0, 0.0), (0.4, 10.0), (0.7, 10.0)}
+    for name, cells in (("attr-rescue-p", {(0.0, 0.0), (0.0, 10.0)}), ("attr-rescue-dp", high)):
+        st = s[name]
+        assert set(st.settings["variants"]) == set(ar.settings["variants"])
+        assert {(c["loss"], c["noise"]) for c in st.experiment.grid} == cells
+        assert len(st.experiment.grid) == 3 * len(cells) and st.experiment.seeds == 16
     assert s["attr-consensus"].settings["variants"]["artifact-platform"] == {"radius": 350.0}
     assert s["line-dp"].settings["claim_value"] == 10.0  # "stable [...] at 10m"
     assert s["rescue-p"].experiment.grid == {"loss": [0.0], "noise": [0.0, 1.0, 5.0, 10.0]}

@@ -1793,11 +1793,12 @@ CLAIMS: list[Claim] = [
 def attr_study(study: str) -> str | None:
     """The attribution study that reruns ``study``'s cells per variant (None: none):
     ``{family}-dp`` → ``attr-{family}``; ``{family}-k`` and ``-kd`` → ``attr-{family}-k``;
-    ``consensus`` → ``attr-consensus``; ``rescue`` → ``attr-rescue``."""
+    ``consensus`` → ``attr-consensus``; ``rescue``, ``rescue-p``, ``rescue-dp`` → ``attr-`` the
+    same."""
     if study == "consensus":
         return "attr-consensus"
-    if study == "rescue":  # the ideal cell (rescue-p and rescue-dp have no attribution)
-        return "attr-rescue"
+    if study in ("rescue", "rescue-p", "rescue-dp"):
+        return "attr-" + study
     fam, _, kind = study.partition("-")
     if fam not in ("v", "separation", "line", "circle"):
         return None

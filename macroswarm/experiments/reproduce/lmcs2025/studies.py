@@ -480,7 +480,30 @@ def _rescue_studies(preset: str, subset: str, backend: str) -> list[Study]:
                 CAPACITY["rescue"],
             )
         )
+        # the P and D + P rows per variant: the ideal cell, P = 10, the high D + P cells, on
+        # ATTR_RESCUE_SEEDS seeds (a quarter of the text's: 15 cells at 64 would cost as much
+        # as the whole rescue study again)
+        few = {**common, "seeds": min(common["seeds"], ATTR_RESCUE_SEEDS)}
+        for name, cells in (("attr-rescue-p", [ps[0], ps[-1]]), ("attr-rescue-dp", dps)):
+            pairs = [(0.0, c) for c in cells] if name == "attr-rescue-p" else cells
+            grid = [{"loss": d, "noise": q, **v} for v in variants.values() for d, q in pairs]
+            out.append(
+                Study(
+                    name,
+                    "rescue",
+                    "attr",
+                    None,
+                    Experiment("rescue", grid=grid, seed=0, **few),
+                    {**settings, "variants": variants},
+                    CAPACITY["rescue"],
+                )
+            )
     return out
+
+
+ATTR_RESCUE_SEEDS = 16
+"""Seeds per cell of ``attr-rescue-p`` and ``attr-rescue-dp`` (``attr-rescue``, the ideal
+cell the rows on it read, keeps the text's 64)."""
 
 
 RESCUE_DEFAULTS = {"max_speed": 5.5, "explorers": 50, "healers": 5, "alarms": 10}
@@ -541,6 +564,7 @@ def _rescue(preset: str, subset: str, backend: str) -> Study:
 
 __all__ = [
     "ATTR_CELLS",
+    "ATTR_RESCUE_SEEDS",
     "ATTR_TRANSIENT",
     "ATTR_CONSENSUS",
     "ATTR_K",
