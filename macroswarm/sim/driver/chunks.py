@@ -140,8 +140,11 @@ def _chunk(spec: tick.Spec, size: int) -> Callable[[World, SimState], Any]:
         if spec.plan.method == "dense" and s.links.idx.shape[2] == spec.plan.capacity:
             # the bitmasks the slots came from, carried from tick to tick (tick._dense_links)
             s = evolve(s, words=inbox.slot_words(jnp, s.links.idx, s.links.valid))
+        if spec.shard is not None:  # (the carry stays where the run placed it)
+            s = spec.shard.constrain(s)
         new, part = jax.lax.scan(sample_body, s, None, length=size)
-        return strong(evolve(new, words=None, flat=new.links.flat.astype(given))), part
+        new = strong(evolve(new, words=None, flat=new.links.flat.astype(given)))
+        return (new if spec.shard is None else spec.shard.constrain(new)), part
 
     return chunk
 

@@ -167,8 +167,8 @@ class Prepared:
 
 def group_bounds(sim: Simulation) -> list[tuple[int, int]]:
     """The replicas of each group a run runs at once (JAX; one group on numpy and with an
-    environment, whose arrays are the environment's own)."""
-    if sim.xp is np or sim.environment is not None:
+    environment, whose arrays are the environment's own, and sharded over JAX devices)."""
+    if sim.xp is np or sim.environment is not None or sim._layout is not None:
         return [(0, sim.replicas)]
     return groups.bounds(sim.replicas, groups.group_count(sim.replicas, sim.threads))
 
@@ -204,7 +204,10 @@ def prepare(sim: Simulation, req: Request) -> Prepared:
 
         use_jax_cache()  # compiled chunks persist across processes (MACROSWARM_JAX_CACHE=off)
         ensure_registered()
-        worlds, states = jax.device_put((worlds, states))
+        if sim._layout is None:
+            worlds, states = jax.device_put((worlds, states))
+        else:  # each leaf split over the devices (engine.sharding)
+            worlds, states = sim._layout.place((worlds, states))
     return Prepared(world, spans, worlds, states, spec, shapes, plan)
 
 

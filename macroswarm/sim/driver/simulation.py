@@ -40,6 +40,7 @@ import numpy as np
 
 from ...core import backend as _backend
 from ...engine import schedule as _schedule
+from ...engine import sharding as _sharding
 from ...engine.checks import (
     device_sensors,
     finite_float,
@@ -126,7 +127,19 @@ class Simulation:
             bit; a metric summed over the devices may differ in its last bits). None
             (default): one group per core this process may use; lowered to a count that
             divides the replicas into equal groups of two or more; 1: one batch. A run with an
-            environment is one batch.
+            environment, or sharded, is one batch.
+        shard: JAX only: spread one run over several JAX devices (GPUs, or host devices):
+            ``"replicas"`` splits the B axis evenly over them (data parallel: each replica's
+            computation stays on one device; B must be a multiple of the device count, and
+            two or more replicas per device keep the results bit for bit);
+            ``"devices"`` splits the N axis of the swarm (N must be a multiple of it): XLA's
+            partitioning (GSPMD) of the same jitted program, not a hand-written spatial halo
+            exchange — the neighbour gathers and the neighbour search read rows of other
+            devices, so XLA exchanges the gathered arrays every tick (communication grows with
+            N). None (default): one device, as before. See :mod:`macroswarm.engine.sharding`
+            and docs/howto/gpu.md for how far the results are identical to the unsharded run.
+        shard_devices: with ``shard``: how many of ``jax.devices()`` (the first ones), or a
+            list of JAX devices; None (default): all of them.
     """
 
     def __init__(
@@ -154,6 +167,8 @@ class Simulation:
         neighbour_search: str | None = None,
         adaptive_range: int | None = None,
         threads: int | None = None,
+        shard: str | None = None,
+        shard_devices: int | Sequence[Any] | None = None,
         always_on: str | Sequence[str] = (),
         runner: Runner | None = None,
     ) -> None:
@@ -210,6 +225,8 @@ class Simulation:
             None if adaptive_range is None else positive_int(adaptive_range, "adaptive_range")
         )
         self.threads = None if threads is None else positive_int(threads, "threads")
+        self.shard = shard
+        self._layout = _sharding.layout(shard, shard_devices, b, n, backend=backend)
         on = (always_on,) if isinstance(always_on, str) else tuple(always_on)
         unknown = sorted(set(on) - {"noise", "loss"})
         if unknown:
@@ -364,6 +381,7 @@ class Simulation:
                 "neighbour_search": self.neighbour_search,
                 **({"adaptive_range": self.adaptive_range} if self.adaptive_range else {}),
                 **({"threads": self.threads} if self.threads is not None else {}),
+                **({"shard": self._layout.config()} if self._layout is not None else {}),
                 "planar": self.planar,
             }
         )
@@ -442,6 +460,7 @@ class Simulation:
             environment=self.environment,
             h=h,
             all_fire=all_fire,
+            shard=self._layout,
             **kw,
         )
 
@@ -507,7 +526,10 @@ class Simulation:
         if self.xp is not np:
             import jax
 
-            world, state = jax.device_put((world, state))
+            if self._layout is None:
+                world, state = jax.device_put((world, state))
+            else:
+                world, state = self._layout.place((world, state))
         return world, state
 
     def step(self, world: World, state: SimState) -> SimState:

@@ -61,6 +61,8 @@ class Spec:
         plan: the neighbour-search plan (``"exact"`` on numpy).
         all_fire: every device fires in every tick (synchronous rounds at the tick rate, no
             failures, no ``until``): commits skip the per-device selection.
+        shard: where a compiled chunk keeps its state (a
+            :class:`~macroswarm.engine.sharding.Layout` over several JAX devices), or None.
     """
 
     program: Callable[[], Any]
@@ -82,6 +84,7 @@ class Spec:
     all_fire: bool = False
     p: float = 0.5
     noise_model: str = "pair"
+    shard: Any = None
 
 
 def make_env(
@@ -323,13 +326,11 @@ def sample(spec: Spec, xp: Any, w: World, s: SimState, rec: dict) -> dict[str, A
     t = s.tick * spec.dt
     outputs = {k: rec[k] for k in spec.record}
     env = spec.environment.frame(xp, w.env, s.env, t) if spec.environment is not None else {}
+    seen = (s.motion.pos, s.motion.vel, rec["alive"], outputs, env)
+    if spec.shard is not None and spec.metrics:  # (each metric reduces the whole swarm)
+        seen = spec.shard.whole(seen)
     frame = Frame(
-        positions=s.motion.pos,
-        velocity=s.motion.vel,
-        alive=rec["alive"],
-        outputs=outputs,
-        env=env,
-        time=t,
+        positions=seen[0], velocity=seen[1], alive=seen[2], outputs=seen[3], env=seen[4], time=t
     )
     metrics = {}
     for name, fn in spec.metrics.items():
