@@ -126,6 +126,13 @@ def test_new_studies_of_the_contract():
     cells = {tuple(sorted(c.items())) for c in ar.experiment.grid}
     assert len(cells) == 3 and all(c["loss"] == c["noise"] == 0 for c in ar.experiment.grid)
     assert {c["healers"] for c in ar.experiment.grid} == {5, 9}
+    # the sizes per variant: every size under each of the formation's variants
+    for fam in ("v", "line", "circle"):
+        az = s[f"attr-sizes-{fam}"]
+        assert {c["size"] for c in az.experiment.grid} == set(
+            s[f"sizes-{fam}"].experiment.grid["size"]
+        )
+        assert set(az.settings["variants"]) == set(s[f"attr-{fam}"].settings["variants"])
     # the rows on P and on D + P per variant: their cells on fewer seeds
     high = {(0.0, 0.0), (0.4, 10.0), (0.7, 10.0)}
     for name, cells in (("attr-rescue-p", {(0.0, 0.0), (0.0, 10.0)}), ("attr-rescue-dp", high)):

@@ -1793,11 +1793,11 @@ CLAIMS: list[Claim] = [
 def attr_study(study: str) -> str | None:
     """The attribution study that reruns ``study``'s cells per variant (None: none):
     ``{family}-dp`` → ``attr-{family}``; ``{family}-k`` and ``-kd`` → ``attr-{family}-k``;
-    ``consensus`` → ``attr-consensus``; ``rescue``, ``rescue-p``, ``rescue-dp`` → ``attr-`` the
-    same."""
+    ``consensus`` → ``attr-consensus``; ``rescue``, ``rescue-p``, ``rescue-dp`` and
+    ``sizes-{v,line,circle}`` → ``attr-`` the same."""
     if study == "consensus":
         return "attr-consensus"
-    if study in ("rescue", "rescue-p", "rescue-dp"):
+    if study in ("rescue", "rescue-p", "rescue-dp", "sizes-v", "sizes-line", "sizes-circle"):
         return "attr-" + study
     fam, _, kind = study.partition("-")
     if fam not in ("v", "separation", "line", "circle"):

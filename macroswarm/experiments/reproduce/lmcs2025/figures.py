@@ -274,8 +274,7 @@ def _attr(ds: Dataset, st: Study, folder: Path) -> dict[str, str]:
     variants = st.settings.get("variants", {})
     m = next((x for x in ATTR_METRIC if _has(ds, x)), None)
     rows = _rows(ds, m) if m else []
-    sk = st.shape_key
-    shape = [sk] if sk and rows and len({r.get(sk) for r in rows}) > 1 else []
+    shape = [k for k in (st.shape_key, "size") if k and rows and len({r.get(k) for r in rows}) > 1]
     keys = [k for k in (*shape, "failure_fraction", "loss", "noise") if rows and k in rows[0]]
     cells = sorted({tuple(r[k] for k in keys) for r in rows})
     names = {"failure_fraction": "K", "loss": "D", "noise": "P", **{k: k for k in shape}}

@@ -233,6 +233,32 @@ def studies(preset: str = "paper", subset: str = "full", backend: str = "jax") -
                 CAPACITY[f"sizes-{family}"],
             )
         )
+        if preset == "paper" and subset != "quick":  # the sizes per attribution variant
+            allv = attr_variants(family, {"approach": "proportional", **sb})
+            names = [n for n in ATTR_VARIANTS if n in allv][: 2 if subset == "tiny" else None]
+            grid = _unique([{"size": z, **allv[n]} for n in names for z in sizes])
+            out.append(
+                Study(
+                    f"attr-sizes-{family}",
+                    "sizes",
+                    "attr",
+                    k,
+                    Experiment(
+                        scenario,
+                        grid=grid,
+                        base=sb,
+                        seeds=seeds,
+                        duration=duration,
+                        backend=backend,
+                    ),
+                    {
+                        "shape": family,
+                        "values": [values[1]],
+                        "variants": {n: allv[n] for n in names},
+                    },
+                    "all",
+                )
+            )
     base, duration, seeds = _platform(preset, "consensus", subset)
     if preset == "artifact" and subset != "tiny":
         duration = 500.0 if subset == "full" else duration / 2
