@@ -40,12 +40,12 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from ... import __version__
+from ...engine.jax_cache import use_jax_cache
 from ...files import OutputError, Staging, check_target, symlink_loop, write_json
 from ...scenarios import RUN_SETTINGS, Scenario, find, source
 from ...scenarios._template import DT
 from ...sim.recording.metric_file import last_values
 from ...sim.recording.recorder import chunk_plan, sample_bytes
-from ...engine.jax_cache import use_jax_cache
 from .progress import run_with_progress
 
 if TYPE_CHECKING:
