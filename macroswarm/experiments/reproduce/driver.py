@@ -204,31 +204,12 @@ def reproduce(
     by_name = {s.name: d for s, d in zip(order, done, strict=True)}
     summaries: dict[str, Any] = {s.name: by_name[s.name] for s in sts}
     run_s = time.perf_counter() - t0
-    files: dict[str, str] = {}
-    if figures:
-        from .lmcs2025.figures import draw_all
-
-        files = draw_all(out, sts)
-    ev = Evidence.from_folder(out, [s.name for s in sts])
-    header = _header(paper, preset, subset, sts)
     # elapsed, not the studies' walls summed (studies overlap when batches run at once)
-    header["simulation wall time"] = (
+    wall = (
         f"{run_s:.0f} s elapsed this run "
         f"({sum(s['skipped'] for s in summaries.values())} cells done before)"
     )
-    rel = {k: str(Path(v).relative_to(out)) for k, v in files.items()}
-    findings = write_report(out / "report.md", ev, context_of(sts), header, rel)
-    _side_by_side(out, preset)
-    return {
-        "out": str(out),
-        "studies": summaries,
-        "failed": {k: v["failed"] for k, v in summaries.items() if v["failed"]},
-        "figures": files,
-        "findings": {c.id: f.verdict for c, f in findings},
-        "report": str(out / "report.md"),
-        "wall_s": round(time.perf_counter() - t0, 3),
-        "run_s": round(run_s, 3),
-    }
+    return _finish(paper, preset, subset, out, sts, figures, summaries, wall, {}, t0, run_s)
 
 
 def _report_only(
@@ -253,33 +234,54 @@ def _report_only(
         summaries[s.name] = {"cells": len(keys), "done": n, "skipped": n, "failed": {}}
         if n < len(keys):
             missing.append(f"{s.name} {n}/{len(keys)}")
+    n_done = sum(v["done"] for v in summaries.values())
+    n_all = sum(v["cells"] for v in summaries.values())
+    wall = "— (a report of the finished cells; nothing was run)"
+    extra = {}
+    if missing:
+        extra["partial"] = (
+            f"**{n_done} of {n_all} cells finished**; the rows that read an unfinished study's "
+            f"missing cells are `not testable` — unfinished: {', '.join(missing)}"
+        )
+    return _finish(paper, preset, subset, out, sts, figures, summaries, wall, extra, t0, 0.0)
+
+
+def _finish(
+    paper: str,
+    preset: str,
+    subset: str,
+    out: Path,
+    sts: list[Study],
+    figures: bool,
+    summaries: dict[str, Any],
+    wall: str,
+    extra: dict[str, str],
+    t0: float,
+    run_s: float,
+) -> dict[str, Any]:
+    """The figures, ``report.md`` (its header with the simulation wall time ``wall`` and the
+    ``extra`` lines), the side-by-side table, and the summary :func:`reproduce` returns."""
     files: dict[str, str] = {}
     if figures:
         from .lmcs2025.figures import draw_all
 
         files = draw_all(out, sts)
     ev = Evidence.from_folder(out, [s.name for s in sts])
-    n_done = sum(v["done"] for v in summaries.values())
-    n_all = sum(v["cells"] for v in summaries.values())
     header = _header(paper, preset, subset, sts)
-    header["simulation wall time"] = "— (a report of the finished cells; nothing was run)"
-    if missing:
-        header["partial"] = (
-            f"**{n_done} of {n_all} cells finished**; the rows that read an unfinished study's "
-            f"missing cells are `not testable` — unfinished: {', '.join(missing)}"
-        )
+    header["simulation wall time"] = wall
+    header.update(extra)
     rel = {k: str(Path(v).relative_to(out)) for k, v in files.items()}
     findings = write_report(out / "report.md", ev, context_of(sts), header, rel)
     _side_by_side(out, preset)
     return {
         "out": str(out),
         "studies": summaries,
-        "failed": {},
+        "failed": {k: v["failed"] for k, v in summaries.items() if v["failed"]},
         "figures": files,
         "findings": {c.id: f.verdict for c, f in findings},
         "report": str(out / "report.md"),
         "wall_s": round(time.perf_counter() - t0, 3),
-        "run_s": 0.0,
+        "run_s": round(run_s, 3),
     }
 
 

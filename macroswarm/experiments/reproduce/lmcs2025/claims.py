@@ -555,6 +555,33 @@ def shape_trend(study: str, metric: str, faster_when: str, deviation: bool = Fal
     return check
 
 
+def _steady_targets(
+    ev: Evidence,
+    study: str,
+    key: str,
+    present: list,
+    metric: str,
+    target: Callable[[Any], float],
+    tol: Callable[[Any], float | None],
+    show: Callable[[Any, np.ndarray], str],
+) -> tuple[list[str], tuple[str, str], dict]:
+    """The ideal cell of every shape value ``x`` of ``present``: its steady ``metric`` against
+    the paper's ``target(x)`` ± ``tol(x)`` (None: its rounding, :func:`against_paper`).
+    Returns the rows (``show(x, steady)`` each), (verdict, why) — holds when every value
+    holds — and the per-seed values per cell."""
+    rows, values, verdicts, whys = [], {}, [], []
+    for x in present:
+        s = ev.series(study, metric, **_cell(key, x, 0.0, 0.0))
+        a = steady(s)
+        verd, why = against_paper(a, target(x), None, tol(x))
+        verdicts.append(verd)
+        whys.append(f"{key} {x:g}: {why}")
+        rows.append(f"{key} {x:g}: {show(x, a)}")
+        values[s.cell] = a
+    verdict = HOLDS if all(v == HOLDS for v in verdicts) else DIFFERS
+    return rows, (verdict, " ".join(whys)), values
+
+
 def v_target(study: str = "v-dp") -> Callable:
     """ "consistent achievement of the target angle across various scenarios": in the ideal
     cell of every V angle of the run, the steady α (°) against the angle the V's parameter
@@ -570,18 +597,15 @@ def v_target(study: str = "v-dp") -> Callable:
         present = [x for x in vals if x in ev.values_of(study, key)]
         if not present:
             raise MissingError(f"no V angle of {vals} in this run of {study}")
-        rows, values, verdicts, whys = [], {}, [], []
-        for x in present:
-            s = ev.series(study, "alpha", **_cell(key, x, 0.0, 0.0))
-            a = steady(s)
-            target = x / 2 if key == "sweep" else (180.0 - x) / 2
-            verd, why = against_paper(a, target, None, rounding(x) / 2)
-            verdicts.append(verd)
-            whys.append(f"{key} {x:g}: {why}")
-            rows.append(f"{key} {x:g}: α {ms(a, '°')} (target {target:g}°)")
-            values[s.cell] = a
-        verdict = HOLDS if all(v == HOLDS for v in verdicts) else DIFFERS
-        return _f("steady α, ideal: " + "; ".join(rows), (verdict, " ".join(whys)), values)
+
+        def target(x: float) -> float:
+            return x / 2 if key == "sweep" else (180.0 - x) / 2
+
+        rows, verdict_why, values = _steady_targets(
+            ev, study, key, present, "alpha", target, lambda x: rounding(x) / 2,
+            lambda x, a: f"α {ms(a, '°')} (target {target(x):g}°)",
+        )  # fmt: skip
+        return _f("steady α, ideal: " + "; ".join(rows), verdict_why, values)
 
     return check
 
@@ -597,17 +621,11 @@ def sep_ideal(study: str = "separation-dp") -> Callable:
         present = ev.values_of(study, key)
         if not present:
             raise MissingError(f"no separation distance in this run of {study}")
-        rows, values, verdicts, whys = [], {}, [], []
-        for x in present:
-            s = ev.series(study, "delta", **_cell(key, x, 0.0, 0.0))
-            d = steady(s)
-            verd, why = against_paper(d, float(x), None)
-            verdicts.append(verd)
-            whys.append(f"{key} {x:g}: {why}")
-            rows.append(f"{key} {x:g}: δ̄ {ms(d, ' m')}")
-            values[s.cell] = d
-        verdict = HOLDS if all(v == HOLDS for v in verdicts) else DIFFERS
-        return _f("steady δ̄, ideal: " + "; ".join(rows), (verdict, " ".join(whys)), values)
+        rows, verdict_why, values = _steady_targets(
+            ev, study, key, present, "delta", float, lambda x: None,
+            lambda x, d: f"δ̄ {ms(d, ' m')}",
+        )  # fmt: skip
+        return _f("steady δ̄, ideal: " + "; ".join(rows), verdict_why, values)
 
     return check
 
