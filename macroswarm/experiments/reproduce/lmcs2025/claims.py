@@ -1311,13 +1311,13 @@ def rescue_p(ev: Evidence, ctx: dict) -> Finding:
         raise MissingError("no P > 0 in this run of rescue-p")
     a = ev.series("rescue-p", "intra_team_distance", loss=0.0, noise=0.0)
     ta = _intra_time(a)
+    pa, ba = mean_convergence(a, 0)
+    _settles(pa, a)
     rows, values, bad = [], {a.cell: ta}, []
     for p in ps:
         b = ev.series("rescue-p", "intra_team_distance", loss=0.0, noise=p)
         tb = _intra_time(b)
         values[b.cell] = tb
-        pa, ba = mean_convergence(a, 0)
-        _settles(pa, a)
         pb, bb = mean_convergence(b, 1)
         lo, hi = _q(bb - ba)
         dt = _dt(a)
@@ -1350,16 +1350,16 @@ def rescue_dp(ev: Evidence, ctx: dict) -> Finding:
     (better)``, and an interval that includes 1 (no rise resolved) cannot show a doubling."""
     a = ev.series("rescue-dp", "intra_team_distance", loss=0.0, noise=0.0)
     ta = _intra_time(a)
+    pa, ba = mean_convergence(a, 0)
     rows, values, verdicts = [], {a.cell: ta}, []
     for d, p in ((0.4, 10.0), (0.7, 10.0)):
         try:
             b = ev.series("rescue-dp", "intra_team_distance", loss=d, noise=p)
         except MissingError:
             continue
+        _settles(pa, a)
         tb = _intra_time(b)
         values[b.cell] = tb
-        pa, ba = mean_convergence(a, 0)
-        _settles(pa, a)
         pb, bb = mean_convergence(b, 1)
         floor = max(_dt(a), 1e-9)
         lo, hi = _q(bb / np.maximum(ba, floor))
