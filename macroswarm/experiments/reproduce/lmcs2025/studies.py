@@ -493,25 +493,15 @@ def _rescue_studies(preset: str, subset: str, backend: str) -> list[Study]:
         # parameters select its cell
         own = {k: base.get(k, RESCUE_DEFAULTS[k]) for k in RESCUE_DEFAULTS}
         variants = {n: {**own, **RESCUE_VARIANTS[n]} for n in names}
-        grid = [{"loss": 0.0, "noise": 0.0, **v} for v in variants.values()]
-        a_exp = Experiment("rescue", grid=grid, seed=0, **common)
-        out.append(
-            Study(
-                "attr-rescue",
-                "rescue",
-                "attr",
-                None,
-                a_exp,
-                {**settings, "variants": variants},
-                CAPACITY["rescue"],
-            )
-        )
-        # the P and D + P rows per variant: the ideal cell, P = 10, the high D + P cells, on
-        # ATTR_RESCUE_SEEDS seeds (a quarter of the text's: 15 cells at 64 would cost as much
-        # as the whole rescue study again)
-        few = {**common, "seeds": min(common["seeds"], ATTR_RESCUE_SEEDS)}
-        for name, cells in (("attr-rescue-p", [ps[0], ps[-1]]), ("attr-rescue-dp", dps)):
-            pairs = [(0.0, c) for c in cells] if name == "attr-rescue-p" else cells
+        # the ideal cell on the text's seeds (the rows on it); the P and D + P rows' cells (the
+        # ideal one, the largest P, the high D + P) on ATTR_RESCUE_SEEDS (a quarter of the
+        # text's: 15 cells at 64 would cost as much as the whole rescue study again)
+        few = min(common["seeds"], ATTR_RESCUE_SEEDS)
+        for name, pairs, seeds in (
+            ("attr-rescue", [(0.0, 0.0)], common["seeds"]),
+            ("attr-rescue-p", [(0.0, ps[0]), (0.0, ps[-1])], few),
+            ("attr-rescue-dp", dps, few),
+        ):
             grid = [{"loss": d, "noise": q, **v} for v in variants.values() for d, q in pairs]
             out.append(
                 Study(
@@ -519,7 +509,7 @@ def _rescue_studies(preset: str, subset: str, backend: str) -> list[Study]:
                     "rescue",
                     "attr",
                     None,
-                    Experiment("rescue", grid=grid, seed=0, **few),
+                    Experiment("rescue", grid=grid, seed=0, **{**common, "seeds": seeds}),
                     {**settings, "variants": variants},
                     CAPACITY["rescue"],
                 )
