@@ -93,10 +93,7 @@ class Layout:
         """Inside a jitted function: ``tree`` kept sharded as :meth:`place` puts it."""
         import jax
 
-        return jax.tree_util.tree_map_with_path(
-            lambda p, a: jax.lax.with_sharding_constraint(a, self.sharding(p, tuple(a.shape))),
-            tree,
-        )
+        return jax.lax.with_sharding_constraint(tree, self.shardings(tree))
 
     def whole(self, tree: Any) -> Any:
         """Inside a jitted function: ``tree`` whole on every device where :attr:`mode` is
