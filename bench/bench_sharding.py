@@ -32,29 +32,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-RADIUS = 20.0
-"""The swarm's range, m: on a lattice of step 10 m, about 12 devices in range."""
-
 
 def build(n: int, b: int, shard: str | None, d: int, search: str | None) -> Any:
-    """The Vicsek swarm of about ``n`` devices, ``b`` replicas, sharded over ``d`` devices."""
-    import numpy as np
+    """The Vicsek swarm of about ``n`` devices, ``b`` replicas (``bench_moving.py``'s),
+    sharded over ``d`` devices."""
+    from bench_moving import build as vicsek
 
-    from macroswarm.scenarios.swarm_vicsek import program_of
-    from macroswarm.sim import Simulation
-    from macroswarm.sim.world import deployments
-    from macroswarm.swarm import OneHopNeighbourhood
-
-    side = max(1, int(round(np.sqrt(n))))
-    end = ((side - 1) * 10.0, (-(-n // side) - 1) * 10.0)
-    return Simulation(
-        program_of(OneHopNeighbourhood(), 0.3, 0.1, 1.0),
-        deployments.grid((0.0, 0.0), end, 10.0, 2.0),
-        replicas=b,
-        seed=0,
-        radius=RADIUS,
-        max_speed=1.0,
-        backend="jax",
+    return vicsek("vicsek", n, b).replace(
         threads=1,
         neighbour_search=search,
         shard=shard,
