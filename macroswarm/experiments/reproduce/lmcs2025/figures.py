@@ -113,19 +113,28 @@ def _lines(ax: Any, rows: list[dict[str, Any]], label: Callable[[dict], str]) ->
         ax.fill_between(r["times"], *std_band(r), color=colour, alpha=0.2, lw=0)
 
 
+PANELS_PER_ROW = 4
+"""The most panels a figure puts side by side before starting another row."""
+
+
 def _panels(
     title: str,
     metric: str,
     panels: list[tuple[str, list[dict[str, Any]], Callable[[dict], str]]],
     vline: float | None = None,
 ) -> Any:
-    """A figure of ``panels`` (title, rows, label) side by side; None when every one is empty."""
+    """A figure of ``panels`` (title, rows, label) side by side, :data:`PANELS_PER_ROW` to a
+    row; None when every one is empty."""
     panels = [p for p in panels if p[1]]
     if not panels:
         return None
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.6), squeeze=False)
-    for ax, (sub, rows, label) in zip(axes[0], panels, strict=True):
+    cols = min(len(panels), PANELS_PER_ROW)
+    nrows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols, 3.6 * nrows), squeeze=False)
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    for ax, (sub, rows, label) in zip(axes.flat, panels, strict=False):
         _lines(ax, rows, label)
         if vline is not None:
             ax.axvline(vline, color="k", lw=0.8, ls="--")
