@@ -736,17 +736,17 @@ def _recoveries(s: Series, t_k: float, within: float | None, settled: bool = Fal
     r, before = recovery_time(s, t_k)
     if not np.any(s.times < t_k):
         raise NotTestableError(f"premise failed: no sample before T_k = {t_k:g} s")
-    drift = steady(s, until=t_k) - steady(s, until=0.75 * t_k)
-    _, half = _band(s, until=t_k)
-    excess = np.abs(drift) - half
-    if not settled and excludes_zero(excess) > 0:
-        lo, hi = bootstrap_ci(excess)
-        raise NotTestableError(
-            f"premise failed: at {s.cell} the formation is still settling at T_k = {t_k:g} s "
-            f"(the quarter before T_k minus the one before: {_mean(drift):+.3g}, beyond the "
-            f"seeds' own fluctuation by {_mean(excess):.3g}, 95 % interval [{lo:.3g}, "
-            f"{hi:.3g}])"
-        )
+    if not settled:
+        drift = steady(s, until=t_k) - steady(s, until=0.75 * t_k)
+        excess = np.abs(drift) - _band(s, until=t_k)[1]
+        if excludes_zero(excess) > 0:
+            lo, hi = bootstrap_ci(excess)
+            raise NotTestableError(
+                f"premise failed: at {s.cell} the formation is still settling at T_k = "
+                f"{t_k:g} s (the quarter before T_k minus the one before: {_mean(drift):+.3g}, "
+                f"beyond the seeds' own fluctuation by {_mean(excess):.3g}, 95 % interval "
+                f"[{lo:.3g}, {hi:.3g}])"
+            )
     if not np.all(np.isfinite(r)):
         need = t_k + (within + rounding(within) if within else 0.0)
         observable(float(s.times[-1]), need, "T_k + the paper's recovery time")
