@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
+from contextlib import nullcontext
 from typing import Any
 
 
@@ -65,3 +66,14 @@ class JitCache:
 
     def clear(self) -> None:
         self._fns.clear()
+
+
+def stage(xp: Any, name: str) -> Any:
+    """A context naming the operations traced inside it ``name`` (``jax.named_scope``) on
+    JAX, so that a profile of a compiled tick attributes its kernels to the tick's stages
+    (``bench/profile_tick.py``); nothing on numpy."""
+    if getattr(xp, "__name__", "") == "numpy":
+        return nullcontext()
+    import jax
+
+    return jax.named_scope(name)
