@@ -85,7 +85,7 @@ def test_numpy_and_jax_agree() -> None:
     assert jx.stats["delivered"] == ref.stats["delivered"]
 
 
-@pytest.mark.parametrize("method", ["cells", "dense"])
+@pytest.mark.parametrize("method", ["cells", "dense", "verlet"])
 def test_jax_overflow_grows_the_capacity_and_matches_numpy(method: str) -> None:
     pytest.importorskip("jax")
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from ...engine import inbox
 from ...engine.jit import JitCache
-from ..world.search import SearchPlan, pad_slots
+from ..world.search import SearchPlan, pad_slots, verlet
 from . import tick
 from .state import SimState, World, evolve
 
@@ -82,7 +82,7 @@ def run_jax(
             return new, jax.tree_util.tree_map(np.asarray, part), spec
         needed = int(np.asarray(new.links.maxdeg)) + 1
         seen = None
-        if spec.plan.method == "cells":  # size the candidates and the slots for the end too
+        if spec.plan.method in ("cells", "verlet"):  # size the candidates and slots for the end
             ranges = np.asarray(new.links.ranges) if spec.plan.adapt else None
             seen = (
                 np.asarray(new.motion.pos),
@@ -101,7 +101,7 @@ def run_jax(
             )
         if on_event is not None:
             what = f"neighbour capacity {spec.plan.capacity} → {plan.capacity}"
-            if plan.method == "cells" and plan.candidates != spec.plan.candidates:
+            if plan.candidates != spec.plan.candidates:
                 old, to = (
                     "/".join(map(str, spec.plan.candidates)),
                     "/".join(map(str, plan.candidates)),
@@ -140,10 +140,14 @@ def _chunk(spec: tick.Spec, size: int) -> Callable[[World, SimState], Any]:
         if spec.plan.method == "dense" and s.links.idx.shape[2] == spec.plan.capacity:
             # the bitmasks the slots came from, carried from tick to tick (tick._dense_links)
             s = evolve(s, words=inbox.slot_words(jnp, s.links.idx, s.links.valid))
+        if spec.plan.method == "verlet" and s.links.idx.shape[2] == spec.plan.capacity:
+            # the list the ticks read, kept from tick to tick (tick.links; built here once)
+            kept, over = verlet.fresh_list(s.motion.pos, w.radius, s.links.alive, spec.plan)
+            s = evolve(s, kept=kept, overflow=s.links.overflow | over)
         if spec.shard is not None:  # (the carry stays where the run placed it)
             s = spec.shard.constrain(s)
         new, part = jax.lax.scan(sample_body, s, None, length=size)
-        new = strong(evolve(new, words=None, flat=new.links.flat.astype(given)))
+        new = strong(evolve(new, words=None, kept=None, flat=new.links.flat.astype(given)))
         return (new if spec.shard is None else spec.shard.constrain(new)), part
 
     return chunk
@@ -195,6 +199,8 @@ def widest(plans: list[SearchPlan]) -> SearchPlan:
     if any(p != out for p in plans) and out.candidates:
         cands = [p.candidates for p in plans if len(p.candidates) == len(out.candidates)]
         out = _replace(out, candidates=tuple(int(max(c)) for c in zip(*cands, strict=True)))
+    if any(p.listed > out.listed for p in plans):  # ("verlet": the longest list)
+        out = _replace(out, listed=max(p.listed for p in plans))
     return out
 
 

@@ -114,8 +114,12 @@ class Simulation:
         capacity: neighbour slots per device, self included (default: from the initial
             topology with headroom, grown on overflow). Pin it to compare runs of different
             batches slot for slot.
-        neighbour_search: JAX only: ``"dense"`` (all pairs per replica) or ``"cells"`` (a cell
-            grid); default dense up to 512 devices.
+        neighbour_search: JAX only: ``"dense"`` (all pairs per replica), ``"cells"`` (a cell
+            grid, searched every tick) or ``"verlet"`` (lists of the devices within the range
+            plus a skin, built by the cell grid and kept while nobody moved more than half the
+            skin: :mod:`macroswarm.sim.world.search.verlet`); default dense up to 512
+            devices, else verlet where a list lasts a few ticks at ``max_speed`` and cells
+            where it would not. The same neighbours, bit for bit, whichever is used.
         adaptive_range: transmit power control: a device with more than this many devices
             within ``radius`` lowers its own range toward that many, and a link needs each end
             within the other's range (:mod:`macroswarm.sim.world.search.ranges`). None (default):
@@ -216,9 +220,10 @@ class Simulation:
         if self.xp is not np:
             ensure_registered()
         self.capacity = None if capacity is None else positive_int(capacity, "capacity")
-        if neighbour_search not in (None, "dense", "cells"):
+        if neighbour_search not in (None, "dense", "cells", "verlet"):
             raise ValueError(
-                f"neighbour_search must be 'dense', 'cells' or None, got {neighbour_search!r}"
+                "neighbour_search must be 'dense', 'cells', 'verlet' or None, got "
+                f"{neighbour_search!r}"
             )
         self.neighbour_search = neighbour_search
         self.adaptive_range = (
@@ -486,6 +491,8 @@ class Simulation:
             self.capacity,
             self.neighbour_search,
             self.adaptive_range,
+            self.max_speed.tobytes(),  # (the verlet skin follows the top speed per tick)
+            self.dt,
         )
 
         def plan() -> search.SearchPlan:
@@ -504,6 +511,7 @@ class Simulation:
                 self.neighbour_search,
                 self.adaptive_range or 0,
                 ranges,
+                step=float(np.max(self.max_speed)) * self.dt,
             )[0]
 
         return self._remembered("plan", key, plan)

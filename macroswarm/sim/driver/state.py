@@ -129,6 +129,9 @@ class Links:
         words: ``(B, N, W)`` uint64, the neighbour bitmasks ``idx`` / ``valid`` were picked
             from (JAX dense search, inside a compiled chunk only; None elsewhere): the next
             tick compares its bitmasks with these rather than rebuilding them from the slots.
+        kept: the ``"verlet"`` search's list kept over ticks
+            (:class:`~macroswarm.sim.world.search.verlet.KeptList`; inside a compiled chunk
+            only, None elsewhere: a chunk builds it at its first tick).
     """
 
     alive: Any
@@ -141,6 +144,7 @@ class Links:
     maxdeg: Any
     ranges: Any
     words: Any = None
+    kept: Any = None
 
 
 @pytree
@@ -244,7 +248,7 @@ def _replaced(obj: Any, changes: dict[str, Any]) -> Any:
 
 def make_state(tick: Any, env: dict[str, Any], **fields_: Any) -> SimState:
     """A :class:`SimState` from the flat fields of its parts (every field given; ``words``
-    may be left out)."""
+    and ``kept`` may be left out)."""
     parts = {
         part: cls(**{f.name: fields_.pop(f.name) for f in fields(cls) if f.name in fields_})
         for part, cls in PARTS.items()

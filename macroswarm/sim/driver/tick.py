@@ -33,11 +33,12 @@ from ...engine import inbox
 from ...engine import schedule as _schedule
 from ...engine.commit import commit
 from ...engine.env import round_env
+from ...engine.jit import stage
 from ...engine.platform import aggregate
 from ...metrics.frame import Frame
 from ..world import faults, kinematics, perception
 from ..world.environment import Environment
-from ..world.search import SearchPlan, dense_jax, search
+from ..world.search import SearchPlan, dense_jax, search, verlet
 from ..world.search.ranges import next_ranges
 from .state import SimState, World, evolve
 
@@ -134,7 +135,8 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
     slots (``s.links``: ``idx``, ``valid``, ``edge``); and the ring indices ``flat`` and
     ``fresh`` of what each device reads. With a fixed capacity (JAX) also the overflow
     bookkeeping; with the dense search the previous slots and arrival ticks are kept when no
-    replica's topology changed (:func:`_dense_links`). Returns the changed fields (of
+    replica's topology changed (:func:`_dense_links`); with the ``"verlet"`` search the list
+    kept in ``s.links.kept`` is read (and rebuilt when stale). Returns the changed fields (of
     :class:`~.state.Links`).
     """
     t = i * spec.dt
@@ -152,8 +154,17 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
             )
             if s.links.words is not None:
                 out["words"] = words
+        elif spec.plan.method == "verlet" and s.links.kept is not None:
+            with stage(xp, "search"):
+                idx, valid, overflow, degree, edge, kept = verlet.kept_slots(
+                    s.links.kept, pos, w.radius, alive, spec.plan,
+                    s.links.idx, s.links.valid, s.links.edge, inbox.NEVER, ranges,
+                )  # fmt: skip
+            out["kept"] = kept
+            degree = xp.max(degree)
         else:
-            idx, valid, overflow, degree = search(pos, w.radius, alive, spec.plan, ranges)
+            with stage(xp, "search"):
+                idx, valid, overflow, degree = search(pos, w.radius, alive, spec.plan, ranges)
         out["overflow"] = s.links.overflow | overflow
         # the degree is only trustworthy up to the first overflow (a truncated topology makes
         # the rest of the chunk wrong): the re-allocation sizes itself on that tick's degree
@@ -161,8 +172,10 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
             s.links.overflow.any(), s.links.maxdeg, xp.maximum(s.links.maxdeg, degree)
         )
     if edge is None:
-        edge = inbox.carry_edges(xp, s.links.idx, s.links.valid, s.links.edge, idx, valid)
-    flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age, flat)
+        with stage(xp, "carry"):
+            edge = inbox.carry_edges(xp, s.links.idx, s.links.valid, s.links.edge, idx, valid)
+    with stage(xp, "reading"):
+        flat, fresh = inbox.reading(xp, edge, idx, valid, i, spec.h, w.max_age, flat)
     out.update(idx=idx, valid=valid, edge=edge, flat=flat, fresh=fresh)
     if spec.plan.adapt:  # the ranges of the next tick, from this one's degrees
         if deg is None:
@@ -241,10 +254,12 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
     fire = due & alive & (s.clock.next < w.until)
 
     # 3.-4. perception and the platform round (evaluate, check, split, commit where fired)
-    env, sensors = make_env(spec, xp, w, s, alive, idx, valid, box)
+    with stage(xp, "perception"):
+        env, sensors = make_env(spec, xp, w, s, alive, idx, valid, box)
     pos = s.motion.pos
     fired = None if spec.all_fire else fire  # None: fire is all true (no (B, N) selections)
-    r = aggregate(spec.program, env, state, fire=fired)
+    with stage(xp, "round"):
+        r = aggregate(spec.program, env, state, fire=fired)
     vel = r.velocity
     goal = s.motion.goal
     nonfinite, bad_tick, bad = s.counters.nonfinite, s.counters.bad_tick, s.counters.bad
@@ -268,10 +283,13 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
 
     # 5. network
     lossless = spec.h == 1 and not spec.loss
-    ring = inbox.write_ring(xp, s.memory.ring, r.export, i % spec.h, fired if lossless else None)
-    edge, sent, delivered = inbox.deliver(  # fired None: no gather of the senders' flags
-        xp, s.links.edge, idx, valid, fired, i, w.seeds, w.ids, w.loss if spec.loss else None
-    )
+    with stage(xp, "network"):
+        ring = inbox.write_ring(
+            xp, s.memory.ring, r.export, i % spec.h, fired if lossless else None
+        )
+        edge, sent, delivered = inbox.deliver(  # fired None: no gather of the senders' flags
+            xp, s.links.edge, idx, valid, fired, i, w.seeds, w.ids, w.loss if spec.loss else None
+        )
 
     # 6. actuation, and the next tick's network
     ok = kinematics.valid_goal(xp, spec.actuation, last, t, w.period, spec.dt) & alive
@@ -304,7 +322,8 @@ def step(spec: Spec, xp: Any, w: World, s: SimState) -> tuple[SimState, dict[str
     # the next tick's network, from the positions it will start at: computed here so that it
     # reaches that tick as loop-carried arrays (XLA would otherwise fuse the neighbour search
     # into every consumer of the slots and recompute it per element)
-    new = evolve(new, **links(spec, xp, w, evolve(s, edge=edge), i + 1, pos2))
+    with stage(xp, "links"):
+        new = evolve(new, **links(spec, xp, w, evolve(s, edge=edge), i + 1, pos2))
     values = {
         "velocity": v,
         "goal": goal,

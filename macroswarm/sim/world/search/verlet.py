@@ -18,12 +18,101 @@ bitmask by a popcount (:func:`carry_by_words`), not by comparing ids.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from .dense_jax import lowest_in_words, pack_bits
 from .plan import MARGIN, SearchPlan
+
+
+class KeptList(NamedTuple):
+    """A list kept over ticks (inside a compiled chunk): what :func:`kept_slots` reads.
+
+    Attributes:
+        cand: ``(B, N, C)`` int32 the listed ids (:func:`build`). count: ``(B, N)`` int32.
+        ref: ``(B, N, 3)`` the positions it was built at, m. ref_alive: ``(B, N)`` who was
+            alive then.
+        words: ``(B, N, W)`` uint64 the last tick's listed devices in range (:func:`slots`).
+        aligned: ``()`` bool, ``words`` are the bits of the last tick's slots in this list
+            (false for a list just built: the next tick matches its edges by id).
+    """
+
+    cand: Any
+    count: Any
+    ref: Any
+    ref_alive: Any
+    words: Any
+    aligned: Any
+
+
+def fresh_list(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[KeptList, Any]:
+    """``(list, overflow (B,))``: a list built at ``pos`` (not yet aligned with any slots)."""
+    import jax.numpy as jnp
+
+    cand, count, over, _ = build(pos, radius, alive, plan)
+    b, n, c = cand.shape
+    words = jnp.zeros((b, n, -(-c // 64)), jnp.uint64)
+    return KeptList(cand, count, pos, alive, words, jnp.asarray(False)), over
+
+
+def kept_slots(
+    kept: KeptList,
+    pos: Any,
+    radius: Any,
+    alive: Any,
+    plan: SearchPlan,
+    old_idx: Any,
+    old_valid: Any,
+    old_edge: Any,
+    never: int,
+    ranges: Any = None,
+) -> tuple[Any, ...]:
+    """One tick of a kept list: rebuilt first where :func:`stale`, then the slots and the
+    edges' arrival ticks carried over from the previous tick's slots.
+
+    Returns ``(idx, valid, overflow (B,), degree (B, N), edge (B, N, K-1), list')``: the slots
+    of :func:`slots` (the cell search's, bit for bit); ``edge`` by :func:`carry_by_words` from
+    the previous bitmask where the list was kept, by
+    :func:`~macroswarm.engine.inbox.carry_edges` where it was rebuilt or just built (its
+    positions are not those of the last slots); ``overflow`` also where the rebuilt list
+    overflowed.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from ....engine.inbox import carry_edges
+
+    rebuild = stale(pos, kept.ref, alive, kept.ref_alive, plan.skin)
+    b = pos.shape[0]
+
+    # a loop of zero or one pass rather than a conditional (its carry is updated in place)
+    def again(c: tuple) -> tuple:
+        new, over = fresh_list(pos, radius, alive, plan)
+        return (jnp.asarray(False), new, over)
+
+    _, kept2, over = jax.lax.while_loop(
+        lambda c: c[0], again, (rebuild, kept, jnp.zeros((b,), bool))
+    )
+    idx, valid, overflow, degree, words, at = _slots(
+        kept2.cand, kept2.count, pos, radius, alive, plan.capacity, ranges
+    )
+
+    def by_words(_: Any) -> Any:
+        return carry_by_words(kept.words, old_edge, at, valid, never)
+
+    def by_ids(_: Any) -> Any:
+        return carry_edges(jnp, old_idx, old_valid, old_edge, idx, valid, changed=True)
+
+    edge = jax.lax.cond(rebuild | ~kept.aligned, by_ids, by_words, None)
+    return (
+        idx,
+        valid,
+        overflow | over,
+        degree,
+        edge,
+        kept2._replace(words=words, aligned=jnp.asarray(True)),
+    )
 
 
 def build(pos: Any, radius: Any, alive: Any, plan: SearchPlan) -> tuple[Any, Any, Any, Any]:
@@ -71,6 +160,13 @@ def slots(
     Returns:
         ``words``: the listed devices in range as bits of their list positions.
     """
+    return _slots(cand, count, pos, radius, alive, capacity, ranges)[:5]
+
+
+def _slots(
+    cand: Any, count: Any, pos: Any, radius: Any, alive: Any, capacity: int, ranges: Any = None
+) -> tuple[Any, ...]:
+    """:func:`slots` and the slots' list positions ``(B, N, K-1)`` (``C`` where none)."""
     import jax.numpy as jnp
 
     b, n, c = cand.shape
@@ -96,7 +192,7 @@ def slots(
     idx = jnp.concatenate([me, jnp.where(got, ids.astype(jnp.int64), me)], axis=2)
     valid = jnp.concatenate([jnp.ones((b, n, 1), bool), got], axis=2)
     overflow = jnp.any(degree > capacity - 1, axis=1)
-    return idx, valid, overflow, degree, words
+    return idx, valid, overflow, degree, words, at
 
 
 def positions_of(words: Any, degree: Any, c: int, capacity: int) -> Any:
