@@ -8,7 +8,8 @@ Programs:
 * ``formation``: the ``v-shape-large`` scenario at ``n = N``;
 * ``rescue``: the ``rescue`` scenario (its own deployment and size).
 
-For every (program, N): a JAX ``Simulation`` (cells search above 512 devices), a first run of
+For every (program, N): a JAX ``Simulation`` (``--search``: its neighbour search, default the
+simulator's own: dense up to 512 devices, else verlet or cells), a first run of
 ``ticks`` ticks (compilation included) and two more of the same length (steady); reported: µs
 per device-tick (the best steady wall / (N · ticks), and the same of the process CPU time),
 ticks/s, first-call seconds, the peak resident memory of the process (``ru_maxrss``, GB) and
@@ -43,8 +44,9 @@ RADIUS = 20.0
 """The Vicsek swarm's range, m: on a lattice of step 10 m, about 12 devices in range."""
 
 
-def build(program: str, n: int, b: int, seed: int = 0) -> Any:
-    """The Simulation of ``program`` at about ``n`` devices, ``b`` replicas (JAX)."""
+def build(program: str, n: int, b: int, seed: int = 0, search: str | None = None) -> Any:
+    """The Simulation of ``program`` at about ``n`` devices, ``b`` replicas (JAX), with the
+    neighbour search ``search`` (None: the simulator's default)."""
     from macroswarm.scenarios import get
 
     if program == "vicsek":
@@ -63,21 +65,23 @@ def build(program: str, n: int, b: int, seed: int = 0) -> Any:
             radius=RADIUS,
             max_speed=1.0,
             backend="jax",
+            neighbour_search=search,
         )
     sc = get({"formation": "v-shape-large", "rescue": "rescue"}[program])
     p = sc.resolve({"n": n} if program == "formation" else {})
     p.update(replicas=b, seed=seed, backend="jax")
-    return sc.build(p)[0]
+    sim = sc.build(p)[0]
+    return sim if search is None else sim.replace(neighbour_search=search)
 
 
-def row(program: str, n: int, b: int, ticks: int) -> dict[str, Any]:
+def row(program: str, n: int, b: int, ticks: int, search: str | None = None) -> dict[str, Any]:
     """One measured row (run in its own process by :func:`main`)."""
     from macroswarm.core.backend import get as backend
     from macroswarm.engine.jax_cache import use_jax_cache
 
     backend("jax")
     use_jax_cache()
-    sim = build(program, n, b)
+    sim = build(program, n, b, search=search)
     plan0 = sim._first_plan()  # the plan at the initial positions (the runs may grow K)
     dur = ticks * sim.dt
     t0 = time.perf_counter()
@@ -116,12 +120,15 @@ def main() -> None:
     ap.add_argument("--replicas", type=int, default=1)
     ap.add_argument("--ticks", type=int, default=0, help="0: 20 at 1e6, 40 below, 100 below 1e4")
     ap.add_argument("--label", default="")
+    ap.add_argument(
+        "--search", default=None, help="the neighbour search (dense/cells/verlet; default: auto)"
+    )
     ap.add_argument("--out", default=None)
     ap.add_argument("--row", nargs=2, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.row:
         ticks = a.ticks
-        print(json.dumps(row(a.row[0], int(a.row[1]), a.replicas, ticks)))
+        print(json.dumps(row(a.row[0], int(a.row[1]), a.replicas, ticks, a.search)))
         return
     rows = []
     for prog in a.programs:
@@ -129,6 +136,7 @@ def main() -> None:
             ticks = a.ticks or (100 if n < 10_000 else 40 if n < 1_000_000 else 20)
             cmd = [sys.executable, __file__, "--row", prog, str(n), "--ticks", str(ticks)]
             cmd += ["--replicas", str(a.replicas)]
+            cmd += ["--search", a.search] if a.search else []
             out = subprocess.run(cmd, capture_output=True, text=True)
             if out.returncode:
                 print(out.stderr[-2000:], file=sys.stderr)
@@ -145,9 +153,13 @@ def main() -> None:
     if a.out:
         path = Path(a.out)
         old = json.loads(path.read_text()) if path.exists() else {"rows": []}
+        if not isinstance(old, dict) or not isinstance(old.get("rows"), list):
+            sys.exit(f"{path} is not this script's table (no 'rows' list): not overwritten")
         old["rows"] += rows
         old["machine"] = f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}"
-        path.write_text(json.dumps(old, indent=1))
+        tmp = path.with_suffix(path.suffix + ".tmp")  # (never a half-written file)
+        tmp.write_text(json.dumps(old, indent=1))
+        tmp.replace(path)
 
 
 if __name__ == "__main__":
