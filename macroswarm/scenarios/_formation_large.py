@@ -206,7 +206,6 @@ def build_large(
         record=RECORD,
         spare=[leader_id],
         radius=radius_of(p),
-        neighbour_search="cells" if p["backend"] == "jax" and p["n"] > 512 else None,
     )
 
 

@@ -2,8 +2,8 @@
 device axis split over 4 host CPU devices gives the unsharded run's samples — bit for bit by
 replicas, to the last bits by devices (bit for bit today; see ULPS) — for a moving swarm with a
 gradient, a collection, loss, noise, failures, Poisson rounds, metrics, a neighbour capacity
-that grows mid-run, both neighbour searches; and a request that cannot be split says what
-would be right.
+that grows mid-run, the dense, cells and verlet neighbour searches; and a request that cannot
+be split says what would be right.
 
 XLA's device count is fixed when JAX starts, so the runs are a script in a fresh interpreter
 (``XLA_FLAGS=--xla_force_host_platform_device_count=4``)."""
@@ -64,6 +64,9 @@ SCRIPT = textwrap.dedent(
         "rich": (rich, 10.0, ("d", "size", "velocity", "rounds")),
         "flock-cells": (
             lambda **kw: flock(neighbour_search="cells", **kw), 12.0, ("velocity", "neighbours")
+        ),
+        "flock-verlet": (  # (the list kept over the chunk is sharded with the state)
+            lambda **kw: flock(neighbour_search="verlet", **kw), 12.0, ("velocity", "neighbours")
         ),
     }
     out = {}
@@ -138,7 +141,7 @@ def four_devices() -> dict:
     return json.loads(line[len("RESULT") :])
 
 
-CASES = ["rich", "flock-cells"]
+CASES = ["rich", "flock-cells", "flock-verlet"]
 
 
 def _fields(four_devices: dict, case: str, mode: str) -> dict:
