@@ -321,8 +321,8 @@ def test_self_healing_after_20_percent_of_the_followers_fail(kind, record_proper
         e = np.linalg.norm(
             res.positions[:, b] - (res.positions[:, b, LEADER : LEADER + 1] + new), axis=-1
         )[:, survivors]
-        fracs.append((e[late] <= EPS).mean(-1).min())
-        moved.append(np.linalg.norm(new - old, axis=-1)[survivors].mean())
+        fracs.append(float((e[late] <= EPS).mean(-1).min()))  # (plain floats: a report
+        moved.append(float(np.linalg.norm(new - old, axis=-1)[survivors].mean()))  # property)
         np.testing.assert_allclose(res.outputs["offset"][-1, b][survivors], new[survivors])
     record_property("healed_fraction_within_eps", fracs)
     record_property("mean_slot_change_of_survivors", moved)
