@@ -46,7 +46,9 @@ RADIUS = 20.0
 
 def build(program: str, n: int, b: int, seed: int = 0, search: str | None = None) -> Any:
     """The Simulation of ``program`` at about ``n`` devices, ``b`` replicas (JAX), with the
-    neighbour search ``search`` (None: the simulator's default)."""
+    neighbour search ``search`` (None: the simulator's default). ``program``: ``vicsek``,
+    ``formation``, ``rescue`` (module docstring) or any scenario's name, built at ``n = n``
+    where it has that parameter."""
     from macroswarm.scenarios import get
 
     if program == "vicsek":
@@ -67,11 +69,28 @@ def build(program: str, n: int, b: int, seed: int = 0, search: str | None = None
             backend="jax",
             neighbour_search=search,
         )
-    sc = get({"formation": "v-shape-large", "rescue": "rescue"}[program])
-    p = sc.resolve({"n": n} if program == "formation" else {})
+    sc = get({"formation": "v-shape-large"}.get(program, program))
+    sized = program != "rescue" and "n" in sc.params  # (the rescue keeps its own size)
+    p = sc.resolve({"n": n} if sized else {})
     p.update(replicas=b, seed=seed, backend="jax")
     sim = sc.build(p)[0]
     return sim if search is None else sim.replace(neighbour_search=search)
+
+
+def timed_runs(sim: Any, ticks: int, runs: int = 2) -> tuple[float, list[float], list[float]]:
+    """Seconds of a first run of ``ticks`` ticks (compilation included), then the wall and the
+    process CPU seconds of ``runs`` more (steady): ``(first, walls, cpus)``."""
+    dur = ticks * sim.dt
+    t0 = time.perf_counter()
+    sim.run(dur, record_every=dur, chunk=1)
+    first = time.perf_counter() - t0
+    walls, cpus = [], []
+    for _ in range(runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        sim.run(dur, record_every=dur, chunk=1)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return first, walls, cpus
 
 
 def row(program: str, n: int, b: int, ticks: int, search: str | None = None) -> dict[str, Any]:
@@ -83,16 +102,7 @@ def row(program: str, n: int, b: int, ticks: int, search: str | None = None) -> 
     use_jax_cache()
     sim = build(program, n, b, search=search)
     plan0 = sim._first_plan()  # the plan at the initial positions (the runs may grow K)
-    dur = ticks * sim.dt
-    t0 = time.perf_counter()
-    sim.run(dur, record_every=dur, chunk=1)
-    first = time.perf_counter() - t0
-    steady, cpu = [], []
-    for _ in range(2):
-        t0, c0 = time.perf_counter(), time.process_time()
-        sim.run(dur, record_every=dur, chunk=1)
-        steady.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
+    first, steady, cpu = timed_runs(sim, ticks)
     best = min(steady)
     return {
         "program": program,

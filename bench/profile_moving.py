@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_moving import RADIUS, build  # noqa: E402
+from bench_moving import RADIUS, build, timed_runs  # noqa: E402
 
 
 def best_ms(fn: Any, *args: Any, reps: int = 3) -> float:
@@ -95,13 +95,7 @@ def whole(n: int, kind: str, ticks: int) -> float:
             return {"velocity": vec(1.0, 0.0, 0.0) if kind == "rigid" else random_direction()}
 
         sim = Simulation(program, sim.deployment, radius=RADIUS, max_speed=1.0, backend="jax")
-    dur = ticks * sim.dt
-    sim.run(dur, record_every=dur, chunk=1)
-    ts = []
-    for _ in range(2):
-        t = time.perf_counter()
-        sim.run(dur, record_every=dur, chunk=1)
-        ts.append(time.perf_counter() - t)
+    _, ts, _ = timed_runs(sim, ticks)
     return 1e3 * min(ts) / ticks
 
 

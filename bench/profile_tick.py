@@ -27,29 +27,13 @@ import os
 import re
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_moving import build, timed_runs  # noqa: E402
 
 STAGES = ("perception", "round", "network", "links", "search", "carry", "reading")
-
-
-def simulation(what: str, n: int, b: int, search: str | None) -> Any:
-    """``vicsek``, ``formation`` or ``rescue`` as in ``bench_moving``; else a scenario name
-    built at ``n = n`` where it has that parameter."""
-    from bench_moving import build
-
-    if what in ("vicsek", "formation", "rescue"):
-        return build(what, n, b, search=search)
-    from macroswarm.scenarios import get
-
-    sc = get(what)
-    p = sc.resolve({"n": n} if "n" in sc.params else {})
-    p.update(replicas=b, seed=0, backend="jax")
-    sim = sc.build(p)[0]
-    return sim if search is None else sim.replace(neighbour_search=search)
 
 
 def stage_of(op_name: str) -> str:
@@ -89,8 +73,8 @@ def main() -> None:
     seen: dict[str, Any] = {}
     plain_get = jitmod.JitCache.get
 
-    def get_and_keep(self: Any, key: Any, build: Any, on_miss: Any = None) -> Any:
-        fn = plain_get(self, key, build, on_miss)
+    def get_and_keep(self: Any, key: Any, make: Any, on_miss: Any = None) -> Any:
+        fn = plain_get(self, key, make, on_miss)
 
         def call(*args: Any) -> Any:
             seen["fn"], seen["args"] = fn, args
@@ -99,14 +83,9 @@ def main() -> None:
         return call
 
     jitmod.JitCache.get = get_and_keep  # the chunk the runs call, and its arguments
-    sim = simulation(a.what, a.n, a.replicas, a.search)
+    sim = build(a.what, a.n, a.replicas, search=a.search)
     dur = a.ticks * sim.dt
-    sim.run(dur, record_every=dur, chunk=1)
-    ts = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        sim.run(dur, record_every=dur, chunk=1)
-        ts.append(time.perf_counter() - t0)
+    _, ts, _ = timed_runs(sim, a.ticks, runs=3)
     plan = sim._first_plan()
     steady = 1e3 * min(ts) / a.ticks
     print(f"{a.what} N={sim.n} B={a.replicas} {plan.method} K={plan.capacity}: "
