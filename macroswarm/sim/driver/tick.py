@@ -161,7 +161,6 @@ def links(spec: Spec, xp: Any, w: World, s: SimState, i: Any, pos: Any) -> dict[
                     s.links.idx, s.links.valid, s.links.edge, inbox.NEVER, ranges,
                 )  # fmt: skip
             out["kept"] = kept
-            degree = xp.max(degree)
         else:
             with stage(xp, "search"):
                 idx, valid, overflow, degree = search(pos, w.radius, alive, spec.plan, ranges)

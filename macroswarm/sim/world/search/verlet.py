@@ -71,8 +71,9 @@ def kept_slots(
     """One tick of a kept list: rebuilt first where :func:`stale`, then the slots and the
     edges' arrival ticks carried over from the previous tick's slots.
 
-    Returns ``(idx, valid, overflow (B,), degree (B, N), edge (B, N, K-1), list')``: the slots
-    of :func:`slots` (the cell search's, bit for bit); ``edge`` by :func:`carry_by_words` from
+    Returns ``(idx, valid, overflow (B,), degree, edge (B, N, K-1), list')``: the slots
+    of :func:`slots` (the cell search's, bit for bit) and the largest degree ``()``, as
+    :func:`search` gives them; ``edge`` by :func:`carry_by_words` from
     the previous bitmask where the list was kept, by
     :func:`~macroswarm.engine.inbox.carry_edges` where it was rebuilt or just built (its
     positions are not those of the last slots); ``overflow`` also where the rebuilt list
@@ -109,7 +110,7 @@ def kept_slots(
         idx,
         valid,
         overflow | over,
-        degree,
+        jnp.max(degree),
         edge,
         kept2._replace(words=words, aligned=jnp.asarray(True)),
     )
